@@ -1,0 +1,666 @@
+r"""Exact exposure of straight segments and polylines to radars and passive sensors.
+
+The exposure of a path to a threat of power :math:`\alpha` at :math:`p` is
+:math:`\alpha\int ds/|x(s)-p|^k` with :math:`k = 4` for a monostatic radar
+(seed Eq. 2.1 → 3.1) and :math:`k = 2` for a passive sensor (Eq. 4.1). For a straight
+segment the integral has a closed form; this module evaluates it without sampling,
+vectorised over E segments × N sites and in blocks so memory stays bounded.
+
+Derivation (distance-to-line form)
+----------------------------------
+Put the segment :math:`a \to b` (length :math:`L`, unit direction :math:`\hat u`) on
+the line :math:`x = p + t\hat u + h\hat n`, where :math:`h` is the signed distance of
+the site from the line and :math:`d = |h|`. The endpoints sit at
+:math:`t_1 = (a-p)\cdot\hat u` and :math:`t_2 = t_1 + L`, at ranges
+:math:`\rho_i = \sqrt{t_i^2 + d^2}`. With :math:`t = d\tan\varphi`,
+
+.. math::
+
+    I_k = \int_{t_1}^{t_2} \frac{dt}{(t^2+d^2)^{k/2}}
+        = \frac{1}{d^{k-1}} \int_{\varphi_1}^{\varphi_2} \cos^{k-2}\varphi\, d\varphi .
+
+The seed's printed Eq. (5.1) does not match this integral (see ``docs/errata.md``);
+we do not use it. Written naively, :math:`I_4 = [t/(2d^2q) + \arctan(t/d)/(2d^3)]`
+cancels catastrophically when the segment is nearly collinear with the site. We
+instead use quantities that are each computed without cancellation:
+
+* :math:`\theta = \varphi_2 - \varphi_1`, the angle the segment subtends at the site,
+  through :math:`z = \tan(\theta/2) = dL/D` with
+  :math:`D = \rho_1\rho_2 + t_1 t_2 + d^2` (:math:`= \rho_1\rho_2(1+\cos\theta)`).
+  When the foot of the perpendicular lies inside the segment (:math:`t_1t_2 \le 0`)
+  :math:`D` is evaluated as
+  :math:`d^2(t_1^2+t_2^2+d^2+\rho_1\rho_2-t_1t_2)/(\rho_1\rho_2-t_1t_2)`, a sum of
+  positive terms.
+* :math:`g = \theta/d = (2L/D)\,\arctan(z)/z`, finite as :math:`d \to 0`.
+* :math:`\kappa = \cos^2\sigma/d^2 = (1/\rho_1+1/\rho_2)^2(1+z^2)/4`, where
+  :math:`\sigma = (\varphi_1+\varphi_2)/2`.
+
+Expanding the :math:`\cos^{k-2}` integrals about :math:`\sigma` gives sums of
+non-negative terms (except a bounded one in :math:`I_6` for :math:`\theta > \pi/2`):
+
+.. math::
+
+    I_2 &= g, \\
+    I_4 &= \tfrac12 g^3 c_3(\theta) + \frac{L}{2D}\Big(\frac1{\rho_1}+\frac1{\rho_2}\Big)^2,
+    \qquad c_3(\theta) = \frac{\theta-\sin\theta}{\theta^3}, \\
+    I_6 &= g^5 c_5(\theta) + \kappa g^3 \frac{\sin\theta(1-\cos\theta)}{\theta^3}
+           + \kappa^2 g \frac{\sin\theta\cos\theta}{\theta},
+    \qquad c_5(\theta) = \frac{3\theta/8 - \sin\theta/2 + \sin 2\theta/16}{\theta^5},
+
+with :math:`c_3, c_5` from their Taylor series for small :math:`\theta`. A segment
+that passes through a site has infinite exposure; it is reported as ``+inf``, never NaN.
+
+Gradients follow from :math:`\partial I_k/\partial t_2 = \rho_2^{-k}`,
+:math:`\partial I_k/\partial t_1 = -\rho_1^{-k}`,
+:math:`\partial I_k/\partial h = -k\,h\,I_{k+2}` and the derivatives of
+:math:`t_1, t_2, h` with respect to the endpoints.
+
+References
+----------
+Hebert, *Air Vehicle Path Planning*, AFIT 2001: Eqs. (2.1), (3.1), (4.1), (5.1).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+__all__ = [
+    "RADAR",
+    "PASSIVE",
+    "segment_exposure",
+    "segment_exposure_grad",
+    "route_exposure",
+    "route_exposure_grad",
+    "route_exposure_and_grad",
+    "route_length",
+    "threat_arrays",
+    "exposure_density",
+    "set_num_threads",
+    "get_num_threads",
+]
+
+RADAR = 4
+"""Exponent of the range in the radar exposure integrand (Eq. 3.1)."""
+PASSIVE = 2
+"""Exponent of the range in the passive-sensor exposure integrand (Eq. 4.1)."""
+
+# Number of segment-site pairs evaluated at once: keeps temporaries in cache-sized
+# blocks and bounds memory for any E x N.
+_BLOCK_PAIRS = 1 << 15
+
+# Taylor coefficients (in theta**2) of c3 = (θ - sin θ)/θ³ and
+# c5 = (3θ/8 - sin θ/2 + sin 2θ/16)/θ⁵, used below _SERIES_THETA.
+_SERIES_THETA = 0.25
+_C3 = tuple((-1) ** n / math.factorial(2 * n + 3) for n in range(9))
+# 8 c3(theta) as a series in atan(z)**2 = (theta/2)**2, for the radar kernel:
+# g**3 c3 = 8 (ld atanz / z)**3 c3 with g = 2 ld atanz / z.
+_C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:5]))
+_C5 = tuple((-1) ** n * (2.0 ** (2 * n - 3) - 0.5) / math.factorial(2 * n + 1) for n in range(2, 14))
+
+
+def _horner(coeffs, x, out=None):
+    """sum(c_i x**i) by Horner's rule; ``out`` may not alias ``x``."""
+    out = np.multiply(x, coeffs[-1], out=out)
+    for c in coeffs[-2:0:-1]:
+        out += c
+        out *= x
+    out += coeffs[0]
+    return out
+
+
+class _Workspace:
+    """Reusable (e, n) scratch arrays for the block kernels (avoids re-allocating,
+    and re-faulting, large temporaries for every block)."""
+
+    def __init__(self, shape):
+        self.shape = shape
+        self._arrays = {}
+
+    def buf(self, name, dtype=float):
+        arr = self._arrays.get(name)
+        if arr is None:
+            arr = self._arrays[name] = np.empty(self.shape, dtype=dtype)
+        return arr
+
+
+def _c5(theta):
+    """(3θ/8 - sin θ/2 + sin 2θ/16)/θ⁵ without cancellation, for θ in [0, π]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = (0.375 * theta - 0.5 * np.sin(theta) + np.sin(2.0 * theta) / 16.0) / theta**5
+    small = theta < _SERIES_THETA
+    if small.any():
+        out[small] = _horner(_C5, theta[small] ** 2)
+    return out
+
+
+class _Pairs:
+    """Geometry of every (segment, site) pair of one block, in the stable variables.
+
+    Shapes are (e, n) for e segments and n sites. ``hit`` (None when there is none)
+    marks pairs whose segment touches the site (infinite exposure); their other fields
+    are finite placeholders. This is the hot loop of every planner: operations are
+    ordered so that most run in place on reused buffers.
+
+    Fields: ``rho1``, ``rho2`` (ranges of the endpoints; only with ``keep=True``),
+    ``rsum`` (rho1 + rho2), ``r12`` (rho1 rho2), ``t1``, ``hl`` (signed h L),
+    ``z`` = tan(theta/2), ``atanz`` = theta/2, ``ld`` = L / D.
+    """
+
+    def __init__(self, a, b, sites, work=None, keep=False):
+        e, n = a.shape[0], sites.shape[0]
+        work = _Workspace((e, n)) if work is None or work.shape != (e, n) else work
+        buf = work.buf
+        ax, ay = a[:, 0:1], a[:, 1:2]
+        bx, by = b[:, 0:1], b[:, 1:2]
+        vx, vy = bx - ax, by - ay
+        seg_len = np.sqrt(vx * vx + vy * vy)
+        zero = seg_len[:, 0] == 0.0
+        safe_len = np.where(seg_len == 0.0, 1.0, seg_len)
+        ux, uy = vx / safe_len, vy / safe_len
+        px, py = sites[None, :, 0], sites[None, :, 1]
+        w1x = np.subtract(ax, px, out=buf("w1x"))
+        w1y = np.subtract(ay, py, out=buf("w1y"))
+        w2x = np.subtract(bx, px, out=buf("w2x"))
+        w2y = np.subtract(by, py, out=buf("w2y"))
+        tmp = buf("tmp")
+        # hl = h L with h = (a - p).n, n = (-uy, ux), from the cross product of the
+        # site-relative endpoints (less rounding than (a - p) x u when the foot is inside).
+        hl = np.multiply(w2x, w1y, out=buf("hl"))
+        hl -= np.multiply(w2y, w1x, out=tmp)
+        # dot = (a - p).(b - p) = t1 t2 + d^2
+        dot = np.multiply(w1x, w2x, out=buf("dot"))
+        dot += np.multiply(w1y, w2y, out=tmp)
+        if keep:
+            self.t1 = w1x * ux + w1y * uy
+        w1x *= w1x
+        w1y *= w1y
+        w1x += w1y
+        rho1 = np.sqrt(w1x, out=w1x)
+        w2x *= w2x
+        w2y *= w2y
+        w2x += w2y
+        rho2 = np.sqrt(w2x, out=w2x)
+        r12 = np.multiply(rho1, rho2, out=buf("r12"))
+        # D = rho1 rho2 + dot = (d L)^2 / (rho1 rho2 + |dot|) + 2 max(dot, 0): a sum of
+        # non-negative terms on either side (rho1 rho2 + dot cancels as theta -> pi).
+        D = np.abs(dot, out=buf("D"))
+        D += r12
+        np.divide(np.multiply(hl, hl, out=w2y), D, out=D)
+        np.maximum(dot, 0.0, out=dot)
+        dot *= 2.0
+        D += dot
+        hit = None
+        if not np.greater(D, 0.0, out=buf("mask", bool)).all():
+            # D == 0 (or 0/0 with an endpoint on the site): the segment touches the site.
+            hit = ~work.buf("mask", bool)
+            hit[zero, :] = False
+            D[~(D > 0.0)] = 1.0
+            if hit.any():
+                r12[hit] = 1.0
+            else:
+                hit = None
+        if keep:
+            self.rho1, self.rho2 = rho1.copy(), rho2.copy()
+        rsum = np.add(rho1, rho2, out=rho1)
+        z = np.abs(hl, out=w2y)  # d L
+        z /= D
+        np.maximum(z, 1e-300, out=z)  # atan(z)/z -> 1 as z -> 0 without a 0/0
+        atanz = np.arctan(z, out=rho2)
+        ld = np.divide(seg_len, D, out=D)  # L / D
+        self.work = work
+        self.seg_len, self.zero, self.hit = seg_len, zero, hit
+        self.ux, self.uy = ux, uy
+        self.hl = hl
+        self.rsum, self.r12 = rsum, r12
+        self.z, self.atanz, self.ld = z, atanz, ld
+
+    @property
+    def g(self):
+        """theta / d = 2 (L/D) atan(z)/z."""
+        g = self.atanz / self.z
+        g *= self.ld
+        g *= 2.0
+        return g
+
+    def _finish(self, out):
+        if self.zero.any():
+            out[self.zero, :] = 0.0
+        if self.hit is not None:
+            out[self.hit] = np.inf
+        return out
+
+    def _inv_sum_sq(self):
+        """(1/rho1 + 1/rho2)**2 = ((rho1 + rho2) / (rho1 rho2))**2."""
+        s = self.rsum / self.r12
+        s *= s
+        return s
+
+    def radar2(self, out=None, consume=False):
+        """2 I_4 = g^3 c3(theta) + (L/D) (1/rho1 + 1/rho2)^2, *before* zero/hit fixes.
+
+        With ``consume=True`` it overwrites ``z`` and ``atanz`` (the exposure-only hot
+        path calls it once, last). See the module docstring.
+        """
+        buf = self.work.buf
+        out = np.divide(self.rsum, self.r12, out=out)
+        out *= out
+        out *= self.ld
+        atanz, z, ld = self.atanz, self.z, self.ld
+        far = np.flatnonzero(np.greater_equal(atanz, 0.5 * _SERIES_THETA, out=buf("mask", bool)))
+        if far.size:
+            th = 2.0 * atanz.flat[far]
+            zf = z.flat[far]
+            ldf = ld.flat[far]
+            inv_d = ldf / zf  # 1 / d
+            # (theta - sin theta) / d^3 with sin(theta) = 2 z / (1 + z^2)
+            term1 = (th - 2.0 * zf / (1.0 + zf * zf)) * inv_d**3
+            term2 = ldf * (self.rsum.flat[far] / self.r12.flat[far]) ** 2
+            far_vals = term1 + term2
+        # g^3 c3 = 8 (ld atanz / z)^3 c3(2 atanz), series in atanz**2 below the cut.
+        ul = np.divide(atanz, z, out=z if consume else None)
+        ul *= ld
+        cube = np.multiply(ul, ul, out=buf("tmp"))
+        cube *= ul
+        x = np.multiply(atanz, atanz, out=atanz if consume else None)
+        cube *= _horner(_C3_TERM, x, out=ul)
+        out += cube
+        if far.size:
+            out.flat[far] = far_vals
+        return out
+
+    def radar(self, out=None, consume=False):
+        """I_4 (zero-length segments give 0, hits give inf)."""
+        out = self.radar2(out, consume)
+        out *= 0.5
+        return self._finish(out)
+
+    def integral(self, k):
+        """I_k for k in {2, 4, 6} (zero-length segments give 0, hits give inf)."""
+        if k == 2:
+            return self._finish(self.g)
+        if k == 4:
+            return self.radar()
+        if k == 6:
+            th = 2.0 * self.atanz
+            g = self.g
+            kappa = 0.25 * self._inv_sum_sq() * (1.0 + self.z * self.z)
+            sinc = np.sinc(th / np.pi)
+            half = np.sinc(th / (2.0 * np.pi))
+            s3 = 0.5 * sinc * half * half
+            out = g**5 * _c5(th) + kappa * g**3 * s3 + kappa * kappa * g * sinc * np.cos(th)
+            return self._finish(out)
+        raise ValueError(f"law must be 2, 4 or 6, got {k}")  # pragma: no cover
+
+
+def _as_points(x, name):
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 1 and arr.shape[0] == 2:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (n, 2), got {np.shape(x)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def _as_site_params(sites, powers, law):
+    sites = _as_points(sites, "sites")
+    n = sites.shape[0]
+    powers = np.broadcast_to(np.asarray(powers, dtype=float), (n,))
+    laws = np.broadcast_to(np.asarray(law), (n,))
+    if not np.all(np.isin(laws, (RADAR, PASSIVE))):
+        raise ValueError("law must be 4 (radar) or 2 (passive) for every site")
+    if not np.all(np.isfinite(powers)) or np.any(powers < 0):
+        raise ValueError("powers must be finite and non-negative")
+    return sites, powers, laws.astype(int)
+
+
+def _blocks(n_seg, n_sites):
+    step = max(1, _BLOCK_PAIRS // max(n_sites, 1))
+    return [slice(start, min(n_seg, start + step)) for start in range(0, n_seg, step)]
+
+
+_num_threads = None
+
+
+def set_num_threads(n=None):
+    """Set how many threads evaluate blocks of a large kernel call.
+
+    Parameters
+    ----------
+    n : int or None
+        Number of threads; ``None`` restores the default (environment variable
+        ``ROUTEPLAN_NUM_THREADS``, else the number of usable cores). Use 1 inside
+        process pools so workers do not oversubscribe the cores.
+    """
+    global _num_threads
+    if n is not None and (int(n) != n or n < 1):
+        raise ValueError(f"number of threads must be a positive integer, got {n!r}")
+    _num_threads = None if n is None else int(n)
+
+
+def get_num_threads():
+    """Number of threads a large kernel call uses (see :func:`set_num_threads`)."""
+    if _num_threads is not None:
+        return _num_threads
+    env = os.environ.get("ROUTEPLAN_NUM_THREADS")
+    if env and env.strip().isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def _run_blocks(task, slices):
+    """Run ``task(slice, workspace_holder)`` over blocks, threaded when it pays.
+
+    numpy releases the GIL inside its ufunc loops, so blocks evaluate in parallel.
+    Each thread keeps one workspace; results go to disjoint slices of the output.
+    """
+    n_threads = min(get_num_threads(), len(slices))
+    if n_threads <= 1 or len(slices) < 4:
+        holder = [None]
+        for sl in slices:
+            task(sl, holder)
+        return
+    chunks = [slices[i::n_threads] for i in range(n_threads)]
+
+    def run(chunk):
+        holder = [None]
+        for sl in chunk:
+            task(sl, holder)
+
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        for fut in [pool.submit(run, c) for c in chunks]:
+            fut.result()
+
+
+def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
+    r"""Exact exposure of straight segments to point threats.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (E, 2) or (2,)
+        Segment start and end points.
+    sites : array_like, shape (N, 2)
+        Threat positions.
+    powers : float or array_like, shape (N,)
+        Threat powers :math:`\alpha_j \ge 0` (same units convention as the scenario).
+    law : {4, 2} or array_like of those, shape (N,)
+        Range exponent per site: 4 for a radar (Eq. 3.1), 2 for a passive sensor
+        (Eq. 4.1). Mixed threat sets pass an array.
+    per_site : bool
+        If True return the (E, N) matrix of per-site exposures (powers applied).
+
+    Returns
+    -------
+    ndarray, shape (E,) or (E, N)
+        :math:`\sum_j \alpha_j \int_a^b ds/|x-p_j|^{k_j}`; ``inf`` where a segment
+        touches a site; 0 for zero-length segments that do not sit on a site.
+
+    Notes
+    -----
+    Accuracy (relative, against 50-digit quadrature; see ``tests/test_exposure.py``):
+    about 1e-15 on generic segments, <= 1e-12 on nearly collinear segments whose foot
+    of perpendicular is outside the segment, <= 1e-9 for near hits (foot inside,
+    :math:`d \ge 10^{-6}L`) and for :math:`L/d` from 1e-6 to 1e6. Evaluation is blocked
+    over segments, so memory stays bounded for large E × N.
+
+    References
+    ----------
+    Hebert (2001), Eqs. (3.1), (4.1); the closed form is derived in the module
+    docstring because the printed Eq. (5.1) is wrong.
+
+    Examples
+    --------
+    A unit segment passing at distance 1 from a unit radar, symmetric about the foot:
+
+    >>> import numpy as np
+    >>> from routeplan.exposure import segment_exposure
+    >>> e = segment_exposure([[-0.5, 1.0]], [[0.5, 1.0]], [[0.0, 0.0]])
+    >>> exact = 0.5 * (0.5 / 1.25 + np.arctan(0.5)) * 2
+    >>> bool(np.isclose(e[0], exact, rtol=1e-14))
+    True
+    """
+    a = _as_points(a, "a")
+    b = _as_points(b, "b")
+    if a.shape != b.shape:
+        raise ValueError(f"a and b must have the same shape, got {a.shape} and {b.shape}")
+    sites, powers, laws = _as_site_params(sites, powers, law)
+    n_seg, n_sites = a.shape[0], sites.shape[0]
+    out = np.zeros((n_seg, n_sites)) if per_site else np.zeros(n_seg)
+    if n_sites == 0 or n_seg == 0:
+        return out
+    for k in (RADAR, PASSIVE):
+        idx = np.flatnonzero(laws == k)
+        if idx.size == 0:
+            continue
+        sub, pw = sites[idx], powers[idx]
+        zero_power = pw == 0.0
+
+        def task(sl, holder, k=k, idx=idx, sub=sub, pw=pw, zero_power=zero_power):
+            pairs = _Pairs(a[sl], b[sl], sub, holder[0])
+            holder[0] = work = pairs.work
+            if k == RADAR and not per_site and pairs.hit is None and not pairs.zero.any():
+                out[sl] += pairs.radar2(out=work.buf("out"), consume=True) @ (0.5 * pw)
+                return
+            if k == RADAR:
+                vals = pairs.radar(out=work.buf("out"), consume=True)
+            else:
+                vals = pairs.integral(PASSIVE)
+            if per_site or pairs.hit is not None:
+                vals = vals * pw
+                # 0 * inf would be NaN for a zero-power site: such a site contributes 0.
+                vals[:, zero_power] = 0.0
+                if per_site:
+                    out[sl, idx] = vals
+                else:
+                    out[sl] += vals.sum(axis=1)
+            else:
+                out[sl] += vals @ pw
+
+        _run_blocks(task, _blocks(n_seg, idx.size))
+    return out
+
+
+def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
+    r"""Exposure of each segment and its gradient with respect to both endpoints.
+
+    Parameters
+    ----------
+    a, b, sites, powers, law
+        As in :func:`segment_exposure`.
+
+    Returns
+    -------
+    value : ndarray, shape (E,)
+        Exposure of each segment (all sites summed).
+    grad_a, grad_b : ndarray, shape (E, 2)
+        :math:`\partial J/\partial a` and :math:`\partial J/\partial b`. Zero for
+        zero-length segments (the exposure is not differentiable there) and for
+        segments that touch a site (whose value is ``inf``).
+
+    Notes
+    -----
+    With :math:`f_i = \rho_i^{-k}` and :math:`I_{k+2}` the next-order integral,
+
+    .. math::
+
+        \partial_a J &= -f_1\hat u + \frac{h}{L}(f_1-f_2)\hat n - \frac{k h t_2}{L} I_{k+2}\hat n,\\
+        \partial_b J &= f_2\hat u + \frac{h}{L}(f_2-f_1)\hat n + \frac{k h t_1}{L} I_{k+2}\hat n .
+    """
+    a = _as_points(a, "a")
+    b = _as_points(b, "b")
+    sites, powers, laws = _as_site_params(sites, powers, law)
+    n_seg, n_sites = a.shape[0], sites.shape[0]
+    value = np.zeros(n_seg)
+    grad_a = np.zeros((n_seg, 2))
+    grad_b = np.zeros((n_seg, 2))
+    if n_sites == 0 or n_seg == 0:
+        return value, grad_a, grad_b
+    groups = [(k, np.flatnonzero(laws == k)) for k in (RADAR, PASSIVE)]
+    for sl in _blocks(n_seg, n_sites):
+        for k, idx in groups:
+            if idx.size == 0:
+                continue
+            pw = powers[idx]
+            pr = _Pairs(a[sl], b[sl], sites[idx], keep=True)
+            val = pr.integral(k) * pw
+            val[:, pw == 0.0] = 0.0
+            value[sl] += val.sum(axis=1)
+            bad = np.broadcast_to(pr.zero[:, None], pr.ld.shape)
+            if pr.hit is not None:
+                bad = bad | pr.hit
+            rho1 = np.where(bad, 1.0, pr.rho1)
+            rho2 = np.where(bad, 1.0, pr.rho2)
+            f1 = rho1**-k
+            f2 = rho2**-k
+            nxt = np.where(bad, 0.0, pr.integral(k + 2))
+            safe_len = np.where(pr.zero[:, None], 1.0, pr.seg_len)
+            h_over_l = pr.hl / (safe_len * safe_len)
+            ga_u = -f1
+            ga_n = h_over_l * (f1 - f2) - k * h_over_l * (pr.t1 + pr.seg_len) * nxt
+            gb_u = f2
+            gb_n = h_over_l * (f2 - f1) + k * h_over_l * pr.t1 * nxt
+            w = np.where(bad, 0.0, pw)
+            ga_u, ga_n, gb_u, gb_n = ((q * w).sum(axis=1) for q in (ga_u, ga_n, gb_u, gb_n))
+            ux, uy = pr.ux[:, 0], pr.uy[:, 0]
+            # n = (-uy, ux)
+            grad_a[sl, 0] += ga_u * ux - ga_n * uy
+            grad_a[sl, 1] += ga_u * uy + ga_n * ux
+            grad_b[sl, 0] += gb_u * ux - gb_n * uy
+            grad_b[sl, 1] += gb_u * uy + gb_n * ux
+    return value, grad_a, grad_b
+
+
+def threat_arrays(threats):
+    """Sites, powers and laws of a threat set.
+
+    Parameters
+    ----------
+    threats : Scenario, sequence of Threat, or tuple (sites, powers, laws)
+        Anything with ``threats``; a sequence of objects with ``position``, ``power``
+        and ``kind`` (``"radar"`` or ``"passive"``); or the three arrays themselves.
+
+    Returns
+    -------
+    sites : ndarray, shape (N, 2)
+    powers : ndarray, shape (N,)
+    laws : ndarray of int, shape (N,)
+    """
+    if hasattr(threats, "threat_arrays"):
+        return threats.threat_arrays()
+    if hasattr(threats, "threats"):
+        threats = threats.threats
+    if isinstance(threats, tuple) and len(threats) == 3 and not hasattr(threats[0], "position"):
+        sites, powers, laws = threats
+        return _as_site_params(np.reshape(np.asarray(sites, float), (-1, 2)), powers, laws)
+    threats = list(threats)
+    sites = np.array([t.position for t in threats], dtype=float).reshape(-1, 2)
+    powers = np.array([t.power for t in threats], dtype=float)
+    laws = np.array([RADAR if t.kind == "radar" else PASSIVE for t in threats], dtype=int)
+    return sites, powers, laws
+
+
+def _route_points(waypoints):
+    pts = _as_points(waypoints, "waypoints")
+    if pts.shape[0] < 2:
+        raise ValueError("a route needs at least 2 waypoints")
+    return pts
+
+
+def route_exposure(waypoints, threats, per_threat=False):
+    """Total exact exposure of a polyline.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (M, 2)
+        Route vertices, start first, M >= 2.
+    threats : Scenario, sequence of Threat, or (sites, powers, laws)
+        See :func:`threat_arrays`.
+    per_threat : bool
+        If True return the (N,) exposure to each threat instead of the total.
+
+    Returns
+    -------
+    float or ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> from routeplan.exposure import route_exposure
+    >>> sites, powers, laws = [[0.0, 0.0]], [1.0], [4]
+    >>> round(route_exposure([[1.0, 0.0], [2.0, 0.0]], (sites, powers, laws)), 12)
+    0.291666666667
+    """
+    pts = _route_points(waypoints)
+    sites, powers, laws = threat_arrays(threats)
+    mat = segment_exposure(pts[:-1], pts[1:], sites, powers, laws, per_site=per_threat)
+    if per_threat:
+        return mat.sum(axis=0)
+    return float(mat.sum())
+
+
+def route_exposure_and_grad(waypoints, threats):
+    """Total exposure of a polyline and its gradient with respect to every waypoint.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (M, 2)
+    threats : Scenario, sequence of Threat, or (sites, powers, laws)
+
+    Returns
+    -------
+    value : float
+    grad : ndarray, shape (M, 2)
+    """
+    pts = _route_points(waypoints)
+    sites, powers, laws = threat_arrays(threats)
+    val, ga, gb = segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws)
+    grad = np.zeros_like(pts)
+    grad[:-1] += ga
+    grad[1:] += gb
+    return float(val.sum()), grad
+
+
+def route_exposure_grad(waypoints, threats):
+    """Analytic gradient of :func:`route_exposure` with respect to every waypoint.
+
+    Returns
+    -------
+    ndarray, shape (M, 2)
+    """
+    return route_exposure_and_grad(waypoints, threats)[1]
+
+
+def route_length(waypoints):
+    """Euclidean length of a polyline, shape (M, 2) → float."""
+    pts = _route_points(waypoints)
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def exposure_density(points, threats):
+    r"""Pointwise exposure rate :math:`G(x) = \sum_j \alpha_j/|x-p_j|^{k_j}`.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., 2)
+    threats : Scenario, sequence of Threat, or (sites, powers, laws)
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``inf`` at a site.
+    """
+    pts = np.asarray(points, dtype=float)
+    sites, powers, laws = threat_arrays(threats)
+    out = np.zeros(pts.shape[:-1])
+    for p, w, k in zip(sites, powers, laws):
+        r2 = ((pts - p) ** 2).sum(axis=-1)
+        with np.errstate(divide="ignore"):
+            out += w / r2 ** (k // 2)
+    return out

@@ -1,0 +1,458 @@
+"""The scenario model: threats, no-fly zones, constraints, routes.
+
+Everything here is an immutable value: frozen dataclasses whose numpy arrays are
+read-only. A :class:`Scenario` validates its geometry when it is built and raises
+:class:`~routeplan.errors.ScenarioError` listing *every* problem at once. The YAML
+loader (:mod:`routeplan.scenario_io`) builds the same objects and adds file positions.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import ScenarioError, ScenarioIssue
+
+__all__ = [
+    "Threat",
+    "NoFlyZone",
+    "Constraints",
+    "Scenario",
+    "Route",
+    "RouteplanWarning",
+    "THREAT_KINDS",
+    "default_bounds",
+]
+
+THREAT_KINDS = ("radar", "passive")
+_LAW = {"radar": 4, "passive": 2}
+
+
+class RouteplanWarning(UserWarning):
+    """A scenario was accepted after an automatic repair (e.g. merged coincident sites)."""
+
+
+def _frozen_array(x, shape_tail=(2,)):
+    arr = np.array(x, dtype=float)
+    if arr.shape[-len(shape_tail):] != shape_tail:
+        raise ValueError(f"expected trailing shape {shape_tail}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Threat:
+    """A point threat.
+
+    Parameters
+    ----------
+    id : str
+        Unique name within the scenario.
+    position : array_like, shape (2,)
+        Site position (scenario length units).
+    power : float
+        Relative power α > 0; exposure is α ∫ ds / r⁴ (radar) or α ∫ ds / r² (passive).
+    kind : {"radar", "passive"}
+        Radar (1/r⁴, Eq. 3.1) or passive sensor (1/r², Eq. 4.1).
+    keep_out : float or None
+        Optional radius the route must stay outside of.
+    """
+
+    id: str
+    position: np.ndarray
+    power: float = 1.0
+    kind: str = "radar"
+    keep_out: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", _frozen_array(self.position))
+        object.__setattr__(self, "power", float(self.power))
+
+    @property
+    def law(self) -> int:
+        """Range exponent of the exposure integrand (4 radar, 2 passive)."""
+        return _LAW[self.kind]
+
+    def __repr__(self):
+        x, y = self.position
+        return f"Threat({self.id!r}, ({x:g}, {y:g}), power={self.power:g}, kind={self.kind!r})"
+
+
+@dataclass(frozen=True, eq=False)
+class NoFlyZone:
+    """A polygon the route must not enter.
+
+    Parameters
+    ----------
+    id : str
+    polygon : array_like, shape (K, 2)
+        Vertices in order (open or closed ring), K >= 3.
+    """
+
+    id: str
+    polygon: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "polygon", _frozen_array(self.polygon))
+
+    @cached_property
+    def shape(self):
+        """The polygon as a :class:`shapely.Polygon`."""
+        from shapely.geometry import Polygon
+
+        return Polygon(self.polygon)
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Route constraints.
+
+    Parameters
+    ----------
+    max_length : float or None
+        Hard upper bound on the route length.
+    length_price : float
+        λ >= 0: the plan objective is ``exposure + λ · length`` (Lagrangian form of a
+        length constraint, Eqs. 5.11 / 6.21).
+    """
+
+    max_length: float | None = None
+    length_price: float = 0.0
+
+
+def default_bounds(points, margin_fraction=0.5):
+    """Bounding box of ``points`` grown by ``margin_fraction`` of its larger side.
+
+    Parameters
+    ----------
+    points : array_like, shape (K, 2)
+    margin_fraction : float
+
+    Returns
+    -------
+    tuple of float
+        ``(xmin, ymin, xmax, ymax)``; the margin is at least 1 unit when all points
+        coincide.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    extent = float(max(hi - lo))
+    margin = margin_fraction * extent if extent > 0 else 1.0
+    return (float(lo[0] - margin), float(lo[1] - margin), float(hi[0] + margin), float(hi[1] + margin))
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A planning problem.
+
+    Parameters
+    ----------
+    threats : sequence of Threat
+    start, goal : array_like, shape (2,)
+    bounds : tuple (xmin, ymin, xmax, ymax) or None
+        Operating area; ``None`` uses :func:`default_bounds` of every point given.
+    no_fly : sequence of NoFlyZone
+    constraints : Constraints
+    name : str
+    source : str or None
+        File the scenario was read from, if any.
+
+    Raises
+    ------
+    ScenarioError
+        Listing every geometric problem (start on a site, outside bounds, ...).
+
+    Notes
+    -----
+    Coincident sites of the same kind are merged (powers summed, the larger keep-out
+    kept) with a :class:`RouteplanWarning`; the merged threat's id joins both ids with
+    ``+``.
+    """
+
+    threats: tuple
+    start: np.ndarray
+    goal: np.ndarray
+    bounds: tuple | None = None
+    no_fly: tuple = ()
+    constraints: Constraints = field(default_factory=Constraints)
+    name: str = "scenario"
+    source: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "threats", tuple(self.threats))
+        object.__setattr__(self, "no_fly", tuple(self.no_fly))
+        object.__setattr__(self, "start", _frozen_array(self.start))
+        object.__setattr__(self, "goal", _frozen_array(self.goal))
+        issues = [ScenarioIssue(path, msg) for path, msg in geometry_issues(self)]
+        if issues:
+            raise ScenarioError(issues)
+        merged, notes = _merge_coincident(self.threats)
+        for note in notes:
+            warnings.warn(note, RouteplanWarning, stacklevel=3)
+        object.__setattr__(self, "threats", merged)
+        if self.bounds is None:
+            object.__setattr__(self, "bounds", default_bounds(self._all_points()))
+        else:
+            object.__setattr__(self, "bounds", tuple(float(v) for v in self.bounds))
+
+    def _all_points(self):
+        pts = [self.start, self.goal] + [t.position for t in self.threats]
+        pts += [p for z in self.no_fly for p in z.polygon]
+        return np.array(pts, dtype=float)
+
+    def threat_arrays(self):
+        """Sites (N, 2), powers (N,), laws (N,) of the threats, cached, read-only."""
+        return self._arrays
+
+    @cached_property
+    def _arrays(self):
+        sites = np.array([t.position for t in self.threats], dtype=float).reshape(-1, 2)
+        powers = np.array([t.power for t in self.threats], dtype=float)
+        laws = np.array([t.law for t in self.threats], dtype=int)
+        for a in (sites, powers, laws):
+            a.setflags(write=False)
+        return sites, powers, laws
+
+    @property
+    def length_price(self) -> float:
+        """λ of the objective ``exposure + λ · length``."""
+        return self.constraints.length_price
+
+    def replace(self, **changes):
+        """A copy with some fields changed (validated again)."""
+        fields = dict(
+            threats=self.threats, start=self.start, goal=self.goal, bounds=self.bounds,
+            no_fly=self.no_fly, constraints=self.constraints, name=self.name, source=self.source,
+        )
+        fields.update(changes)
+        return Scenario(**fields)
+
+    def __repr__(self):
+        return (
+            f"Scenario({self.name!r}, {len(self.threats)} threats, start={tuple(self.start)}, "
+            f"goal={tuple(self.goal)}, bounds={self.bounds})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A polyline route.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (M, 2)
+        Vertices, start first, M >= 2 (read-only copy).
+    """
+
+    waypoints: np.ndarray
+
+    def __post_init__(self):
+        wp = _frozen_array(self.waypoints)
+        if wp.ndim != 2 or wp.shape[0] < 2:
+            raise ValueError("a route needs at least 2 waypoints of shape (M, 2)")
+        object.__setattr__(self, "waypoints", wp)
+
+    @property
+    def length(self) -> float:
+        """Euclidean length."""
+        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum())
+
+    def exposure(self, threats) -> float:
+        """Exact exposure to ``threats`` (see :func:`routeplan.exposure.route_exposure`)."""
+        from .exposure import route_exposure
+
+        return route_exposure(self.waypoints, threats)
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _finite_point(p):
+    try:
+        arr = np.asarray(p, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        return None
+    return arr
+
+
+def polygon_problem(vertices):
+    """Why ``vertices`` is not a valid simple polygon, or None if it is.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (K, 2)
+
+    Returns
+    -------
+    str or None
+    """
+    from shapely.geometry import Polygon
+    from shapely.validation import explain_validity
+
+    pts = np.asarray(vertices, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        return "must be a list of [x, y] vertices"
+    if len(pts) >= 2 and np.array_equal(pts[0], pts[-1]):
+        pts = pts[:-1]
+    if len(np.unique(pts, axis=0)) < 3:
+        return f"needs at least 3 distinct vertices, got {len(np.unique(pts, axis=0))}"
+    poly = Polygon(pts)
+    if not poly.is_valid:
+        return f"is not a simple polygon ({explain_validity(poly)})"
+    if poly.area <= 0.0:
+        return "has zero area"
+    return None
+
+
+def _merge_coincident(threats):
+    """Merge same-kind threats at identical positions; returns (threats, notes)."""
+    out, notes = [], []
+    index = {}
+    for t in threats:
+        key = (float(t.position[0]), float(t.position[1]), t.kind)
+        if key in index:
+            i = index[key]
+            prev = out[i]
+            keep = [k for k in (prev.keep_out, t.keep_out) if k is not None]
+            out[i] = Threat(
+                f"{prev.id}+{t.id}", prev.position, prev.power + t.power, t.kind,
+                max(keep) if keep else None,
+            )
+            notes.append(
+                f"threats {prev.id!r} and {t.id!r} are at the same position: merged into one "
+                f"{t.kind} of power {prev.power + t.power:g}"
+            )
+        else:
+            index[key] = len(out)
+            out.append(t)
+    return tuple(out), notes
+
+
+def geometry_issues(scn):
+    """Every geometric problem of a scenario, as ``(field_path, message)`` pairs.
+
+    Works on a :class:`Scenario` (its fields already typed); the YAML loader calls
+    :func:`geometry_issues_from_parts` with whatever parts passed the schema.
+    """
+    return geometry_issues_from_parts(
+        threats=[(t.id, t.position, t.power, t.kind, t.keep_out) for t in scn.threats],
+        start=scn.start,
+        goal=scn.goal,
+        bounds=scn.bounds,
+        no_fly=[(z.id, z.polygon) for z in scn.no_fly],
+        constraints=scn.constraints,
+    )
+
+
+def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), constraints=None,
+                               prefix=lambda i: f"threats[{i}]", zone_prefix=lambda i: f"no_fly[{i}]"):
+    """Geometric checks on scenario parts; any part may be None (skipped).
+
+    Parameters
+    ----------
+    threats : list of (id, position, power, kind, keep_out) or None entries
+    start, goal : array_like (2,) or None
+    bounds : (xmin, ymin, xmax, ymax) or None
+    no_fly : list of (id, polygon) or None entries
+    constraints : Constraints or None
+
+    Returns
+    -------
+    list of (str, str)
+        ``(field_path, message)`` for every problem found.
+    """
+    issues = []
+    for name, p in (("start", start), ("goal", goal)):
+        if p is not None and _finite_point(p) is None:
+            issues.append((name, f"{name} must be [x, y] of finite numbers"))
+    start = None if start is None else _finite_point(start)
+    goal = None if goal is None else _finite_point(goal)
+    # ids
+    for kind_name, items, pre in (("threat", threats, prefix), ("no-fly zone", no_fly, zone_prefix)):
+        seen = {}
+        for i, item in enumerate(items):
+            if item is None:
+                continue
+            tid = item[0]
+            if tid in seen:
+                issues.append((f"{pre(i)}.id", f"duplicate {kind_name} id {tid!r} (also {pre(seen[tid])})"))
+            else:
+                seen[tid] = i
+    # start / goal
+    if start is not None and goal is not None and np.array_equal(start, goal):
+        issues.append(("goal", "goal is the same point as start"))
+    endpoints = [(name, p) for name, p in (("start", start), ("goal", goal)) if p is not None]
+    # threats
+    by_pos = {}
+    for i, item in enumerate(threats):
+        if item is None:
+            continue
+        tid, pos, power, kind, keep = item
+        if kind not in THREAT_KINDS:
+            issues.append((f"{prefix(i)}.kind", f"kind must be one of {THREAT_KINDS}, got {kind!r}"))
+        if not (isinstance(power, (int, float)) and math.isfinite(power) and power > 0):
+            issues.append((f"{prefix(i)}.power", f"power must be a finite number > 0, got {power!r}"))
+        if keep is not None and not (math.isfinite(keep) and keep > 0):
+            issues.append((f"{prefix(i)}.keep_out", f"keep_out must be a finite number > 0, got {keep!r}"))
+            keep = None
+        pos = _finite_point(pos)
+        if pos is None:
+            issues.append((f"{prefix(i)}.position", "position must be [x, y] of finite numbers"))
+            continue
+        key = (float(pos[0]), float(pos[1]))
+        if key in by_pos and by_pos[key][1] != kind:
+            j = by_pos[key][0]
+            issues.append((f"{prefix(i)}.position",
+                           f"{kind} {tid!r} is at the same position as {by_pos[key][1]} "
+                           f"{threats[j][0]!r} ({prefix(j)}); sites of different kinds cannot share a position"))
+        by_pos.setdefault(key, (i, kind))
+        for name, p in endpoints:
+            dist = float(np.hypot(*(p - pos)))
+            if dist == 0.0:
+                issues.append((name, f"{name} is on threat {tid!r} ({prefix(i)}): its exposure would be infinite"))
+            elif keep is not None and dist <= keep:
+                issues.append((name, f"{name} is inside the keep-out radius {keep:g} of threat {tid!r} "
+                                     f"({prefix(i)}, distance {dist:.6g})"))
+    # bounds
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=float)
+        if b.shape != (4,) or not np.all(np.isfinite(b)):
+            issues.append(("bounds", "bounds must be [xmin, ymin, xmax, ymax] of finite numbers"))
+        elif not (b[0] < b[2] and b[1] < b[3]):
+            issues.append(("bounds", f"bounds need xmin < xmax and ymin < ymax, got {list(map(float, b))}"))
+        else:
+            for name, p in endpoints:
+                if not (b[0] <= p[0] <= b[2] and b[1] <= p[1] <= b[3]):
+                    issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is outside bounds {list(map(float, b))}"))
+    # no-fly zones
+    from shapely.geometry import Point, Polygon
+
+    for i, item in enumerate(no_fly):
+        if item is None:
+            continue
+        zid, poly = item
+        problem = polygon_problem(poly)
+        if problem:
+            issues.append((f"{zone_prefix(i)}.polygon", f"no-fly zone {zid!r} {problem}"))
+            continue
+        shape = Polygon(np.asarray(poly, float))
+        for name, p in endpoints:
+            if shape.covers(Point(p)):
+                issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is inside no-fly zone {zid!r} ({zone_prefix(i)})"))
+    # constraints
+    if constraints is not None:
+        if constraints.max_length is not None and start is not None and goal is not None:
+            direct = float(np.hypot(*(goal - start)))
+            if constraints.max_length < direct:
+                issues.append(("constraints.max_length",
+                               f"max_length {constraints.max_length:g} is shorter than the straight line "
+                               f"from start to goal ({direct:.6g}): no route can meet it"))
+        if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
+            issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
+    return issues
