@@ -1,0 +1,48 @@
+"""routeplan: air-vehicle routes that minimise exact exposure to radars and passive sensors.
+
+Public API
+----------
+load_scenario, loads_scenario, scenario_from_dict
+    Read and validate scenarios (YAML schema version 1).
+Scenario, Threat, NoFlyZone, Constraints, Route
+    The immutable model.
+route_exposure, route_exposure_grad, segment_exposure
+    Exact closed-form exposure kernels (:mod:`routeplan.exposure`).
+analytic
+    The seed's closed-form solutions (:mod:`routeplan.analytic`).
+"""
+
+__version__ = "0.1.0"
+
+from . import analytic, exposure
+from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError, ScenarioIssue
+from .exposure import route_exposure, route_exposure_grad, route_length, segment_exposure
+from .model import Constraints, NoFlyZone, Route, RouteplanWarning, Scenario, Threat
+from .result import PlanResult, Status
+from .scenario_io import load_scenario, loads_scenario, scenario_from_dict
+
+__all__ = [
+    "__version__",
+    "analytic",
+    "exposure",
+    "load_scenario",
+    "loads_scenario",
+    "scenario_from_dict",
+    "Scenario",
+    "Threat",
+    "NoFlyZone",
+    "Constraints",
+    "Route",
+    "PlanResult",
+    "Status",
+    "route_exposure",
+    "route_exposure_grad",
+    "route_length",
+    "segment_exposure",
+    "RouteplanError",
+    "ScenarioError",
+    "ScenarioIssue",
+    "NoRouteError",
+    "NoOptimumError",
+    "RouteplanWarning",
+]

@@ -347,11 +347,26 @@ def geometry_issues(scn):
         bounds=scn.bounds,
         no_fly=[(z.id, z.polygon) for z in scn.no_fly],
         constraints=scn.constraints,
+        check_ids=True,
     )
 
 
+def duplicate_id_issues(ids, key):
+    """``(field_path, message)`` for every repeated id in ``ids`` (None entries skipped)."""
+    what = {"threats": "threat", "no_fly": "no-fly zone"}.get(key, key)
+    seen, out = {}, []
+    for i, ident in enumerate(ids):
+        if ident is None:
+            continue
+        if ident in seen:
+            out.append((f"{key}[{i}].id", f"duplicate {what} id {ident!r} (also {key}[{seen[ident]}])"))
+        else:
+            seen[ident] = i
+    return out
+
+
 def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), constraints=None,
-                               prefix=lambda i: f"threats[{i}]", zone_prefix=lambda i: f"no_fly[{i}]"):
+                               check_ids=False):
     """Geometric checks on scenario parts; any part may be None (skipped).
 
     Parameters
@@ -361,6 +376,8 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
     bounds : (xmin, ymin, xmax, ymax) or None
     no_fly : list of (id, polygon) or None entries
     constraints : Constraints or None
+    check_ids : bool
+        Also report duplicate ids (the YAML loader checks them on the raw document).
 
     Returns
     -------
@@ -373,17 +390,9 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
             issues.append((name, f"{name} must be [x, y] of finite numbers"))
     start = None if start is None else _finite_point(start)
     goal = None if goal is None else _finite_point(goal)
-    # ids
-    for kind_name, items, pre in (("threat", threats, prefix), ("no-fly zone", no_fly, zone_prefix)):
-        seen = {}
-        for i, item in enumerate(items):
-            if item is None:
-                continue
-            tid = item[0]
-            if tid in seen:
-                issues.append((f"{pre(i)}.id", f"duplicate {kind_name} id {tid!r} (also {pre(seen[tid])})"))
-            else:
-                seen[tid] = i
+    if check_ids:
+        issues += duplicate_id_issues([None if t is None else t[0] for t in threats], "threats")
+        issues += duplicate_id_issues([None if z is None else z[0] for z in no_fly], "no_fly")
     # start / goal
     if start is not None and goal is not None and np.array_equal(start, goal):
         issues.append(("goal", "goal is the same point as start"))
@@ -395,30 +404,30 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
             continue
         tid, pos, power, kind, keep = item
         if kind not in THREAT_KINDS:
-            issues.append((f"{prefix(i)}.kind", f"kind must be one of {THREAT_KINDS}, got {kind!r}"))
+            issues.append((f"threats[{i}].kind", f"kind must be one of {THREAT_KINDS}, got {kind!r}"))
         if not (isinstance(power, (int, float)) and math.isfinite(power) and power > 0):
-            issues.append((f"{prefix(i)}.power", f"power must be a finite number > 0, got {power!r}"))
+            issues.append((f"threats[{i}].power", f"power must be a finite number > 0, got {power!r}"))
         if keep is not None and not (math.isfinite(keep) and keep > 0):
-            issues.append((f"{prefix(i)}.keep_out", f"keep_out must be a finite number > 0, got {keep!r}"))
+            issues.append((f"threats[{i}].keep_out", f"keep_out must be a finite number > 0, got {keep!r}"))
             keep = None
         pos = _finite_point(pos)
         if pos is None:
-            issues.append((f"{prefix(i)}.position", "position must be [x, y] of finite numbers"))
+            issues.append((f"threats[{i}].position", "position must be [x, y] of finite numbers"))
             continue
         key = (float(pos[0]), float(pos[1]))
         if key in by_pos and by_pos[key][1] != kind:
             j = by_pos[key][0]
-            issues.append((f"{prefix(i)}.position",
+            issues.append((f"threats[{i}].position",
                            f"{kind} {tid!r} is at the same position as {by_pos[key][1]} "
-                           f"{threats[j][0]!r} ({prefix(j)}); sites of different kinds cannot share a position"))
+                           f"{threats[j][0]!r} (threats[{j}]); sites of different kinds cannot share a position"))
         by_pos.setdefault(key, (i, kind))
         for name, p in endpoints:
             dist = float(np.hypot(*(p - pos)))
             if dist == 0.0:
-                issues.append((name, f"{name} is on threat {tid!r} ({prefix(i)}): its exposure would be infinite"))
+                issues.append((name, f"{name} is on threat {tid!r} (threats[{i}]): its exposure would be infinite"))
             elif keep is not None and dist <= keep:
                 issues.append((name, f"{name} is inside the keep-out radius {keep:g} of threat {tid!r} "
-                                     f"({prefix(i)}, distance {dist:.6g})"))
+                                     f"(threats[{i}], distance {dist:.6g})"))
     # bounds
     if bounds is not None:
         b = np.asarray(bounds, dtype=float)
@@ -439,12 +448,12 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
         zid, poly = item
         problem = polygon_problem(poly)
         if problem:
-            issues.append((f"{zone_prefix(i)}.polygon", f"no-fly zone {zid!r} {problem}"))
+            issues.append((f"no_fly[{i}].polygon", f"no-fly zone {zid!r} {problem}"))
             continue
         shape = Polygon(np.asarray(poly, float))
         for name, p in endpoints:
             if shape.covers(Point(p)):
-                issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is inside no-fly zone {zid!r} ({zone_prefix(i)})"))
+                issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is inside no-fly zone {zid!r} (no_fly[{i}])"))
     # constraints
     if constraints is not None:
         if constraints.max_length is not None and start is not None and goal is not None:

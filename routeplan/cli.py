@@ -1,0 +1,167 @@
+"""The ``routeplan`` command line: a thin layer over the public API.
+
+Exit codes: 0 ok, 1 internal error, 2 invalid input (file, schema, geometry),
+3 no feasible route / no optimum. Results go to stdout, diagnostics to stderr.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from . import __version__
+from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+
+__all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INVALID, EXIT_NO_ROUTE = 0, 1, 2, 3
+
+app = typer.Typer(
+    help="Plan air-vehicle routes that minimise exposure to radars and passive sensors.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+analytic_app = typer.Typer(help="Closed-form solutions of the seed (Hebert 2001).", no_args_is_help=True)
+app.add_typer(analytic_app, name="analytic")
+
+
+def _err(msg):
+    typer.echo(msg, err=True)
+
+
+def _guard(func):
+    """Map errors to exit codes: never a traceback for bad input."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except ScenarioError as exc:
+            for issue in exc.issues:
+                _err(f"error: {issue}" if not issue.file else str(issue))
+            raise typer.Exit(EXIT_INVALID) from None
+        except (NoRouteError, NoOptimumError) as exc:
+            _err(f"no route: {exc}")
+            raise typer.Exit(EXIT_NO_ROUTE) from None
+        except (RouteplanError, ValueError) as exc:
+            _err(f"error: {exc}")
+            raise typer.Exit(EXIT_INVALID) from None
+        except Exception as exc:  # pragma: no cover - exercised through a test hook
+            _err(f"internal error: {type(exc).__name__}: {exc}")
+            if os.environ.get("ROUTEPLAN_DEBUG"):
+                traceback.print_exc()
+            else:
+                _err("(set ROUTEPLAN_DEBUG=1 for the traceback; please report it)")
+            raise typer.Exit(EXIT_INTERNAL) from None
+
+    return wrapper
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"routeplan {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")] = False,
+):
+    """routeplan command line."""
+
+
+@app.command()
+@_guard
+def validate(
+    files: Annotated[list[Path], typer.Argument(help="Scenario YAML files.", show_default=False)],
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print errors only.")] = False,
+):
+    """Check scenario files; print every error as FILE:LINE:COL: field: message (exit 2)."""
+    from .scenario_io import capture_warnings, load_scenario
+
+    failed = False
+    for path in files:
+        try:
+            scn, notes = capture_warnings(load_scenario, path)
+        except ScenarioError as exc:
+            failed = True
+            for issue in exc.issues:
+                _err(str(issue))
+            continue
+        for note in notes:
+            _err(f"{path}: warning: {note}")
+        if not quiet:
+            kinds = [t.kind for t in scn.threats]
+            typer.echo(
+                f"{path}: ok — {scn.name!r}: {kinds.count('radar')} radar(s), {kinds.count('passive')} "
+                f"passive sensor(s), {len(scn.no_fly)} no-fly zone(s), bounds {list(scn.bounds)}"
+            )
+    if failed:
+        raise typer.Exit(EXIT_INVALID)
+
+
+def _solution_dict(sol, fields):
+    out = {}
+    for f in fields:
+        v = getattr(sol, f)
+        out[f] = v.tolist() if hasattr(v, "tolist") else v
+    return out
+
+
+@analytic_app.command("single-radar")
+@_guard
+def analytic_single_radar(
+    r0: Annotated[float, typer.Option(help="Start range from the radar.")],
+    rf: Annotated[float, typer.Option(help="Goal range from the radar.")],
+    theta_f: Annotated[float, typer.Option(help="Angle between start and goal radials, degrees.")],
+    points: Annotated[int, typer.Option(help="Also print this many path points (x, y).")] = 0,
+):
+    """Theorem 3.3.1: optimal cost, length, φ, maximum range (JSON on stdout)."""
+    from .analytic import single_radar
+
+    sol = single_radar(r0, rf, math.radians(theta_f))
+    out = _solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max", "go_around_cost",
+                               "arrival_angle"])
+    if points:
+        out["points"] = sol.points(points).tolist()
+    typer.echo(json.dumps(out, indent=2))
+
+
+@analytic_app.command("passive")
+@_guard
+def analytic_passive(
+    r0: Annotated[float, typer.Option(help="Start range from the sensor.")],
+    rf: Annotated[float, typer.Option(help="Goal range from the sensor.")],
+    theta_f: Annotated[float, typer.Option(help="Angle between start and goal radials, degrees.")],
+):
+    """Theorem 4.2.1: the optimal circular arc past a passive sensor (JSON on stdout)."""
+    from .analytic import passive_sensor
+
+    sol = passive_sensor(r0, rf, math.radians(theta_f))
+    typer.echo(json.dumps(_solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max",
+                                               "center", "circle_radius", "go_around_cost"]), indent=2))
+
+
+def main(argv=None):
+    """Console-script entry point; returns the exit code."""
+    try:
+        app(args=argv, prog_name="routeplan", standalone_mode=True)
+    except SystemExit as exc:
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
