@@ -189,16 +189,17 @@ class _Pairs:
         # non-negative terms on either side (rho1 rho2 + dot cancels as theta -> pi).
         D = np.abs(dot, out=buf("D"))
         D += r12
-        np.divide(np.multiply(hl, hl, out=w2y), D, out=D)
+        with np.errstate(invalid="ignore", divide="ignore"):  # 0/0 only at a hit, fixed below
+            np.divide(np.multiply(hl, hl, out=w2y), D, out=D)
         np.maximum(dot, 0.0, out=dot)
         dot *= 2.0
         D += dot
         hit = None
         if not np.greater(D, 0.0, out=buf("mask", bool)).all():
             # D == 0 (or 0/0 with an endpoint on the site): the segment touches the site.
+            # (A zero-length segment is flagged only when it sits on the site.)
             hit = ~work.buf("mask", bool)
-            hit[zero, :] = False
-            D[~(D > 0.0)] = 1.0
+            D[hit] = 1.0
             if hit.any():
                 r12[hit] = 1.0
             else:
@@ -454,7 +455,8 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
             else:
                 vals = pairs.integral(PASSIVE)
             if per_site or pairs.hit is not None:
-                vals = vals * pw
+                with np.errstate(invalid="ignore"):  # 0 * inf at a hit zero-power site
+                    vals = vals * pw
                 # 0 * inf would be NaN for a zero-power site: such a site contributes 0.
                 vals[:, zero_power] = 0.0
                 if per_site:
@@ -510,7 +512,8 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
                 continue
             pw = powers[idx]
             pr = _Pairs(a[sl], b[sl], sites[idx], keep=True)
-            val = pr.integral(k) * pw
+            with np.errstate(invalid="ignore"):  # 0 * inf at a hit zero-power site
+                val = pr.integral(k) * pw
             val[:, pw == 0.0] = 0.0
             value[sl] += val.sum(axis=1)
             bad = np.broadcast_to(pr.zero[:, None], pr.ld.shape)

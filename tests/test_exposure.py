@@ -1,0 +1,185 @@
+"""Exact segment exposure: accuracy against 40-digit quadrature, edge cases, gradients."""
+
+import math
+
+import numpy as np
+import pytest
+
+from routeplan import exposure as ex
+from routeplan.exposure import (
+    route_exposure,
+    route_exposure_and_grad,
+    route_exposure_grad,
+    segment_exposure,
+)
+
+from .conftest import reference_segment_exposure, rng_for
+
+
+def _frame(rng):
+    ang = rng.uniform(0, 2 * np.pi)
+    u = np.array([np.cos(ang), np.sin(ang)])
+    return u, np.array([-u[1], u[0]]), rng.uniform(-1, 1, 2)
+
+
+def _cases(kind, rng, n):
+    """Segments (a, b) and sites p of one accuracy class (see segment_exposure Notes)."""
+    for _ in range(n):
+        u, nrm, p = _frame(rng)
+        if kind == "generic":
+            a, b, p = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+            yield a, b, p
+            continue
+        if kind == "collinear":  # foot of the perpendicular outside, d down to 1e-12 L
+            L = rng.uniform(0.1, 2)
+            d = 10 ** rng.uniform(-12, -1) * L
+            t1 = rng.uniform(0.01, 2) * L
+            t1 = t1 if rng.random() < 0.5 else -t1 - L
+        elif kind == "near_hit":  # foot inside, d >= 1e-6 L
+            L = rng.uniform(0.1, 2)
+            d = 10 ** rng.uniform(-6, -1) * L
+            t1 = -rng.uniform(0.02, 0.98) * L
+        elif kind == "long":  # L/d up to 1e6
+            d = rng.uniform(0.1, 1)
+            L = d * 10 ** rng.uniform(0, 6)
+            t1 = -rng.uniform(0, 1) * L if rng.random() < 0.5 else rng.uniform(0, 3) * d
+        else:  # short: L/d down to 1e-6
+            d = rng.uniform(0.1, 1)
+            L = d * 10 ** rng.uniform(-6, 0)
+            t1 = rng.uniform(-3, 3) * d
+        a = p + t1 * u + d * nrm
+        yield a, a + L * u, p
+
+
+TOLERANCE = {"generic": 1e-12, "collinear": 1e-12, "near_hit": 1e-9, "long": 1e-9, "short": 1e-9}
+
+
+@pytest.mark.parametrize("law", [4, 2])
+@pytest.mark.parametrize("kind", list(TOLERANCE))
+def test_accuracy_against_quadrature(kind, law):
+    rng = rng_for(f"{kind}-{law}")
+    cases = list(_cases(kind, rng, 40))
+    a = np.array([c[0] for c in cases])
+    b = np.array([c[1] for c in cases])
+    worst = 0.0
+    for i, (_, _, p) in enumerate(cases):
+        got = segment_exposure(a[i : i + 1], b[i : i + 1], p[None, :], 1.0, law)[0]
+        ref = float(reference_segment_exposure(a[i], b[i], p, law))
+        worst = max(worst, abs(got - ref) / ref)
+    assert worst <= TOLERANCE[kind], f"{kind}, law {law}: worst relative error {worst:.3g}"
+
+
+def test_closed_form_examples():
+    # radial segment from r=1 to r=2: (1/3)(1 - 1/8); passive: 1 - 1/2
+    assert segment_exposure([[1, 0]], [[2, 0]], [[0, 0]], 1.0, 4)[0] == pytest.approx(7 / 24, rel=1e-15)
+    assert segment_exposure([[1, 0]], [[2, 0]], [[0, 0]], 1.0, 2)[0] == pytest.approx(0.5, rel=1e-15)
+    # infinite line at distance d: pi / (2 d^3) (radar), pi / d (passive)
+    big = 1e9
+    assert segment_exposure([[-big, 2]], [[big, 2]], [[0, 0]], 1.0, 4)[0] == pytest.approx(np.pi / 16, rel=1e-12)
+    assert segment_exposure([[-big, 2]], [[big, 2]], [[0, 0]], 1.0, 2)[0] == pytest.approx(np.pi / 2, rel=1e-8)
+
+
+def test_hits_are_inf_never_nan():
+    sites = np.array([[0.0, 0.0], [5.0, 5.0]])
+    a = np.array([[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0], [3.0, 0.0]])
+    b = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0], [3.0, 0.0]])  # through, from, to, zero-length
+    for law in (4, 2):
+        mat = segment_exposure(a, b, sites, [1.0, 1.0], law, per_site=True)
+        assert not np.isnan(mat).any()
+        assert np.isinf(mat[:3, 0]).all() and np.isfinite(mat[:3, 1]).all()
+        assert mat[3, 0] == 0.0 and mat[3, 1] == 0.0
+        tot = segment_exposure(a, b, sites, [1.0, 1.0], law)
+        assert np.isinf(tot[:3]).all() and tot[3] == 0.0
+    # a zero-power site that is hit contributes nothing (not 0 * inf = NaN)
+    assert segment_exposure([[-1, 0]], [[1, 0]], [[0, 0]], [0.0], 4)[0] == 0.0
+    # zero-length segment sitting on a site touches it
+    assert np.isinf(segment_exposure([[0, 0]], [[0, 0]], [[0, 0]], 1.0, 4)[0])
+
+
+def test_per_site_mixed_laws_and_powers():
+    rng = rng_for("mixed")
+    sites = rng.uniform(-5, 5, (7, 2))
+    powers = rng.uniform(0.1, 3, 7)
+    laws = np.array([4, 2, 4, 4, 2, 2, 4])
+    a, b = rng.uniform(-6, 6, (11, 2)), rng.uniform(-6, 6, (11, 2))
+    mat = segment_exposure(a, b, sites, powers, laws, per_site=True)
+    for j in range(7):
+        one = segment_exposure(a, b, sites[j : j + 1], 1.0, laws[j])
+        np.testing.assert_allclose(mat[:, j], powers[j] * one, rtol=1e-14)
+    np.testing.assert_allclose(segment_exposure(a, b, sites, powers, laws), mat.sum(axis=1), rtol=1e-13)
+
+
+def test_blocking_and_threads_do_not_change_results(monkeypatch):
+    rng = rng_for("blocks")
+    sites = rng.uniform(0, 10, (301, 2))
+    a = rng.uniform(0, 10, (257, 2))
+    b = a + rng.normal(0, 0.5, (257, 2))
+    laws = rng.choice([2, 4], 301)
+    ref = segment_exposure(a, b, sites, 1.0, laws, per_site=True)
+    monkeypatch.setattr(ex, "_BLOCK_PAIRS", 997)
+    for threads in (1, 2):
+        ex.set_num_threads(threads)
+        try:
+            np.testing.assert_array_equal(segment_exposure(a, b, sites, 1.0, laws, per_site=True), ref)
+            np.testing.assert_allclose(segment_exposure(a, b, sites, 1.0, laws), ref.sum(1), rtol=1e-13)
+        finally:
+            ex.set_num_threads(None)
+
+
+def test_num_threads_validation():
+    with pytest.raises(ValueError):
+        ex.set_num_threads(0)
+    ex.set_num_threads(3)
+    assert ex.get_num_threads() == 3
+    ex.set_num_threads(None)
+    assert ex.get_num_threads() >= 1
+
+
+@pytest.mark.parametrize("law", [4, 2])
+def test_gradient_matches_finite_differences(law):
+    rng = rng_for(f"grad{law}")
+    for _ in range(20):
+        sites = rng.uniform(-2, 2, (4, 2))
+        threats = (sites, rng.uniform(0.5, 2, 4), np.full(4, law))
+        w = rng.uniform(-3, 3, (6, 2))
+        value, grad = route_exposure_and_grad(w, threats)
+        assert value == pytest.approx(route_exposure(w, threats), rel=1e-14)
+        fd = np.zeros_like(w)
+        for i in range(w.shape[0]):
+            for j in range(2):
+                step = 1e-6 * max(1.0, abs(w[i, j]))
+                wp, wm = w.copy(), w.copy()
+                wp[i, j] += step
+                wm[i, j] -= step
+                fd[i, j] = (route_exposure(wp, threats) - route_exposure(wm, threats)) / (2 * step)
+        np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+        np.testing.assert_array_equal(route_exposure_grad(w, threats), grad)
+
+
+def test_gradient_collinear_and_zero_length_are_finite():
+    threats = ([[0.0, 0.0]], [1.0], [4])
+    w = np.array([[1.0, 0.0], [2.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    value, grad = route_exposure_and_grad(w, threats)
+    assert np.isfinite(grad).all()
+    assert value == pytest.approx((1 - 1 / 27) / 3, rel=1e-14)
+    # d/dx of (1/3)(1/x0^3 - 1/x1^3) at the ends
+    assert grad[0, 0] == pytest.approx(-1.0, rel=1e-12)
+    assert grad[-1, 0] == pytest.approx(1 / 81, rel=1e-12)
+
+
+def test_input_validation():
+    with pytest.raises(ValueError, match="shape"):
+        segment_exposure([[0, 0, 0]], [[1, 1, 1]], [[0, 0]])
+    with pytest.raises(ValueError, match="finite"):
+        segment_exposure([[np.nan, 0]], [[1, 1]], [[0, 0]])
+    with pytest.raises(ValueError, match="law"):
+        segment_exposure([[0, 1]], [[1, 1]], [[0, 0]], 1.0, 3)
+    with pytest.raises(ValueError, match="at least 2"):
+        route_exposure([[0, 0]], ([[1, 1]], [1.0], [4]))
+
+
+def test_exposure_density():
+    g = ex.exposure_density([[2.0, 0.0], [0.0, 1.0]], ([[0, 0], [0, 0.5]], [1.0, 2.0], [4, 2]))
+    assert g[0] == pytest.approx(1 / 16 + 2 / 4.25)
+    assert g[1] == pytest.approx(1 + 2 / 0.25)
+    assert math.isinf(ex.exposure_density([0.0, 0.0], ([[0, 0]], [1.0], [4])))
