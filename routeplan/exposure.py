@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -91,14 +92,16 @@ PASSIVE = 2
 # Number of segment-site pairs evaluated at once: keeps temporaries in cache-sized
 # blocks and bounds memory for any E x N.
 _BLOCK_PAIRS = 1 << 15
+# Below this many sites a block is laid out (sites, segments) instead of (segments, sites).
+_TRANSPOSE_BELOW = 512
 
 # Taylor coefficients (in theta**2) of c3 = (θ - sin θ)/θ³ and
 # c5 = (3θ/8 - sin θ/2 + sin 2θ/16)/θ⁵, used below _SERIES_THETA.
-_SERIES_THETA = 0.25
+_SERIES_THETA = 0.6
 _C3 = tuple((-1) ** n / math.factorial(2 * n + 3) for n in range(9))
 # 8 c3(theta) as a series in atan(z)**2 = (theta/2)**2, for the radar kernel:
 # g**3 c3 = 8 (ld atanz / z)**3 c3 with g = 2 ld atanz / z.
-_C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:5]))
+_C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:7]))
 _C5 = tuple((-1) ** n * (2.0 ** (2 * n - 3) - 0.5) / math.factorial(2 * n + 1) for n in range(2, 14))
 
 
@@ -113,18 +116,29 @@ def _horner(coeffs, x, out=None):
 
 
 class _Workspace:
-    """Reusable (e, n) scratch arrays for the block kernels (avoids re-allocating,
-    and re-faulting, large temporaries for every block)."""
+    """Scratch arrays of one block shape for the block kernels.
+
+    The memory is kept per thread and reused by every later block and call (fresh
+    pages would cost more than the arithmetic for small problems), so at most one
+    workspace per thread may be in use at a time.
+    """
+
+    _local = threading.local()
 
     def __init__(self, shape):
-        self.shape = shape
-        self._arrays = {}
+        self.shape = tuple(shape)
+        self._size = int(np.prod(self.shape))
+        pool = getattr(self._local, "pool", None)
+        if pool is None:
+            pool = self._local.pool = {}
+        self._pool = pool
 
     def buf(self, name, dtype=float):
-        arr = self._arrays.get(name)
-        if arr is None:
-            arr = self._arrays[name] = np.empty(self.shape, dtype=dtype)
-        return arr
+        key = (name, np.dtype(dtype).char)
+        flat = self._pool.get(key)
+        if flat is None or flat.size < self._size:
+            flat = self._pool[key] = np.empty(max(self._size, _BLOCK_PAIRS), dtype=dtype)
+        return flat[: self._size].reshape(self.shape)
 
 
 def _c5(theta):
@@ -150,18 +164,22 @@ class _Pairs:
     ``z`` = tan(theta/2), ``atanz`` = theta/2, ``ld`` = L / D.
     """
 
-    def __init__(self, a, b, sites, work=None, keep=False):
+    def __init__(self, a, b, sites, work=None, keep=False, transposed=False):
+        # Layout: (segments, sites), or (sites, segments) when there are few sites, so
+        # the inner (contiguous) dimension is long and the ufunc loops stay efficient.
         e, n = a.shape[0], sites.shape[0]
-        work = _Workspace((e, n)) if work is None or work.shape != (e, n) else work
+        shape = (n, e) if transposed else (e, n)
+        work = _Workspace(shape) if work is None or work.shape != shape else work
         buf = work.buf
-        ax, ay = a[:, 0:1], a[:, 1:2]
-        bx, by = b[:, 0:1], b[:, 1:2]
+        seg = (lambda col: col[None, :]) if transposed else (lambda col: col[:, None])
+        site = (lambda col: col[:, None]) if transposed else (lambda col: col[None, :])
+        ax, ay, bx, by = seg(a[:, 0]), seg(a[:, 1]), seg(b[:, 0]), seg(b[:, 1])
         vx, vy = bx - ax, by - ay
         seg_len = np.sqrt(vx * vx + vy * vy)
-        zero = seg_len[:, 0] == 0.0
+        zero = seg_len.ravel() == 0.0
         safe_len = np.where(seg_len == 0.0, 1.0, seg_len)
         ux, uy = vx / safe_len, vy / safe_len
-        px, py = sites[None, :, 0], sites[None, :, 1]
+        px, py = site(sites[:, 0]), site(sites[:, 1])
         w1x = np.subtract(ax, px, out=buf("w1x"))
         w1y = np.subtract(ay, py, out=buf("w1y"))
         w2x = np.subtract(bx, px, out=buf("w2x"))
@@ -213,6 +231,8 @@ class _Pairs:
         atanz = np.arctan(z, out=rho2)
         ld = np.divide(seg_len, D, out=D)  # L / D
         self.work = work
+        self.transposed = transposed
+        self.site_axis = 0 if transposed else 1
         self.seg_len, self.zero, self.hit = seg_len, zero, hit
         self.ux, self.uy = ux, uy
         self.hl = hl
@@ -229,7 +249,10 @@ class _Pairs:
 
     def _finish(self, out):
         if self.zero.any():
-            out[self.zero, :] = 0.0
+            if self.transposed:
+                out[:, self.zero] = 0.0
+            else:
+                out[self.zero, :] = 0.0
         if self.hit is not None:
             out[self.hit] = np.inf
         return out
@@ -253,14 +276,13 @@ class _Pairs:
         atanz, z, ld = self.atanz, self.z, self.ld
         far = np.flatnonzero(np.greater_equal(atanz, 0.5 * _SERIES_THETA, out=buf("mask", bool)))
         if far.size:
-            th = 2.0 * atanz.flat[far]
-            zf = z.flat[far]
-            ldf = ld.flat[far]
-            inv_d = ldf / zf  # 1 / d
-            # (theta - sin theta) / d^3 with sin(theta) = 2 z / (1 + z^2)
-            term1 = (th - 2.0 * zf / (1.0 + zf * zf)) * inv_d**3
-            term2 = ldf * (self.rsum.flat[far] / self.r12.flat[far]) ** 2
-            far_vals = term1 + term2
+            # Direct form where theta >= _SERIES_THETA (the series below needs small theta):
+            # (theta - sin theta) / d^3 with sin(theta) = 2 z / (1 + z^2), 1/d = ld / z.
+            zf = np.take(z, far)
+            th = 2.0 * np.take(atanz, far)
+            inv_d = np.take(ld, far) / zf
+            far_vals = (th - 2.0 * zf / (1.0 + zf * zf)) * inv_d**3
+            far_vals += np.take(out, far)
         # g^3 c3 = 8 (ld atanz / z)^3 c3(2 atanz), series in atanz**2 below the cut.
         ul = np.divide(atanz, z, out=z if consume else None)
         ul *= ld
@@ -270,7 +292,7 @@ class _Pairs:
         cube *= _horner(_C3_TERM, x, out=ul)
         out += cube
         if far.size:
-            out.flat[far] = far_vals
+            np.put(out, far, far_vals)
         return out
 
     def radar(self, out=None, consume=False):
@@ -313,7 +335,7 @@ def _as_site_params(sites, powers, law):
     n = sites.shape[0]
     powers = np.broadcast_to(np.asarray(powers, dtype=float), (n,))
     laws = np.broadcast_to(np.asarray(law), (n,))
-    if not np.all(np.isin(laws, (RADAR, PASSIVE))):
+    if not ((laws == RADAR) | (laws == PASSIVE)).all():
         raise ValueError("law must be 4 (radar) or 2 (passive) for every site")
     if not np.all(np.isfinite(powers)) or np.any(powers < 0):
         raise ValueError("powers must be finite and non-negative")
@@ -444,16 +466,21 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
         sub, pw = sites[idx], powers[idx]
         zero_power = pw == 0.0
 
-        def task(sl, holder, k=k, idx=idx, sub=sub, pw=pw, zero_power=zero_power):
-            pairs = _Pairs(a[sl], b[sl], sub, holder[0])
+        transposed = idx.size < _TRANSPOSE_BELOW
+
+        def task(sl, holder, k=k, idx=idx, sub=sub, pw=pw, zero_power=zero_power, transposed=transposed):
+            pairs = _Pairs(a[sl], b[sl], sub, holder[0], transposed=transposed)
             holder[0] = work = pairs.work
             if k == RADAR and not per_site and pairs.hit is None and not pairs.zero.any():
-                out[sl] += pairs.radar2(out=work.buf("out"), consume=True) @ (0.5 * pw)
+                vals = pairs.radar2(out=work.buf("out"), consume=True)
+                out[sl] += (0.5 * pw) @ vals if transposed else vals @ (0.5 * pw)
                 return
             if k == RADAR:
                 vals = pairs.radar(out=work.buf("out"), consume=True)
             else:
                 vals = pairs.integral(PASSIVE)
+            if transposed:
+                vals = vals.T
             if per_site or pairs.hit is not None:
                 with np.errstate(invalid="ignore"):  # 0 * inf at a hit zero-power site
                     vals = vals * pw
@@ -516,7 +543,7 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
                 val = pr.integral(k) * pw
             val[:, pw == 0.0] = 0.0
             value[sl] += val.sum(axis=1)
-            bad = np.broadcast_to(pr.zero[:, None], pr.ld.shape)
+            bad = np.broadcast_to(pr.zero[:, None], pr.ld.shape)  # (segments, sites) layout
             if pr.hit is not None:
                 bad = bad | pr.hit
             rho1 = np.where(bad, 1.0, pr.rho1)

@@ -1,0 +1,42 @@
+"""Regenerate the figures under docs/ (run from the repository root)."""
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from routeplan import Scenario, Threat  # noqa: E402
+from routeplan.analytic import single_radar  # noqa: E402
+from routeplan.exposure import route_exposure  # noqa: E402
+from routeplan.plotting import plot_exposure, plot_route, plot_threats  # noqa: E402
+
+
+def single_radar_family(path="docs/single_radar_family.png"):
+    """Theorem 3.3.1's optimal paths, R_o = R_f = 1, theta_f = 10..55 deg, on the exposure field."""
+    fig, ax = plt.subplots(figsize=(7, 6))
+    radar = [Threat("R", (0.0, 0.0))]
+    bounds = (-0.6, -0.4, 2.2, 2.2)
+    img = plot_exposure(radar, bounds, ax=ax)
+    plot_threats(radar, ax=ax)
+    cmap = plt.get_cmap("viridis")
+    for i, deg in enumerate(range(10, 60, 5)):
+        sol = single_radar(1.0, 1.0, math.radians(deg))
+        pts = sol.points(400)
+        check = route_exposure(pts, Scenario(radar, pts[0], pts[-1]))
+        plot_route(pts, ax=ax, color=cmap(i / 9), lw=1.8,
+                   label=f"θf = {deg}°: J* = {sol.cost:.4f}, l* = {sol.length:.3f}" if deg % 15 == 10 or deg == 55 else None)
+        assert abs(check - sol.cost) < 1e-5 * sol.cost
+    ax.set_xlim(bounds[0], bounds[2])
+    ax.set_ylim(bounds[1], bounds[3])
+    ax.set_title("Minimum-exposure paths past one radar (Theorem 3.3.1)\nR_o = R_f = 1, θf = 10° … 55°")
+    fig.colorbar(img, ax=ax, label="log10 exposure rate  Σ α / r⁴")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    single_radar_family()

@@ -1,0 +1,114 @@
+"""Matplotlib figures. Algorithms never plot; every function takes ``ax=None`` and
+returns the artists it drew. matplotlib is imported inside the functions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exposure import exposure_density, threat_arrays
+
+__all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario"]
+
+
+def _axes(ax):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(7, 6))
+    return ax
+
+
+def plot_exposure(threats, bounds, ax=None, resolution=300, cmap="magma_r", floor_decades=6):
+    """Log-scaled exposure-rate heatmap :math:`\\log_{10} G(x)` over ``bounds``.
+
+    Parameters
+    ----------
+    threats : Scenario, sequence of Threat or (sites, powers, laws)
+    bounds : (xmin, ymin, xmax, ymax)
+    ax : matplotlib Axes, optional
+    resolution : int
+        Pixels along the longer side.
+    floor_decades : float
+        Dynamic range shown below the maximum.
+
+    Returns
+    -------
+    matplotlib.image.AxesImage
+    """
+    ax = _axes(ax)
+    xmin, ymin, xmax, ymax = bounds
+    aspect = (ymax - ymin) / (xmax - xmin)
+    nx = resolution if aspect <= 1 else max(2, int(resolution / aspect))
+    ny = max(2, int(nx * aspect))
+    xs, ys = np.linspace(xmin, xmax, nx), np.linspace(ymin, ymax, ny)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
+    with np.errstate(divide="ignore"):
+        logg = np.log10(exposure_density(grid, threats))
+    finite = logg[np.isfinite(logg)]
+    top = np.percentile(finite, 99.5) if finite.size else 0.0
+    img = ax.imshow(np.clip(logg, top - floor_decades, top), origin="lower", extent=(xmin, xmax, ymin, ymax),
+                    cmap=cmap, aspect="equal", interpolation="bilinear")
+    return img
+
+
+def plot_threats(threats, ax=None, ids=None):
+    """Radars as red triangles and passive sensors as blue circles, sized by power.
+
+    Returns
+    -------
+    list of matplotlib artists
+    """
+    ax = _axes(ax)
+    sites, powers, laws = threat_arrays(threats)
+    size = 40 + 60 * np.sqrt(powers / max(powers.max(), 1e-300)) if len(powers) else powers
+    artists = []
+    for law, marker, color, label in ((4, "^", "#d62728", "radar"), (2, "o", "#1f77b4", "passive sensor")):
+        m = laws == law
+        if m.any():
+            artists.append(ax.scatter(sites[m, 0], sites[m, 1], s=size[m], marker=marker, c=color,
+                                      edgecolors="white", linewidths=0.8, zorder=5, label=label))
+    if ids is not None:
+        for (x, y), name in zip(sites, ids):
+            artists.append(ax.annotate(name, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7))
+    return artists
+
+
+def plot_route(waypoints, ax=None, label=None, **style):
+    """A route as a polyline; ``style`` goes to ``ax.plot``.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+    """
+    ax = _axes(ax)
+    wp = np.asarray(waypoints, float)
+    kw = {"color": "#00c0ff", "lw": 2.2, "zorder": 6}
+    kw.update(style)
+    return ax.plot(wp[:, 0], wp[:, 1], label=label, **kw)
+
+
+def plot_scenario(scenario, ax=None, heatmap=True):
+    """Heatmap, threats, no-fly zones, bounds, start and goal of a scenario.
+
+    Returns
+    -------
+    list of matplotlib artists
+    """
+    ax = _axes(ax)
+    artists = []
+    if heatmap and scenario.threats:
+        artists.append(plot_exposure(scenario, scenario.bounds, ax=ax))
+    for zone in scenario.no_fly:
+        poly = np.vstack([zone.polygon, zone.polygon[:1]])
+        artists += ax.fill(poly[:, 0], poly[:, 1], facecolor="#7f7f7f", alpha=0.6, edgecolor="black",
+                           hatch="//", label="no-fly zone" if zone is scenario.no_fly[0] else None, zorder=4)
+    artists += plot_threats(scenario, ax=ax)
+    artists.append(ax.scatter(*scenario.start, marker="o", s=70, c="#2ca02c", edgecolors="black", zorder=7,
+                              label="start"))
+    artists.append(ax.scatter(*scenario.goal, marker="*", s=140, c="#ffd700", edgecolors="black", zorder=7,
+                              label="goal"))
+    xmin, ymin, xmax, ymax = scenario.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    return artists
