@@ -55,6 +55,11 @@ def _bisector_primitive(theta):
     return theta + 0.5 * np.sin(2.0 * theta)
 
 
+def _scalar(x):
+    x = np.asarray(x, dtype=float)
+    return float(x) if x.ndim == 0 else x
+
+
 def bisector_cost(theta_o, theta_f, a=0.5):
     r"""Exposure of the bisector segment between two unit radars at (0, ±a) (Eq. 6.27).
 
@@ -75,11 +80,12 @@ def bisector_cost(theta_o, theta_f, a=0.5):
     --------
     >>> from routeplan.analytic.two_radar import bisector_cost
     >>> import math
-    >>> round(bisector_cost(math.pi / 2, math.pi / 2, 0.5), 12) == round(math.pi / 0.125, 12)
-    True
+    >>> round(bisector_cost(math.pi / 2, math.pi / 2, 0.5), 9)  # the whole line: pi / a^3
+    25.132741229
     """
     a = check_positive(a, "a")
-    return (_bisector_primitive(np.asarray(theta_o, float)) + _bisector_primitive(np.asarray(theta_f, float))) / a**3
+    return _scalar((_bisector_primitive(np.asarray(theta_o, float))
+                    + _bisector_primitive(np.asarray(theta_f, float))) / a**3)
 
 
 def around_cost(theta_o, theta_f, a=0.5):
@@ -94,7 +100,7 @@ def decision_ratio(theta_o, theta_f):
     (Theorem 6.3.1).
     """
     between = _bisector_primitive(np.asarray(theta_o, float)) + _bisector_primitive(np.asarray(theta_f, float))
-    return between / (math.pi - between)
+    return _scalar(between / (math.pi - between))
 
 
 def critical_separation():
