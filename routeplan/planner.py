@@ -1,0 +1,173 @@
+"""``plan(scenario, method=...)``: the pipeline of DESIGN.md behind one dispatcher.
+
+``roadmap``: Voronoi roadmap (exact edge costs) → A* → the least-weight roadmap route.
+``refined`` (default): roadmap → k best distinct topologies → go-around / go-between
+pruning (Sec. 6.3) → each kept candidate refined by the direct method (Sec. 5.2) at a
+coarse resolution → the best continued to full resolution.
+
+Every result's exposure is recomputed exactly from its waypoints.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .errors import NoRouteError
+from .exposure import route_exposure
+from .refine import polyline_length, refine_route, route_is_clear
+from .result import PlanResult, Status
+from .roadmap import build_roadmap, obstacles
+from .search import distinct_routes, shortest_route
+from .topology import evaluate_passages, passages, topology_signature
+
+__all__ = ["plan", "METHODS", "result_from_waypoints"]
+
+
+def result_from_waypoints(scenario, method, waypoints, status, message, topology=None, timings=None,
+                          nit=0, nfev=0):
+    """A :class:`PlanResult` whose numbers are recomputed exactly from ``waypoints``."""
+    wp = np.asarray(waypoints, float)
+    per = route_exposure(wp, scenario, per_threat=True) if scenario.threats else np.zeros(0)
+    exposure = float(per.sum())
+    length = polyline_length(wp)
+    return PlanResult(
+        scenario=scenario.name, method=method, status=status, message=message, waypoints=wp,
+        exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
+        per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, per)},
+        topology=topology or {}, timings=timings or {}, nit=nit, nfev=nfev,
+    )
+
+
+def _plan_roadmap(scenario, algorithm="astar", **_):
+    t0 = time.perf_counter()
+    rm = build_roadmap(scenario)
+    t1 = time.perf_counter()
+    nodes = shortest_route(rm, algorithm)
+    t2 = time.perf_counter()
+    wp = rm.path_points(nodes)
+    sites = scenario.threat_arrays()[0]
+    topo = {"signature": [list(s) for s in topology_signature(wp, sites)], "roadmap": rm.info}
+    timings = {"roadmap_s": t1 - t0, "search_s": t2 - t1, "topology_s": 0.0, "refine_s": 0.0,
+               "total_s": time.perf_counter() - t0}
+    res = result_from_waypoints(scenario, "roadmap", wp, Status.CONVERGED, "least-weight roadmap route",
+                                topo, timings)
+    return res, rm, []
+
+
+def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
+                  coarse_points=33, finalists=2, **_):
+    t0 = time.perf_counter()
+    rm = build_roadmap(scenario)
+    t1 = time.perf_counter()
+    sites = scenario.threat_arrays()[0]
+    cands = distinct_routes(rm, sites, k=k, algorithm=algorithm)
+    t2 = time.perf_counter()
+    records = []
+    for c in cands:
+        ps = evaluate_passages(passages(rm, c.nodes), scenario)
+        dominated = [p for p in ps if p.ratio is not None and p.ratio > 1.0]
+        records.append({"candidate": c, "passages": ps, "pruned": bool(dominated) and prune})
+    if all(r["pruned"] for r in records):
+        for r in records:
+            r["pruned"] = False
+    t3 = time.perf_counter()
+    obs = obstacles(scenario)
+    # coarse refinement of every kept candidate, then full resolution for the best few
+    coarse = []
+    for r in records:
+        if r["pruned"]:
+            continue
+        res = refine_route(r["candidate"].waypoints, scenario, obs, tol=tol, max_points=coarse_points)
+        r["coarse"] = res
+        coarse.append((res.objective, r))
+    coarse.sort(key=lambda t: t[0])
+    best, best_rec = None, None
+    for _, r in coarse[:finalists]:
+        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points,
+                           start_points=len(r["coarse"].waypoints))
+        if res.objective > r["coarse"].objective:
+            res = r["coarse"]
+        r["refined"] = res
+        if best is None or res.objective < best.objective:
+            best, best_rec = res, r
+    t4 = time.perf_counter()
+    if best is None or not math.isfinite(best.objective):
+        raise NoRouteError("no feasible route: every candidate violates the length limit or the no-fly zones")
+    topo = {
+        "signature": [list(s) for s in topology_signature(best.waypoints, sites)],
+        "roadmap": rm.info,
+        "candidates": [
+            {
+                "signature": [list(s) for s in r["candidate"].signature],
+                "roadmap_objective": r["candidate"].objective,
+                "criterion": [p.to_dict() for p in r["passages"] if p.ratio is not None],
+                "pruned": r["pruned"],
+                "refined_objective": (r.get("refined") or r.get("coarse")).objective
+                if (r.get("refined") or r.get("coarse")) else None,
+                "chosen": r is best_rec,
+            }
+            for r in records
+        ],
+        "pruned": sum(r["pruned"] for r in records),
+        "kept": sum(not r["pruned"] for r in records),
+    }
+    timings = {"roadmap_s": t1 - t0, "search_s": t2 - t1, "topology_s": t3 - t2, "refine_s": t4 - t3,
+               "total_s": time.perf_counter() - t0}
+    nit = sum(r[k].nit for r in records for k in ("coarse", "refined") if k in r)
+    nfev = sum(r[k].nfev for r in records for k in ("coarse", "refined") if k in r)
+    res = result_from_waypoints(scenario, "refined", best.waypoints, best.status, best.message, topo, timings,
+                                nit, nfev)
+    return res, rm, records
+
+
+METHODS = {"refined": _plan_refined, "roadmap": _plan_roadmap}
+
+
+def plan(scenario, method="refined", return_details=False, **options):
+    """Plan a least-exposure route.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    method : {"refined", "roadmap"}
+        ``refined`` (default) runs the whole pipeline; ``roadmap`` stops at the best
+        roadmap route.
+    return_details : bool
+        Also return ``(roadmap, candidate records)`` for plotting and studies.
+    **options
+        ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
+        (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
+        ``max_points`` (largest refiner resolution), ``finalists`` (candidates refined
+        to full resolution, default 2).
+
+    Returns
+    -------
+    PlanResult
+        Or ``(PlanResult, Roadmap, list)`` with ``return_details``.
+
+    Raises
+    ------
+    NoRouteError
+        When no feasible route exists.
+    ValueError
+        For an unknown method.
+
+    Examples
+    --------
+    >>> import routeplan
+    >>> scn = routeplan.load_scenario("scenarios/single_radar_45.yaml")
+    >>> res = routeplan.plan(scn)
+    >>> round(res.exposure, 4), res.success
+    (0.6159, True)
+    """
+    try:
+        fn = METHODS[method]
+    except KeyError:
+        raise ValueError(f"unknown method {method!r}; choose from {sorted(METHODS)}") from None
+    res, rm, records = fn(scenario, **options)
+    if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
+        raise NoRouteError("internal check failed: the route enters a no-fly zone")
+    return (res, rm, records) if return_details else res

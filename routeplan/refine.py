@@ -1,0 +1,230 @@
+"""Variational refiner: the direct method of seed Sec. 5.2 on exact segment costs.
+
+The route is a polyline with free interior waypoints (x, y). Its objective
+``exposure + λ · length`` is exact for the polyline (closed-form segment exposure,
+:func:`routeplan.exposure.route_exposure_and_grad`) and so is its gradient, so
+``scipy.optimize`` (L-BFGS-B with the bounds as box constraints; SLSQP when a hard
+``max_length`` applies) converges on the true cost of the polyline. The resolution is
+adaptive (Eq. 5.2): the polyline is resampled evenly by arc length with twice the
+segments and re-optimised until the objective changes by less than a tolerance. No-fly
+polygons and keep-out discs enter as a penalty on waypoints inside them; the final
+route is checked against them exactly (shapely) and a stage that violates them is
+discarded. The refiner never returns a route whose objective is worse than its seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .exposure import route_exposure, route_exposure_and_grad
+from .result import Status
+
+__all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length"]
+
+
+@dataclass
+class RefineResult:
+    """Outcome of :func:`refine_route`."""
+
+    waypoints: np.ndarray
+    objective: float
+    exposure: float
+    length: float
+    status: Status
+    message: str
+    nit: int = 0
+    nfev: int = 0
+    stages: list = field(default_factory=list)
+
+
+def polyline_length(w):
+    """Length of a polyline (M, 2)."""
+    return float(np.hypot(*np.diff(w, axis=0).T).sum())
+
+
+def _length_grad(w):
+    d = np.diff(w, axis=0)
+    seg = np.hypot(d[:, 0], d[:, 1])
+    unit = np.divide(d, seg[:, None], out=np.zeros_like(d), where=seg[:, None] > 0)
+    g = np.zeros_like(w)
+    g[:-1] -= unit
+    g[1:] += unit
+    return float(seg.sum()), g
+
+
+def resample(w, n):
+    """``n`` points evenly spread by arc length along polyline ``w`` (ends kept)."""
+    w = np.asarray(w, float)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
+    if s[-1] == 0:
+        return np.repeat(w[:1], n, axis=0)
+    t = np.linspace(0.0, s[-1], n)
+    out = np.column_stack([np.interp(t, s, w[:, 0]), np.interp(t, s, w[:, 1])])
+    out[0], out[-1] = w[0], w[-1]
+    return out
+
+
+def route_is_clear(w, obstacles):
+    """True if the polyline stays out of every obstacle's interior."""
+    if not obstacles:
+        return True
+    import shapely
+
+    line = shapely.linestrings(np.asarray(w, float))
+    return not any(shapely.relate_pattern(p, line, "T********") for p in obstacles)
+
+
+class _Objective:
+    """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
+
+    def __init__(self, scenario, start, goal, obstacles, penalty_weight):
+        self.threats = scenario.threat_arrays()
+        self.lam = scenario.length_price
+        self.start, self.goal = start, goal
+        self.obstacles = obstacles
+        self.mu = penalty_weight
+        self.nfev = 0
+
+    def full(self, x):
+        return np.vstack([self.start, x.reshape(-1, 2), self.goal])
+
+    def __call__(self, x):
+        self.nfev += 1
+        w = self.full(x)
+        e, g = route_exposure_and_grad(w, self.threats)
+        if not math.isfinite(e):
+            return 1e300, np.zeros_like(x)
+        ln, gl = _length_grad(w)
+        f = e + self.lam * ln
+        g = g + self.lam * gl
+        if self.obstacles and self.mu > 0:
+            pen, gp = self._penalty(w)
+            f += pen
+            g += gp
+        return f, g[1:-1].ravel()
+
+    def _penalty(self, w):
+        import shapely
+
+        pen, grad = 0.0, np.zeros_like(w)
+        for poly in self.obstacles:
+            inside = shapely.contains_xy(poly, w[:, 0], w[:, 1])
+            inside[0] = inside[-1] = False
+            if not inside.any():
+                continue
+            pts = shapely.points(w[inside])
+            near = shapely.get_coordinates(shapely.shortest_line(pts, poly.exterior))[1::2]
+            v = w[inside] - near
+            pen += self.mu * float((v * v).sum())
+            grad[inside] += 2.0 * self.mu * v
+        return pen, grad
+
+
+def _bounds(scenario, n_interior):
+    xmin, ymin, xmax, ymax = scenario.bounds
+    return [(xmin, xmax), (ymin, ymax)] * n_interior
+
+
+def _stage(obj, w0, scenario, max_length, maxiter, gtol):
+    x0 = w0[1:-1].ravel()
+    bounds = _bounds(scenario, len(w0) - 2)
+    if max_length is None:
+        res = minimize(obj, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                       options={"maxiter": maxiter, "ftol": 1e-15, "gtol": gtol, "maxcor": 30})
+    else:
+        def cons(x):
+            return max_length - polyline_length(obj.full(x))
+
+        def cons_jac(x):
+            return -_length_grad(obj.full(x))[1][1:-1].ravel()
+
+        res = minimize(obj, x0, jac=True, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                       options={"maxiter": maxiter, "ftol": 1e-14})
+    return obj.full(res.x), res
+
+
+def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513,
+                 maxiter=3000, gtol=1e-9, penalty_weight=None):
+    """Refine a route with the direct method at increasing resolution.
+
+    Parameters
+    ----------
+    seed : array_like, shape (K, 2)
+        Initial route (e.g. a roadmap path), start and goal first and last.
+    scenario : Scenario
+    obstacles : sequence of shapely.Polygon
+        No-fly polygons and keep-out discs (see :func:`routeplan.roadmap.obstacles`).
+    tol : float
+        Relative change of the objective between stages that stops the doubling (Eq. 5.2).
+    start_points : int or None
+        Waypoints of the first stage (default ``max(9, 2 K - 1)``).
+    max_points : int
+        Largest resolution tried.
+    maxiter : int
+        Iteration limit of each optimisation stage.
+    gtol : float
+        Projected-gradient tolerance of L-BFGS-B.
+    penalty_weight : float or None
+        Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
+
+    Returns
+    -------
+    RefineResult
+        Never worse than ``seed`` (exact objectives compared).
+
+    References
+    ----------
+    Hebert (2001), Sec. 5.2, Eqs. (5.1)-(5.2); Lagrangian length price, Eq. (5.11).
+    """
+    seed = np.asarray(seed, float)
+    lam = scenario.length_price
+    threats = scenario.threat_arrays()
+    max_length = scenario.constraints.max_length
+
+    def exact(w):
+        e = route_exposure(w, threats)
+        ln = polyline_length(w)
+        return e + lam * ln, e, ln
+
+    seed_obj, seed_e, seed_len = exact(seed)
+    feasible = max_length is None or seed_len <= max_length * (1 + 1e-12)
+    best = (seed_obj if feasible else math.inf, seed, seed_e, seed_len)
+    if penalty_weight is None:
+        xmin, ymin, xmax, ymax = scenario.bounds
+        scale = max(xmax - xmin, ymax - ymin)
+        penalty_weight = 100.0 * max(seed_obj, 1e-12) / scale**2
+    obj = _Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight)
+    n = max(9, start_points or 2 * len(seed) - 1)
+    w = resample(seed, n)
+    stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
+    while True:
+        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol)
+        nit += int(getattr(res, "nit", 0))
+        f, e, ln = exact(w_opt)
+        ok = route_is_clear(w_opt, obstacles) and (max_length is None or ln <= max_length * (1 + 1e-9))
+        stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": res.message
+                       if isinstance(res.message, str) else str(res.message)})
+        if not ok:
+            message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"
+            break
+        if f < best[0]:
+            best = (f, w_opt, e, ln)
+        if prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300):
+            status, message = Status.CONVERGED, f"objective changed by < {tol:g} (relative) at {len(w_opt)} points"
+            break
+        prev = f
+        n = 2 * len(w_opt) - 1
+        if n > max_points:
+            message = f"reached {len(w_opt)} points without meeting tolerance {tol:g}"
+            break
+        w = resample(w_opt, n)
+    f, wb, e, ln = best
+    if wb is seed:
+        status = Status.UNREFINED
+        message = message or "refinement did not improve the seed route"
+    return RefineResult(wb, f, e, ln, status, message, nit, obj.nfev, stages)

@@ -1,0 +1,302 @@
+"""Voronoi roadmap of the threat sites with exact edge costs (seed Sec. 6.3, Fig. 6.5).
+
+Each Voronoi edge is the locus of points equally far from two sites (for equal powers,
+the equal-exposure locus of the pair); routes along it keep as far from both as any
+route between them can. The roadmap is built as follows:
+
+1. Coordinates are re-centred on the operating area before calling Qhull (it loses
+   vertices for points far from the origin).
+2. Sentinel sites on a ring well outside the bounds make every real cell bounded and
+   create the outer edges a route uses to go around the whole field.
+3. Voronoi edges are clipped to the bounds (shapely), and the bounds' boundary is added
+   as edges so a route can run along it.
+4. Edges that enter a no-fly polygon (or a threat's keep-out disc) are dropped; the
+   polygons' vertices, pushed out by a small margin, are added with straight visibility
+   links.
+5. Start and goal are linked to every vertex of the Voronoi cell that contains them (the
+   cell is convex, so those links cross no other cell's site) and to each other, and to
+   further visible nodes when no-fly zones intervene.
+
+Every edge weight is the exact exposure of the edge from all threats
+(:func:`routeplan.exposure.segment_exposure`) plus λ·length: never sampled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from scipy.spatial import QhullError, Voronoi, cKDTree
+
+from .errors import NoRouteError
+from .exposure import segment_exposure
+
+__all__ = ["Roadmap", "build_roadmap", "obstacles"]
+
+_RING_SITES = 24
+_KEEP_OUT_SIDES = 24
+
+
+@dataclass
+class Roadmap:
+    """The roadmap graph.
+
+    Attributes
+    ----------
+    graph : networkx.Graph
+        Nodes are integers with attribute ``pos`` (ndarray (2,)); edges carry ``weight``
+        (exposure + λ·length), ``exposure``, ``length`` and ``sites`` (the pair of threat
+        indices whose equidistant locus the edge lies on, or None).
+    positions : ndarray, shape (V, 2)
+        Node positions (absolute coordinates).
+    start, goal : int
+        Node ids of the start and the goal.
+    length_price : float
+        λ used in the weights.
+    """
+
+    graph: nx.Graph
+    positions: np.ndarray
+    start: int
+    goal: int
+    length_price: float
+    info: dict = field(default_factory=dict)
+
+    def path_points(self, nodes):
+        """Waypoints (K, 2) of a node path."""
+        return self.positions[np.asarray(nodes, dtype=int)]
+
+    def edge_array(self):
+        """Edges as an (E, 2, 2) array of endpoint coordinates (for plotting)."""
+        uv = np.array(list(self.graph.edges()), dtype=int).reshape(-1, 2)
+        return self.positions[uv]
+
+
+def obstacles(scenario):
+    """No-fly polygons and keep-out discs (as circumscribed polygons) as shapely geometry.
+
+    Returns
+    -------
+    list of shapely.Polygon
+    """
+    from shapely.geometry import Polygon
+
+    polys = [z.shape for z in scenario.no_fly]
+    n = _KEEP_OUT_SIDES
+    grow = 1.0 / math.cos(math.pi / n)  # circumscribed: the polygon contains the disc
+    for t in scenario.threats:
+        if t.keep_out:
+            ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+            ring = t.position + t.keep_out * grow * np.column_stack([np.cos(ang), np.sin(ang)])
+            polys.append(Polygon(ring))
+    return polys
+
+
+def _segments_clear(a, b, polygons):
+    """Bool per segment: does a->b stay out of every polygon's interior?"""
+    import shapely
+
+    if not polygons or len(a) == 0:
+        return np.ones(len(a), dtype=bool)
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    hits = np.zeros(len(a), dtype=bool)
+    for poly in polygons:
+        hits |= shapely.relate_pattern(poly, lines, "T********")
+    return ~hits
+
+
+class _NodeIndex:
+    """Deduplicates node positions (merges points closer than ``tol``)."""
+
+    def __init__(self, tol):
+        self.tol = tol
+        self.points = []
+        self._grid = {}
+
+    def add(self, p):
+        key = (round(p[0] / self.tol), round(p[1] / self.tol))
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                hit = self._grid.get((key[0] + dx, key[1] + dy))
+                if hit is not None and math.dist(self.points[hit], p) <= self.tol:
+                    return hit
+        self._grid[key] = len(self.points)
+        self.points.append((float(p[0]), float(p[1])))
+        return len(self.points) - 1
+
+
+def _clip_segment(p, q, box):
+    """Liang-Barsky clip of segment p->q to box (xmin, ymin, xmax, ymax); None if outside."""
+    x0, y0 = p
+    dx, dy = q[0] - x0, q[1] - y0
+    t0, t1 = 0.0, 1.0
+    for pk, qk in ((-dx, x0 - box[0]), (dx, box[2] - x0), (-dy, y0 - box[1]), (dy, box[3] - y0)):
+        if pk == 0.0:
+            if qk < 0.0:
+                return None
+            continue
+        t = qk / pk
+        if pk < 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return None
+    return (x0 + t0 * dx, y0 + t0 * dy), (x0 + t1 * dx, y0 + t1 * dy)
+
+
+def build_roadmap(scenario, visibility_neighbours=8):
+    """Build the Voronoi roadmap of a scenario with exact edge weights.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    visibility_neighbours : int
+        How many nearest visible roadmap nodes each obstacle vertex (and the start and
+        goal, when obstacles are present) is linked to.
+
+    Returns
+    -------
+    Roadmap
+
+    Raises
+    ------
+    NoRouteError
+        If start and goal are not connected (e.g. walled off by no-fly zones).
+    """
+    from shapely.geometry import Polygon
+
+    xmin, ymin, xmax, ymax = scenario.bounds
+    center = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
+    half = np.array([(xmax - xmin) / 2, (ymax - ymin) / 2])
+    box = (-half[0], -half[1], half[0], half[1])  # re-centred bounds
+    scale = float(np.hypot(*half))
+    tol = 1e-9 * scale
+    sites_abs, powers, laws = scenario.threat_arrays()
+    sites = sites_abs - center
+    start, goal = scenario.start - center, scenario.goal - center
+
+    obs = [Polygon(np.asarray(o.exterior.coords) - center) for o in obstacles(scenario)]
+
+    nodes = _NodeIndex(tol)
+    edges = {}  # (u, v) -> site pair or None
+
+    def add_edge(p, q, pair):
+        u, v = nodes.add(p), nodes.add(q)
+        if u != v:
+            key = (min(u, v), max(u, v))
+            if key not in edges or edges[key] is None:
+                edges[key] = pair
+
+    # 1-2: Voronoi of the real sites plus a sentinel ring.
+    ring_r = 3.0 * scale + (float(np.abs(sites).max()) if len(sites) else 0.0)
+    ang = np.linspace(0, 2 * np.pi, _RING_SITES, endpoint=False)
+    ring = ring_r * np.column_stack([np.cos(ang), np.sin(ang)])
+    all_sites = np.vstack([sites, ring]) if len(sites) else ring
+    n_real = len(sites)
+    try:
+        vor = Voronoi(all_sites)
+    except QhullError as exc:  # pragma: no cover - the ring makes input full-dimensional
+        raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
+    on_boundary = []
+    for (i, j), (va, vb) in zip(vor.ridge_points, vor.ridge_vertices):
+        if va < 0 or vb < 0:
+            continue
+        seg = _clip_segment(vor.vertices[va], vor.vertices[vb], box)
+        if seg is None:
+            continue
+        p, q = seg
+        pair = (int(i), int(j)) if i < n_real and j < n_real else None
+        if pair is None and (i < n_real or j < n_real):
+            pair = (int(min(i, j)), -1)  # between a real site and the outside ring
+        add_edge(p, q, pair)
+        for pt in (p, q):
+            if abs(abs(pt[0]) - half[0]) <= tol or abs(abs(pt[1]) - half[1]) <= tol:
+                on_boundary.append(pt)
+    # 3: the boundary of the bounds, split at every clipped ridge end and corner.
+    corners = [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]
+    perimeter = 2 * (box[2] - box[0]) + 2 * (box[3] - box[1])
+
+    def along(pt):
+        x, y = pt
+        if abs(y - box[1]) <= tol:
+            return x - box[0]
+        if abs(x - box[2]) <= tol:
+            return (box[2] - box[0]) + (y - box[1])
+        if abs(y - box[3]) <= tol:
+            return (box[2] - box[0]) + (box[3] - box[1]) + (box[2] - x)
+        return perimeter - (y - box[1])
+
+    bpts = sorted({nodes.add(p) for p in on_boundary + corners}, key=lambda k: along(nodes.points[k]))
+    for u, v in zip(bpts, bpts[1:] + bpts[:1]):
+        add_edge(nodes.points[u], nodes.points[v], None)
+
+    # 4: obstacle vertices pushed out by a margin, with visibility links.
+    margin = 1e-3 * scale
+    obstacle_nodes = []
+    for poly in obs:
+        grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
+        ring_pts = np.asarray(grown.exterior.coords)[:-1]
+        ids = []
+        for p in ring_pts:
+            if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]:
+                ids.append(nodes.add(p))
+        for u, v in zip(ids, ids[1:] + ids[:1]):
+            add_edge(nodes.points[u], nodes.points[v], None)
+        obstacle_nodes += ids
+
+    s_id, g_id = nodes.add(start), nodes.add(goal)
+    # 5: start / goal to the vertices of their Voronoi cells, and to each other.
+    for pid, pt in ((s_id, start), (g_id, goal)):
+        if n_real:
+            owner = int(np.argmin(np.hypot(*(sites - pt).T)))
+            region = vor.regions[vor.point_region[owner]]
+            cell = Polygon(vor.vertices[region]).intersection(Polygon(
+                [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]))
+            cell_pts = np.asarray(cell.exterior.coords)[:-1] if not cell.is_empty else np.empty((0, 2))
+        else:
+            cell_pts = np.array(corners)
+        for q in cell_pts:
+            add_edge(pt, q, None)
+    add_edge(start, goal, None)
+
+    pos = np.array(nodes.points)
+    if obs:
+        tree = cKDTree(pos)
+        extra = obstacle_nodes + [s_id, g_id]
+        k = min(len(pos), visibility_neighbours + 1)
+        for u in extra:
+            _, near = tree.query(pos[u], k=k)
+            for v in np.atleast_1d(near):
+                if v != u:
+                    add_edge(pos[u], pos[v], None)
+        for i, u in enumerate(obstacle_nodes):  # obstacle vertex to obstacle vertex
+            for v in obstacle_nodes[i + 1:]:
+                add_edge(pos[u], pos[v], None)
+        for u in obstacle_nodes:
+            add_edge(pos[u], start, None)
+            add_edge(pos[u], goal, None)
+
+    keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
+    a, b = pos[keys[:, 0]], pos[keys[:, 1]]
+    keep = _segments_clear(a, b, obs)
+    keys, a, b = keys[keep], a[keep], b[keep]
+    pairs = [edges[tuple(k)] for k in keys]
+    # exact weights, in absolute coordinates' re-centred frame (translation invariant)
+    exposure = segment_exposure(a, b, sites, powers, laws) if n_real else np.zeros(len(a))
+    length = np.hypot(*(b - a).T)
+    lam = scenario.length_price
+    graph = nx.Graph()
+    for idx, pt in enumerate(pos):
+        graph.add_node(idx, pos=pt + center)
+    for (u, v), e, ln, pr in zip(keys, exposure, length, pairs):
+        if not np.isfinite(e):
+            continue
+        graph.add_edge(int(u), int(v), weight=float(e + lam * ln), exposure=float(e), length=float(ln), sites=pr)
+    if not nx.has_path(graph, s_id, g_id):
+        raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
+    return Roadmap(graph, pos + center, s_id, g_id, lam,
+                   info={"voronoi_vertices": len(vor.vertices), "nodes": graph.number_of_nodes(),
+                         "edges": graph.number_of_edges()})

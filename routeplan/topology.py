@@ -1,0 +1,150 @@
+"""Route topologies and the go-around / go-between criterion (seed Sec. 6.3).
+
+The topology (homotopy class) of a route from start to goal in the plane punctured at
+the threat sites is described here by which side of each threat it passes: the winding
+number about each site of the closed loop "route, then the straight line back from the
+goal to the start". Routes with different signatures can never be deformed into each
+other without crossing a threat, so the refiner, which only deforms, explores one
+topology per candidate.
+
+A candidate that runs along the equidistant locus of two threats *between* them is
+checked with the two-radar criterion: for equal powers the bisector ratio
+:math:`\\mathcal D` of Theorem 6.3.1 (Eq. 6.30), for unequal powers the Apollonius-arc
+decision (Sec. 6.3.1.2, with the true arc length; the entry and exit points are
+projected radially onto the Apollonius circle, because the roadmap's edges are the
+straight bisectors of the ordinary Voronoi diagram). :math:`\\mathcal D > 1` says that
+going around the pair beats going between them, for that pair alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .analytic import two_radar
+
+__all__ = ["topology_signature", "Passage", "passages", "evaluate_passages"]
+
+
+def topology_signature(waypoints, sites):
+    """Winding numbers about each site of the route closed by the straight line back.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (M, 2)
+    sites : array_like, shape (N, 2)
+
+    Returns
+    -------
+    tuple of (int, int)
+        ``(site_index, winding)`` for every site with non-zero winding, sorted; the
+        straight line has signature ``()``.
+    """
+    pts = np.asarray(waypoints, float)
+    sites = np.asarray(sites, float).reshape(-1, 2)
+    if len(sites) == 0:
+        return ()
+    loop = np.vstack([pts, pts[:1]])
+    rel = loop[None, :, :] - sites[:, None, :]
+    ang = np.arctan2(rel[..., 1], rel[..., 0])
+    d = np.diff(ang, axis=1)
+    d = (d + np.pi) % (2 * np.pi) - np.pi
+    wind = np.rint(d.sum(axis=1) / (2 * np.pi)).astype(int)
+    idx = np.flatnonzero(wind)
+    return tuple((int(i), int(wind[i])) for i in idx)
+
+
+@dataclass
+class Passage:
+    """A run of a route along the equidistant locus of threats ``i`` and ``j``."""
+
+    i: int
+    j: int
+    entry: np.ndarray
+    exit: np.ndarray
+    between: bool
+    ratio: float | None = None
+    decision: str | None = None
+    points: np.ndarray = field(default=None, repr=False)
+
+    def to_dict(self):
+        return {"threats": [self.i, self.j], "entry": self.entry.tolist(), "exit": self.exit.tolist(),
+                "between": self.between, "ratio": self.ratio, "decision": self.decision}
+
+
+def _crosses(poly, p, q):
+    """Does polyline ``poly`` cross the open segment p-q?"""
+    a, b = poly[:-1], poly[1:]
+
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+
+    o1 = orient(a, b, p[None, :])
+    o2 = orient(a, b, q[None, :])
+    o3 = orient(p[None, :], q[None, :], a)
+    o4 = orient(p[None, :], q[None, :], b)
+    return bool(np.any((o1 * o2 < 0) & (o3 * o4 <= 0) & ((o3 != 0) | (o4 != 0))))
+
+
+def passages(roadmap, node_path):
+    """Maximal runs of a roadmap path along one pair's Voronoi edge(s).
+
+    Returns
+    -------
+    list of Passage (criterion not yet evaluated)
+    """
+    out = []
+    g = roadmap.graph
+    run_pair, run_nodes = None, []
+    for u, v in zip(node_path, node_path[1:]):
+        pair = g.edges[u, v].get("sites")
+        pair = pair if pair is not None and pair[1] >= 0 else None
+        if pair == run_pair and pair is not None:
+            run_nodes.append(v)
+            continue
+        if run_pair is not None:
+            out.append((run_pair, run_nodes))
+        run_pair, run_nodes = pair, [u, v]
+    if run_pair is not None:
+        out.append((run_pair, run_nodes))
+    result = []
+    for (i, j), nodes in out:
+        pts = roadmap.path_points(nodes)
+        result.append(Passage(i, j, pts[0].copy(), pts[-1].copy(), False, points=pts))
+    return result
+
+
+def evaluate_passages(found, scenario):
+    """Evaluate the Sec. 6.3 criterion on each passage (in place); returns the list.
+
+    Passages that do not cross the segment between the two sites, or whose threats are
+    of different kinds, get ``ratio = None``.
+    """
+    sites, powers, laws = scenario.threat_arrays()
+    for ps in found:
+        p, q = sites[ps.i], sites[ps.j]
+        ps.between = _crosses(ps.points, p, q)
+        if not ps.between or laws[ps.i] != laws[ps.j] or laws[ps.i] != 4:
+            continue
+        wi, wj = powers[ps.i], powers[ps.j]
+        if math.isclose(wi, wj, rel_tol=1e-9):
+            a = 0.5 * math.dist(p, q)
+            mid = 0.5 * (p + q)
+            e = np.array([-(q - p)[1], (q - p)[0]]) / (2 * a)
+            xa, xb = float((ps.entry - mid) @ e), float((ps.exit - mid) @ e)
+            ratio = float(two_radar.decision_ratio(math.atan(abs(xa) / a), math.atan(abs(xb) / a)))
+        else:
+            circ = two_radar.apollonius_circle(p, q, wi / wj, wj)
+
+            def onto(x):
+                v = x - circ.center
+                n = math.hypot(*v)
+                return circ.center + circ.radius * v / n if n > 0 else circ.point(circ.between_angle)
+
+            dec = two_radar.apollonius_decision(p, q, wi / wj, onto(ps.entry), onto(ps.exit), wj, tol=1e-9)
+            ratio = float(dec.ratio)
+        ps.ratio = ratio
+        ps.decision = "between" if ratio < 1.0 else "around"
+    return found
