@@ -103,6 +103,8 @@ _C3 = tuple((-1) ** n / math.factorial(2 * n + 3) for n in range(9))
 # g**3 c3 = 8 (ld atanz / z)**3 c3 with g = 2 ld atanz / z.
 _C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:7]))
 _C5 = tuple((-1) ** n * (2.0 ** (2 * n - 3) - 0.5) / math.factorial(2 * n + 1) for n in range(2, 14))
+# c5 as a series in atan(z)**2 = (theta/2)**2 (used by gradients, where 1e-12 suffices)
+_C5_TERM = tuple(c * 4.0**m for m, c in enumerate(_C5[:8]))
 
 
 def _horner(coeffs, x, out=None):
@@ -139,16 +141,6 @@ class _Workspace:
         if flat is None or flat.size < self._size:
             flat = self._pool[key] = np.empty(max(self._size, _BLOCK_PAIRS), dtype=dtype)
         return flat[: self._size].reshape(self.shape)
-
-
-def _c5(theta):
-    """(3θ/8 - sin θ/2 + sin 2θ/16)/θ⁵ without cancellation, for θ in [0, π]."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = (0.375 * theta - 0.5 * np.sin(theta) + np.sin(2.0 * theta) / 16.0) / theta**5
-    small = theta < _SERIES_THETA
-    if small.any():
-        out[small] = _horner(_C5, theta[small] ** 2)
-    return out
 
 
 class _Pairs:
@@ -301,6 +293,43 @@ class _Pairs:
         out *= 0.5
         return self._finish(out)
 
+    def i6(self):
+        """I_6 before zero/hit fixes, trig-free (sin and cos of theta from z = tan(theta/2)).
+
+        I_6 = g^5 c5(theta) + inv^2 ld^3 / (1 + z^2) + inv^4 ld (1 - z^2) / 8, with
+        inv = 1/rho1 + 1/rho2 and ld = L/D (module docstring, kappa eliminated).
+        """
+        z, ld, atanz = self.z, self.ld, self.atanz
+        inv2 = self._inv_sum_sq()
+        zz1 = z * z
+        zz1 += 1.0
+        out = ld * ld
+        out *= ld
+        out *= inv2
+        out /= zz1
+        last = inv2 * inv2
+        last *= ld
+        np.subtract(2.0, zz1, out=zz1)  # 1 - z^2
+        last *= zz1
+        last *= 0.125
+        out += last
+        g5 = self.g
+        g2 = g5 * g5
+        g5 *= g2
+        g5 *= g2
+        x = atanz * atanz
+        c5 = _horner(_C5_TERM, x)
+        far = np.flatnonzero(atanz >= 0.5 * _SERIES_THETA)
+        if far.size:
+            th = 2.0 * np.take(atanz, far)
+            zf = np.take(z, far)
+            sn = 2.0 * zf / (1.0 + zf * zf)
+            cs = (1.0 - zf * zf) / (1.0 + zf * zf)
+            np.put(c5, far, (0.375 * th - 0.5 * sn + 0.125 * sn * cs) / th**5)
+        g5 *= c5
+        out += g5
+        return out
+
     def integral(self, k):
         """I_k for k in {2, 4, 6} (zero-length segments give 0, hits give inf)."""
         if k == 2:
@@ -308,14 +337,7 @@ class _Pairs:
         if k == 4:
             return self.radar()
         if k == 6:
-            th = 2.0 * self.atanz
-            g = self.g
-            kappa = 0.25 * self._inv_sum_sq() * (1.0 + self.z * self.z)
-            sinc = np.sinc(th / np.pi)
-            half = np.sinc(th / (2.0 * np.pi))
-            s3 = 0.5 * sinc * half * half
-            out = g**5 * _c5(th) + kappa * g**3 * s3 + kappa * kappa * g * sinc * np.cos(th)
-            return self._finish(out)
+            return self._finish(self.i6())
         raise ValueError(f"law must be 2, 4 or 6, got {k}")  # pragma: no cover
 
 
@@ -532,39 +554,58 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
     grad_b = np.zeros((n_seg, 2))
     if n_sites == 0 or n_seg == 0:
         return value, grad_a, grad_b
-    groups = [(k, np.flatnonzero(laws == k)) for k in (RADAR, PASSIVE)]
-    for sl in _blocks(n_seg, n_sites):
-        for k, idx in groups:
-            if idx.size == 0:
-                continue
-            pw = powers[idx]
-            pr = _Pairs(a[sl], b[sl], sites[idx], keep=True)
-            with np.errstate(invalid="ignore"):  # 0 * inf at a hit zero-power site
-                val = pr.integral(k) * pw
-            val[:, pw == 0.0] = 0.0
-            value[sl] += val.sum(axis=1)
-            bad = np.broadcast_to(pr.zero[:, None], pr.ld.shape)  # (segments, sites) layout
-            if pr.hit is not None:
-                bad = bad | pr.hit
-            rho1 = np.where(bad, 1.0, pr.rho1)
-            rho2 = np.where(bad, 1.0, pr.rho2)
-            f1 = rho1**-k
-            f2 = rho2**-k
-            nxt = np.where(bad, 0.0, pr.integral(k + 2))
-            safe_len = np.where(pr.zero[:, None], 1.0, pr.seg_len)
+    for k in (RADAR, PASSIVE):
+        idx = np.flatnonzero(laws == k)
+        if idx.size == 0:
+            continue
+        sub, pw = sites[idx], powers[idx]
+
+        def task(sl, holder, k=k, sub=sub, pw=pw):
+            pr = _Pairs(a[sl], b[sl], sub, holder[0], keep=True)
+            holder[0] = pr.work
+            ik = pr.radar() if k == RADAR else pr._finish(pr.g)
+            nxt = pr.i6() if k == RADAR else pr.radar2() * 0.5
+            f1 = pr.rho1 * pr.rho1
+            f2 = pr.rho2 * pr.rho2
+            if k == RADAR:
+                f1 *= f1
+                f2 *= f2
+            with np.errstate(divide="ignore"):
+                np.divide(1.0, f1, out=f1)
+                np.divide(1.0, f2, out=f2)
+            safe_len = np.where(pr.seg_len == 0.0, 1.0, pr.seg_len)
             h_over_l = pr.hl / (safe_len * safe_len)
-            ga_u = -f1
-            ga_n = h_over_l * (f1 - f2) - k * h_over_l * (pr.t1 + pr.seg_len) * nxt
-            gb_u = f2
-            gb_n = h_over_l * (f2 - f1) + k * h_over_l * pr.t1 * nxt
-            w = np.where(bad, 0.0, pw)
-            ga_u, ga_n, gb_u, gb_n = ((q * w).sum(axis=1) for q in (ga_u, ga_n, gb_u, gb_n))
+            diff = f1 - f2
+            diff *= h_over_l
+            nxt *= h_over_l
+            nxt *= k
+            r1 = nxt * pr.t1
+            r2 = pr.t1 + pr.seg_len
+            r2 *= nxt
+            bad = pr.hit
+            if pr.zero.any():
+                bad = np.zeros(ik.shape, dtype=bool) if bad is None else bad.copy()
+                bad[pr.zero, :] = True
+            if bad is not None:
+                for arr in (f1, f2, diff, r1, r2):
+                    arr[bad] = 0.0
+                with np.errstate(invalid="ignore"):
+                    vals = ik * pw
+                vals[:, pw == 0.0] = 0.0
+                value[sl] += vals.sum(axis=1)
+            else:
+                value[sl] += ik @ pw
+            s1, s2, sd, sr1, sr2 = (arr @ pw for arr in (f1, f2, diff, r1, r2))
             ux, uy = pr.ux[:, 0], pr.uy[:, 0]
+            ga_u, ga_n = -s1, sd - sr2
+            gb_u, gb_n = s2, -sd + sr1
             # n = (-uy, ux)
             grad_a[sl, 0] += ga_u * ux - ga_n * uy
             grad_a[sl, 1] += ga_u * uy + ga_n * ux
             grad_b[sl, 0] += gb_u * ux - gb_n * uy
             grad_b[sl, 1] += gb_u * uy + gb_n * ux
+
+        _run_blocks(task, _blocks(n_seg, idx.size))
     return value, grad_a, grad_b
 
 
