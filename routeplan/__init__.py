@@ -10,6 +10,8 @@ route_exposure, route_exposure_grad, segment_exposure
     Exact closed-form exposure kernels (:mod:`routeplan.exposure`).
 analytic
     The seed's closed-form solutions (:mod:`routeplan.analytic`).
+plan
+    Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`).
 """
 
 __version__ = "0.1.0"
@@ -18,6 +20,7 @@ from . import analytic, exposure
 from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError, ScenarioIssue
 from .exposure import route_exposure, route_exposure_grad, route_length, segment_exposure
 from .model import Constraints, NoFlyZone, Route, RouteplanWarning, Scenario, Threat
+from .planner import plan
 from .result import PlanResult, Status
 from .scenario_io import load_scenario, loads_scenario, scenario_from_dict
 
@@ -33,6 +36,7 @@ __all__ = [
     "NoFlyZone",
     "Constraints",
     "Route",
+    "plan",
     "PlanResult",
     "Status",
     "route_exposure",

@@ -111,6 +111,60 @@ def validate(
         raise typer.Exit(EXIT_INVALID)
 
 
+@app.command()
+@_guard
+def plan(
+    file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
+    method: Annotated[str, typer.Option(help="Planner: refined (default) or roadmap.")] = "refined",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object.")] = False,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of the plan.")] = None,
+    export: Annotated[Path | None, typer.Option(help="Write the route as .geojson or .csv.")] = None,
+    k: Annotated[int, typer.Option(help="Distinct topologies to consider.")] = 8,
+    prune: Annotated[bool, typer.Option("--prune/--no-prune", help="Go-around/go-between pruning.")] = True,
+):
+    """Plan the least-exposure route of a scenario."""
+    from .export import to_json, write_export
+    from .planner import METHODS
+    from .planner import plan as plan_route
+    from .scenario_io import load_scenario
+
+    if method not in METHODS:
+        raise ValueError(f"--method must be one of {sorted(METHODS)}, got {method!r}")
+    if export is not None and export.suffix.lower() not in (".geojson", ".json", ".csv"):
+        raise ValueError(f"--export {export}: use a .geojson or .csv file name")
+    if k < 1:
+        raise ValueError("--k must be >= 1")
+    scn = load_scenario(file)
+    options = {"k": k, "prune": prune} if method == "refined" else {}
+    res, roadmap, records = plan_route(scn, method=method, return_details=True, **options)
+    if as_json:
+        typer.echo(to_json(res))
+    else:
+        typer.echo(f"{scn.name}: {res.method} route, {res.status.name.lower()} ({res.message})")
+        typer.echo(f"  exposure  {res.exposure:.10g}")
+        typer.echo(f"  length    {res.length:.10g}")
+        if scn.length_price:
+            typer.echo(f"  objective {res.objective:.10g}  (exposure + {scn.length_price:g} x length)")
+        typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
+    if export is not None:
+        write_export(res, scn, export)
+        _err(f"wrote {export}")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .plotting import plot_plan
+
+        fig, ax = plt.subplots(figsize=(8, 6.5))
+        plot_plan(res, scn, roadmap, records, ax=ax)
+        fig.tight_layout()
+        fig.savefig(plot, dpi=120)
+        plt.close(fig)
+        _err(f"wrote {plot}")
+
+
 def _solution_dict(sol, fields):
     out = {}
     for f in fields:

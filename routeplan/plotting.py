@@ -7,7 +7,7 @@ import numpy as np
 
 from .exposure import exposure_density, threat_arrays
 
-__all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario"]
+__all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan"]
 
 
 def _axes(ax):
@@ -112,3 +112,46 @@ def plot_scenario(scenario, ax=None, heatmap=True):
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
     return artists
+
+
+def plot_plan(result, scenario, roadmap=None, records=(), ax=None):
+    """The planner's picture: heatmap, threats, roadmap, candidate topologies, the route.
+
+    Parameters
+    ----------
+    result : PlanResult
+    scenario : Scenario
+    roadmap : Roadmap, optional
+        Drawn in thin lines.
+    records : list, optional
+        Candidate records of :func:`routeplan.plan` (``return_details=True``); kept
+        candidates are drawn faintly solid, pruned ones dashed.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    from matplotlib.collections import LineCollection
+
+    ax = _axes(ax)
+    plot_scenario(scenario, ax=ax)
+    if roadmap is not None and roadmap.graph.number_of_edges():
+        ax.add_collection(LineCollection(roadmap.edge_array(), colors="white", linewidths=0.5, alpha=0.45,
+                                         zorder=3, label="Voronoi roadmap"))
+    shown = {"kept": False, "pruned": False}
+    for rec in records:
+        cand = rec["candidate"]
+        kind = "pruned" if rec["pruned"] else "kept"
+        wp = (rec.get("refined") or rec.get("coarse")).waypoints if not rec["pruned"] and (
+            rec.get("refined") or rec.get("coarse")) else cand.waypoints
+        ax.plot(wp[:, 0], wp[:, 1], ls="--" if kind == "pruned" else "-", lw=1.0, color="#cccccc",
+                alpha=0.8, zorder=4, label=None if shown[kind] else f"{kind} candidate topology")
+        shown[kind] = True
+    plot_route(result.waypoints, ax=ax, label=f"{result.method} route")
+    xmin, ymin, xmax, ymax = scenario.bounds
+    ax.plot([xmin, xmax, xmax, xmin, xmin], [ymin, ymin, ymax, ymax, ymin], color="black", lw=1.0, zorder=2)
+    ax.set_title(f"{scenario.name}: exposure {result.exposure:.6g}, length {result.length:.4g}"
+                 + (f", objective {result.objective:.6g}" if scenario.length_price else ""), fontsize=10)
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    return ax

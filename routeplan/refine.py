@@ -129,27 +129,29 @@ def _bounds(scenario, n_interior):
     return [(xmin, xmax), (ymin, ymax)] * n_interior
 
 
-def _stage(obj, w0, scenario, max_length, maxiter, gtol):
-    x0 = w0[1:-1].ravel()
-    bounds = _bounds(scenario, len(w0) - 2)
+def _minimize(fun, x0, bounds, max_length, full, length_jac, maxiter, gtol, ftol):
     if max_length is None:
-        res = minimize(obj, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                       options={"maxiter": maxiter, "ftol": 1e-15, "gtol": gtol, "maxcor": 30})
-    else:
-        def cons(x):
-            return max_length - polyline_length(obj.full(x))
+        return minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                        options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 10})
+    cons = {"type": "ineq", "fun": lambda x: max_length - polyline_length(full(x)), "jac": length_jac}
+    return minimize(fun, x0, jac=True, method="SLSQP", bounds=bounds, constraints=[cons],
+                    options={"maxiter": maxiter, "ftol": ftol * 1e-2})
 
-        def cons_jac(x):
-            return -_length_grad(obj.full(x))[1][1:-1].ravel()
 
-        res = minimize(obj, x0, jac=True, method="SLSQP", bounds=bounds,
-                       constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                       options={"maxiter": maxiter, "ftol": 1e-14})
+def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol):
+    """One resolution stage: every interior waypoint moves freely in (x, y) within bounds."""
+
+    def length_jac(x):
+        return -_length_grad(obj.full(x))[1][1:-1].ravel()
+
+    xmin, ymin, xmax, ymax = scenario.bounds
+    bounds = [(xmin, xmax), (ymin, ymax)] * (len(w0) - 2)
+    res = _minimize(obj, w0[1:-1].ravel(), bounds, max_length, obj.full, length_jac, maxiter, gtol, ftol)
     return obj.full(res.x), res
 
 
 def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-                 maxiter=3000, gtol=1e-9, penalty_weight=None):
+                 maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None):
     """Refine a route with the direct method at increasing resolution.
 
     Parameters
@@ -167,8 +169,8 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         Largest resolution tried.
     maxiter : int
         Iteration limit of each optimisation stage.
-    gtol : float
-        Projected-gradient tolerance of L-BFGS-B.
+    gtol, ftol : float
+        Projected-gradient and relative-reduction tolerances of L-BFGS-B per stage.
     penalty_weight : float or None
         Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
 
@@ -203,7 +205,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     w = resample(seed, n)
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
     while True:
-        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol)
+        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol)
         nit += int(getattr(res, "nit", 0))
         f, e, ln = exact(w_opt)
         ok = route_is_clear(w_opt, obstacles) and (max_length is None or ln <= max_length * (1 + 1e-9))

@@ -48,3 +48,33 @@ def test_console_script_and_version():
     out = subprocess.run([sys.executable, "-m", "routeplan.cli", "validate", "does-not-exist.yaml"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "no such file" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_plan_json_contract_exports_and_plot(tmp_path, capsys):
+    from routeplan import load_scenario
+    from routeplan.exposure import route_exposure
+
+    geo, csv_path, png = tmp_path / "r.geojson", tmp_path / "r.csv", tmp_path / "r.png"
+    args = ["plan", "scenarios/single_radar_45.yaml", "--json", "--k", "2", "--export", str(geo), "--plot", str(png)]
+    assert main(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("scenario", "method", "status", "success", "exposure", "length", "objective", "waypoints",
+                "per_threat_exposure", "topology", "timings"):
+        assert key in data
+    assert set(data["timings"]) >= {"roadmap_s", "search_s", "refine_s", "total_s"}
+    scn = load_scenario("scenarios/single_radar_45.yaml")
+    assert data["exposure"] == pytest.approx(route_exposure(data["waypoints"], scn), rel=1e-12)
+    assert data["exposure"] == pytest.approx(0.615920, rel=2e-5)
+    feat = json.loads(geo.read_text())["features"][0]
+    assert feat["geometry"]["type"] == "LineString" and feat["properties"]["exposure"] == data["exposure"]
+    assert png.stat().st_size > 10_000
+    assert main(["plan", "scenarios/single_radar_45.yaml", "--method", "roadmap", "--export", str(csv_path)]) == 0
+    rows = csv_path.read_text().splitlines()
+    assert rows[0] == "x,y,cumulative_length,cumulative_exposure" and len(rows) >= 3
+
+
+def test_plan_bad_options_exit_2(capsys):
+    assert main(["plan", "scenarios/single_radar_45.yaml", "--method", "nope"]) == 2
+    assert main(["plan", "scenarios/single_radar_45.yaml", "--export", "route.kml"]) == 2
+    assert main(["plan", "missing.yaml"]) == 2
+    assert "Traceback" not in capsys.readouterr().err

@@ -1,0 +1,94 @@
+"""Route exports: JSON (the CLI contract), GeoJSON and CSV.
+
+Coordinates are written in scenario units as they are; GeoJSON readers that assume
+longitude/latitude will place a planar scenario somewhere off Africa, which is harmless
+for viewing in planar tools.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .exposure import segment_exposure
+
+__all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile"]
+
+
+def _clean(obj):
+    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def to_json(result, indent=2):
+    """The ``routeplan plan --json`` object (DESIGN.md contract) as a string."""
+    return json.dumps(_clean(result.to_dict()), indent=indent)
+
+
+def cumulative_profile(result, scenario):
+    """Cumulative length and exact cumulative exposure at every waypoint.
+
+    Returns
+    -------
+    length, exposure : ndarray, shape (M,)
+    """
+    wp = result.waypoints
+    seg_len = np.hypot(*np.diff(wp, axis=0).T)
+    if scenario.threats:
+        seg_exp = segment_exposure(wp[:-1], wp[1:], *scenario.threat_arrays())
+    else:
+        seg_exp = np.zeros(len(seg_len))
+    return np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])
+
+
+def to_geojson(result, scenario=None):
+    """A GeoJSON FeatureCollection with the route as a LineString.
+
+    Properties: scenario, method, status, exposure, length, objective.
+    """
+    props = {"scenario": result.scenario, "method": result.method, "status": result.status.name.lower(),
+             "exposure": result.exposure, "length": result.length, "objective": result.objective}
+    feature = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": result.waypoints.tolist()},
+               "properties": props}
+    return json.dumps(_clean({"type": "FeatureCollection", "features": [feature]}), indent=2)
+
+
+def to_csv(result, scenario):
+    """CSV with columns x, y, cumulative_length, cumulative_exposure (one row per waypoint)."""
+    length, exposure = cumulative_profile(result, scenario)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["x", "y", "cumulative_length", "cumulative_exposure"])
+    for (x, y), ln, ex in zip(result.waypoints, length, exposure):
+        w.writerow([repr(float(x)), repr(float(y)), repr(float(ln)), repr(float(ex))])
+    return buf.getvalue()
+
+
+def write_export(result, scenario, path):
+    """Write ``path`` as GeoJSON (``.geojson``/``.json``) or CSV (``.csv``), by suffix."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in (".geojson", ".json"):
+        text = to_geojson(result, scenario)
+    elif suffix == ".csv":
+        text = to_csv(result, scenario)
+    else:
+        raise ValueError(f"cannot export to {path.name!r}: use a .geojson or .csv file name")
+    path.write_text(text, encoding="utf-8")
+    return path
