@@ -31,7 +31,7 @@ def result_from_waypoints(scenario, method, waypoints, status, message, topology
     """A :class:`PlanResult` whose numbers are recomputed exactly from ``waypoints``."""
     wp = np.asarray(waypoints, float)
     per = route_exposure(wp, scenario, per_threat=True) if scenario.threats else np.zeros(0)
-    exposure = float(per.sum())
+    exposure = route_exposure(wp, scenario) if scenario.threats else 0.0
     length = polyline_length(wp)
     return PlanResult(
         scenario=scenario.name, method=method, status=status, message=message, waypoints=wp,

@@ -138,14 +138,121 @@ def _minimize(fun, x0, bounds, max_length, full, length_jac, maxiter, gtol, ftol
                     options={"maxiter": maxiter, "ftol": ftol * 1e-2})
 
 
-def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol):
-    """One resolution stage: every interior waypoint moves freely in (x, y) within bounds."""
+def _banded_hessian(obj, x, g, step):
+    """Finite-difference Hessian of the objective in symmetric banded (upper) form.
+
+    The objective is a sum over segments, so waypoint i couples only with i - 1 and
+    i + 1: the Hessian is block-tridiagonal with half-bandwidth 3 in the variables
+    (x0, y0, x1, y1, ...). Perturbing every third waypoint at once in one coordinate
+    recovers all of it from 6 gradient evaluations.
+    """
+    m = x.shape[0]
+    n = 2 * m
+    H = np.zeros((n, n))
+    for r in range(3):
+        for c in range(2):
+            pts = np.arange(r, m, 3)
+            xp = x.copy()
+            xp[pts, c] += step
+            _, gp = obj(xp.ravel())
+            dg = ((gp - g) / step).reshape(m, 2)
+            for i in pts:
+                col = 2 * i + c
+                for j in (i - 1, i, i + 1):
+                    if 0 <= j < m:
+                        H[2 * j : 2 * j + 2, col] = dg[j]
+    H = 0.5 * (H + H.T)
+    u = 3
+    ab = np.zeros((u + 1, n))
+    for k in range(u + 1):
+        ab[u - k, k:] = np.diagonal(H, k)
+    return ab
+
+
+def _newton_stage(obj, w0, scenario, maxiter, ftol):
+    """Damped Newton on the banded Hessian, projected onto the bounds.
+
+    A handful of iterations reach the tolerance where L-BFGS needs thousands: the
+    tangential directions along the route are nearly flat, which Newton's model sees.
+    """
+    from scipy.linalg import LinAlgError, solveh_banded
+
+    xmin, ymin, xmax, ymax = scenario.bounds
+    lo = np.array([xmin, ymin])
+    hi = np.array([xmax, ymax])
+    x = w0[1:-1].copy()
+    f, g = obj(x.ravel())
+    step = 1e-7 * max(xmax - xmin, ymax - ymin)
+    mu, nit, message = 0.0, 0, "Newton: iteration limit"
+    for nit in range(1, maxiter + 1):
+        ab = _banded_hessian(obj, x, g, step)
+        diag_scale = float(np.max(np.abs(ab[-1]))) or 1.0
+        # variables held at a bound by the gradient are removed from the Newton system
+        xv, gv = x.ravel(), g.copy()
+        lov, hiv = np.tile(lo, len(x)), np.tile(hi, len(x))
+        active = np.flatnonzero(((xv <= lov) & (gv > 0)) | ((xv >= hiv) & (gv < 0)))
+        for v in active:
+            for k in range(ab.shape[0]):
+                ab[-1 - k, v] = 0.0
+                if v + k < ab.shape[1]:
+                    ab[-1 - k, v + k] = 0.0
+            ab[-1, v] = diag_scale
+        gv[active] = 0.0
+        while True:
+            try:
+                damped = ab.copy()
+                damped[-1] += mu
+                p = solveh_banded(damped, -gv, lower=False, check_finite=False)
+                break
+            except (LinAlgError, ValueError):
+                mu = max(4.0 * mu, 1e-10 * diag_scale)
+        p = p.reshape(-1, 2)
+        t, accepted = 1.0, False
+        slope = float(gv @ p.ravel())
+        for _ in range(30):
+            xn = np.clip(x + t * p, lo, hi)
+            fn, gn = obj(xn.ravel())
+            if fn <= f + 1e-4 * t * min(slope, 0.0):
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            mu = max(10.0 * mu, 1e-6 * diag_scale)
+            if mu > 1e12 * diag_scale:
+                message = "Newton: no descent step"
+                break
+            continue
+        mu = mu * 0.3 if t == 1.0 else mu
+        done = abs(f - fn) <= ftol * max(abs(fn), 1e-300)
+        x, f, g = xn, fn, gn
+        if done:
+            message = "Newton: relative reduction below tolerance"
+            break
+
+    class _Res:
+        pass
+
+    res = _Res()
+    res.x, res.fun, res.nit, res.message, res.success = x.ravel(), f, nit, message, True
+    return obj.full(res.x), res
+
+
+def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True):
+    """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
+
+    Newton on the banded Hessian when there is no hard length limit and ``newton``;
+    otherwise L-BFGS-B (robust far from the optimum, used for the first stage) or SLSQP.
+    """
 
     def length_jac(x):
         return -_length_grad(obj.full(x))[1][1:-1].ravel()
 
+    if max_length is None and newton:
+        return _newton_stage(obj, w0, scenario, maxiter=100, ftol=max(ftol, 1e-10))
     xmin, ymin, xmax, ymax = scenario.bounds
     bounds = [(xmin, xmax), (ymin, ymax)] * (len(w0) - 2)
+    if max_length is None:  # a coarse first stage: Newton takes over from the next one
+        maxiter, ftol = min(maxiter, 500), max(ftol, 1e-10)
     res = _minimize(obj, w0[1:-1].ravel(), bounds, max_length, obj.full, length_jac, maxiter, gtol, ftol)
     return obj.full(res.x), res
 
@@ -205,7 +312,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     w = resample(seed, n)
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
     while True:
-        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol)
+        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol, newton=bool(stages))
         nit += int(getattr(res, "nit", 0))
         f, e, ln = exact(w_opt)
         ok = route_is_clear(w_opt, obstacles) and (max_length is None or ln <= max_length * (1 + 1e-9))
