@@ -38,5 +38,20 @@ def single_radar_family(path="docs/single_radar_family.png"):
     plt.close(fig)
 
 
+def plan_figure(scenario_path, path):
+    """The ``routeplan plan --plot`` picture of one scenario."""
+    from routeplan import load_scenario, plan
+    from routeplan.plotting import plot_plan
+
+    scn = load_scenario(scenario_path)
+    res, roadmap, records = plan(scn, return_details=True)
+    fig, ax = plt.subplots(figsize=(8, 6.5))
+    plot_plan(res, scn, roadmap, records, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     single_radar_family()
+    plan_figure("scenarios/random_field_20.yaml", "docs/plan_random_field_20.png")
