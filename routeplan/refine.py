@@ -169,7 +169,7 @@ def _banded_hessian(obj, x, g, step):
     return ab
 
 
-def _newton_stage(obj, w0, scenario, maxiter, ftol):
+def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
     """Damped Newton on the banded Hessian, projected onto the bounds.
 
     A handful of iterations reach the tolerance where L-BFGS needs thousands: the
@@ -184,8 +184,13 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol):
     f, g = obj(x.ravel())
     step = 1e-7 * max(xmax - xmin, ymax - ymin)
     mu, nit, message = 0.0, 0, "Newton: iteration limit"
+    ab0, age = None, 0
     for nit in range(1, maxiter + 1):
-        ab = _banded_hessian(obj, x, g, step)
+        # the Hessian changes slowly near the optimum: reuse it for a few full steps
+        if ab0 is None or age >= hessian_reuse:
+            ab0, age = _banded_hessian(obj, x, g, step), 0
+        age += 1
+        ab = ab0.copy()
         diag_scale = float(np.max(np.abs(ab[-1]))) or 1.0
         # variables held at a bound by the gradient are removed from the Newton system
         xv, gv = x.ravel(), g.copy()
@@ -217,12 +222,17 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol):
                 break
             t *= 0.5
         if not accepted:
+            if age > 1:  # a stale Hessian: refresh before damping harder
+                ab0 = None
+                continue
             mu = max(10.0 * mu, 1e-6 * diag_scale)
             if mu > 1e12 * diag_scale:
                 message = "Newton: no descent step"
                 break
             continue
         mu = mu * 0.3 if t == 1.0 else mu
+        if t < 1.0:
+            ab0 = None
         done = abs(f - fn) <= ftol * max(abs(fn), 1e-300)
         x, f, g = xn, fn, gn
         if done:
