@@ -150,17 +150,19 @@ def _banded_hessian(obj, x, g, step):
     n = 2 * m
     H = np.zeros((n, n))
     for r in range(3):
+        pts = np.arange(r, m, 3)
+        nb = (pts[:, None] + np.array([-1, 0, 1])[None, :]).ravel()  # neighbours of each point
+        owner = np.repeat(pts, 3)
+        ok = (nb >= 0) & (nb < m)
+        nb, owner = nb[ok], owner[ok]
         for c in range(2):
-            pts = np.arange(r, m, 3)
             xp = x.copy()
             xp[pts, c] += step
             _, gp = obj(xp.ravel())
             dg = ((gp - g) / step).reshape(m, 2)
-            for i in pts:
-                col = 2 * i + c
-                for j in (i - 1, i, i + 1):
-                    if 0 <= j < m:
-                        H[2 * j : 2 * j + 2, col] = dg[j]
+            cols = 2 * owner + c
+            H[2 * nb, cols] = dg[nb, 0]
+            H[2 * nb + 1, cols] = dg[nb, 1]
     H = 0.5 * (H + H.T)
     u = 3
     ab = np.zeros((u + 1, n))
@@ -247,7 +249,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
     return obj.full(res.x), res
 
 
-def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True):
+def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True, newton_ftol=1e-8):
     """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
 
     Newton on the banded Hessian when there is no hard length limit and ``newton``;
@@ -258,7 +260,7 @@ def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True):
         return -_length_grad(obj.full(x))[1][1:-1].ravel()
 
     if max_length is None and newton:
-        return _newton_stage(obj, w0, scenario, maxiter=100, ftol=max(ftol, 1e-10))
+        return _newton_stage(obj, w0, scenario, maxiter=100, ftol=max(ftol, newton_ftol))
     xmin, ymin, xmax, ymax = scenario.bounds
     bounds = [(xmin, xmax), (ymin, ymax)] * (len(w0) - 2)
     if max_length is None:  # a coarse first stage: Newton takes over from the next one
@@ -322,7 +324,8 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     w = resample(seed, n)
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
     while True:
-        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol, newton=bool(stages))
+        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol, newton=bool(stages),
+                            newton_ftol=1e-3 * tol)
         nit += int(getattr(res, "nit", 0))
         f, e, ln = exact(w_opt)
         ok = route_is_clear(w_opt, obstacles) and (max_length is None or ln <= max_length * (1 + 1e-9))
