@@ -82,15 +82,38 @@ class _Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
     def __init__(self, scenario, start, goal, obstacles, penalty_weight):
-        self.threats = scenario.threat_arrays()
+        self.all_threats = self.threats = scenario.threat_arrays()
         self.lam = scenario.length_price
         self.start, self.goal = start, goal
         self.obstacles = obstacles
         self.mu = penalty_weight
         self.nfev = 0
+        self.far = None
 
     def full(self, x):
         return np.vstack([self.start, x.reshape(-1, 2), self.goal])
+
+    def split_far_field(self, w, share):
+        """Linearise the threats that contribute little on route ``w`` (one stage).
+
+        Threats whose exposure along ``w`` is below ``share`` of the total enter the
+        stage's objective through their exact value and gradient at ``w`` only; the
+        others are evaluated exactly at every step. Each stage re-linearises, and every
+        reported number is recomputed with all threats.
+        """
+        sites, powers, laws = self.all_threats
+        self.threats, self.far = self.all_threats, None
+        if share <= 0 or len(sites) < 50:
+            return
+        per = route_exposure(w, self.all_threats, per_threat=True)
+        far = per < share * per.sum()
+        if far.sum() < 0.25 * len(sites):
+            return
+        far_th = (sites[far], powers[far], laws[far])
+        e0, g0 = route_exposure_and_grad(w, far_th)
+        self.far = (w.copy(), e0, g0)
+        near = ~far
+        self.threats = (sites[near], powers[near], laws[near])
 
     def __call__(self, x):
         self.nfev += 1
@@ -98,6 +121,10 @@ class _Objective:
         e, g = route_exposure_and_grad(w, self.threats)
         if not math.isfinite(e):
             return 1e300, np.zeros_like(x)
+        if self.far is not None:
+            w0, e0, g0 = self.far
+            e += e0 + float(((w - w0) * g0).sum())
+            g = g + g0
         ln, gl = _length_grad(w)
         f = e + self.lam * ln
         g = g + self.lam * gl
@@ -263,14 +290,17 @@ def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True, newt
         return _newton_stage(obj, w0, scenario, maxiter=100, ftol=max(ftol, newton_ftol))
     xmin, ymin, xmax, ymax = scenario.bounds
     bounds = [(xmin, xmax), (ymin, ymax)] * (len(w0) - 2)
-    if max_length is None:  # a coarse first stage: Newton takes over from the next one
-        maxiter, ftol = min(maxiter, 500), max(ftol, 1e-10)
+    if max_length is None:  # a robust global start, then Newton at the same resolution
+        res = _minimize(obj, w0[1:-1].ravel(), bounds, None, obj.full, length_jac, 150, gtol, max(ftol, 1e-10))
+        w1, res2 = _newton_stage(obj, obj.full(res.x), scenario, maxiter=100, ftol=max(ftol, newton_ftol))
+        res2.nit += int(getattr(res, "nit", 0))
+        return w1, res2
     res = _minimize(obj, w0[1:-1].ravel(), bounds, max_length, obj.full, length_jac, maxiter, gtol, ftol)
     return obj.full(res.x), res
 
 
 def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-                 maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None):
+                 maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None, far_field_share=1e-4):
     """Refine a route with the direct method at increasing resolution.
 
     Parameters
@@ -292,6 +322,9 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         Projected-gradient and relative-reduction tolerances of L-BFGS-B per stage.
     penalty_weight : float or None
         Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
+    far_field_share : float
+        Threats contributing less than this share of the exposure at the start of a
+        stage are linearised during that stage (0 disables; needs >= 50 threats).
 
     Returns
     -------
@@ -324,6 +357,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     w = resample(seed, n)
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
     while True:
+        obj.split_far_field(w, far_field_share)
         w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol, newton=bool(stages),
                             newton_ftol=1e-3 * tol)
         nit += int(getattr(res, "nit", 0))
