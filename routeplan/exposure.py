@@ -548,6 +548,11 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
     a = _as_points(a, "a")
     b = _as_points(b, "b")
     sites, powers, laws = _as_site_params(sites, powers, law)
+    return _segment_exposure_grad(a, b, sites, powers, laws)
+
+
+def _segment_exposure_grad(a, b, sites, powers, laws):
+    """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path)."""
     n_seg, n_sites = a.shape[0], sites.shape[0]
     value = np.zeros(n_seg)
     grad_a = np.zeros((n_seg, 2))
@@ -692,10 +697,19 @@ def route_exposure_and_grad(waypoints, threats):
     pts = _route_points(waypoints)
     sites, powers, laws = threat_arrays(threats)
     val, ga, gb = segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws)
+    return _assemble(pts, val, ga, gb)
+
+
+def _assemble(pts, val, ga, gb):
     grad = np.zeros_like(pts)
     grad[:-1] += ga
     grad[1:] += gb
     return float(val.sum()), grad
+
+
+def _route_exposure_and_grad_unchecked(pts, sites, powers, laws):
+    """route_exposure_and_grad for a finite (M, 2) float array and validated threats."""
+    return _assemble(pts, *_segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws))
 
 
 def route_exposure_grad(waypoints, threats):

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
-from .exposure import route_exposure, route_exposure_and_grad
+from .exposure import _route_exposure_and_grad_unchecked, route_exposure, route_exposure_and_grad, threat_arrays
 from .result import Status
 
 __all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length"]
@@ -82,7 +82,7 @@ class _Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
     def __init__(self, scenario, start, goal, obstacles, penalty_weight):
-        self.all_threats = self.threats = scenario.threat_arrays()
+        self.all_threats = self.threats = threat_arrays(scenario)
         self.lam = scenario.length_price
         self.start, self.goal = start, goal
         self.obstacles = obstacles
@@ -118,7 +118,9 @@ class _Objective:
     def __call__(self, x):
         self.nfev += 1
         w = self.full(x)
-        e, g = route_exposure_and_grad(w, self.threats)
+        if not np.all(np.isfinite(w)):
+            return 1e300, np.zeros_like(x)
+        e, g = _route_exposure_and_grad_unchecked(w, *self.threats)
         if not math.isfinite(e):
             return 1e300, np.zeros_like(x)
         if self.far is not None:
