@@ -81,9 +81,9 @@ def route_is_clear(w, obstacles):
 class _Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
-    def __init__(self, scenario, start, goal, obstacles, penalty_weight):
+    def __init__(self, scenario, start, goal, obstacles, penalty_weight, price=None):
         self.all_threats = self.threats = threat_arrays(scenario)
-        self.lam = scenario.length_price
+        self.lam = scenario.length_price if price is None else price
         self.start, self.goal = start, goal
         self.obstacles = obstacles
         self.mu = penalty_weight
@@ -301,46 +301,13 @@ def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True, newt
     return obj.full(res.x), res
 
 
-def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-                 maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None, far_field_share=1e-4):
-    """Refine a route with the direct method at increasing resolution.
-
-    Parameters
-    ----------
-    seed : array_like, shape (K, 2)
-        Initial route (e.g. a roadmap path), start and goal first and last.
-    scenario : Scenario
-    obstacles : sequence of shapely.Polygon
-        No-fly polygons and keep-out discs (see :func:`routeplan.roadmap.obstacles`).
-    tol : float
-        Relative change of the objective between stages that stops the doubling (Eq. 5.2).
-    start_points : int or None
-        Waypoints of the first stage (default ``max(9, 2 K - 1)``).
-    max_points : int
-        Largest resolution tried.
-    maxiter : int
-        Iteration limit of each optimisation stage.
-    gtol, ftol : float
-        Projected-gradient and relative-reduction tolerances of L-BFGS-B per stage.
-    penalty_weight : float or None
-        Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
-    far_field_share : float
-        Threats contributing less than this share of the exposure at the start of a
-        stage are linearised during that stage (0 disables; needs >= 50 threats).
-
-    Returns
-    -------
-    RefineResult
-        Never worse than ``seed`` (exact objectives compared).
-
-    References
-    ----------
-    Hebert (2001), Sec. 5.2, Eqs. (5.1)-(5.2); Lagrangian length price, Eq. (5.11).
-    """
+def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
+            maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None, far_field_share=1e-4):
+    """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
-    lam = scenario.length_price
+    lam = price
     threats = scenario.threat_arrays()
-    max_length = scenario.constraints.max_length
+    max_length = None
 
     def exact(w):
         e = route_exposure(w, threats)
@@ -354,7 +321,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         xmin, ymin, xmax, ymax = scenario.bounds
         scale = max(xmax - xmin, ymax - ymin)
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scale**2
-    obj = _Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight)
+    obj = _Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price)
     n = max(9, start_points or 2 * len(seed) - 1)
     w = resample(seed, n)
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
@@ -386,3 +353,113 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         status = Status.UNREFINED
         message = message or "refinement did not improve the seed route"
     return RefineResult(wb, f, e, ln, status, message, nit, obj.nfev, stages)
+
+
+def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513, **options):
+    """Refine a route with the direct method at increasing resolution.
+
+    Parameters
+    ----------
+    seed : array_like, shape (K, 2)
+        Initial route (e.g. a roadmap path), start and goal first and last.
+    scenario : Scenario
+    obstacles : sequence of shapely.Polygon
+        No-fly polygons and keep-out discs (see :func:`routeplan.roadmap.obstacles`).
+    tol : float
+        Relative change of the objective between stages that stops the doubling (Eq. 5.2).
+    start_points : int or None
+        Waypoints of the first stage (default ``max(9, 2 K - 1)``).
+    max_points : int
+        Largest resolution tried.
+    maxiter : int
+        Iteration limit of each optimisation stage.
+    gtol, ftol : float
+        Projected-gradient and relative-reduction tolerances of L-BFGS-B per stage.
+    penalty_weight : float or None
+        Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
+    far_field_share : float
+        Threats contributing less than this share of the exposure at the start of a
+        stage are linearised during that stage (0 disables; needs >= 50 threats).
+
+    **options
+        ``maxiter``, ``gtol``, ``ftol``, ``penalty_weight``, ``far_field_share`` (see
+        the optimiser stages).
+
+    Returns
+    -------
+    RefineResult
+        Never worse than ``seed`` (exact objectives compared).
+
+    Notes
+    -----
+    A hard ``constraints.max_length`` is met the way Sec. 5.3.2 meets a length: through
+    the Lagrange multiplier. When the route optimal for ``exposure + λ·length`` is too
+    long, the price μ > λ whose optimum has length ``max_length`` is found by bisection
+    in log μ at a coarse resolution (warm-started), then the route is refined at full
+    resolution with the smallest μ found that keeps it within the limit.
+
+    References
+    ----------
+    Hebert (2001), Sec. 5.2, Eqs. (5.1)-(5.2); Lagrangian length price, Eq. (5.11).
+    """
+    scenario_lam = scenario.length_price
+    max_length = scenario.constraints.max_length
+    kw = dict(obstacles=obstacles, tol=tol, **options)
+    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, **kw)
+    if max_length is None:
+        return res
+    seed = np.asarray(seed, float)
+    seed_len = polyline_length(seed)
+    seed_ok = seed_len <= max_length
+    if res.length <= max_length:
+        return res if res.objective <= _true_objective(seed, scenario) or not seed_ok else _as_result(seed, scenario)
+    coarse = dict(max_points=min(max_points, 65), **kw)
+    mu_lo, mu = scenario_lam, max(2.0 * scenario_lam, 1e-3 * res.exposure / max(res.length, 1e-300))
+    hi = None
+    warm = res.waypoints
+    for _ in range(60):  # bracket: the optimal length decreases as the price grows
+        r = _refine(warm, scenario, mu, start_points=min(len(warm), 65), **coarse)
+        if r.length <= max_length:
+            hi = (mu, r)
+            break
+        mu_lo, warm, mu = mu, r.waypoints, 4.0 * mu
+    if hi is None:
+        raise_msg = f"could not meet max_length {max_length:g}: routes stay longer"
+        return RefineResult(seed, _true_objective(seed, scenario) if seed_ok else math.inf,
+                            route_exposure(seed, scenario.threat_arrays()), seed_len, Status.UNREFINED, raise_msg)
+    for _ in range(40):
+        mu_hi, r_hi = hi
+        if mu_hi <= mu_lo * (1 + 1e-4):
+            break
+        mid = math.sqrt(mu_lo * mu_hi) if mu_lo > 0 else 0.25 * mu_hi
+        r = _refine(r_hi.waypoints, scenario, mid, start_points=len(r_hi.waypoints), **coarse)
+        if r.length <= max_length:
+            hi = (mid, r)
+        else:
+            mu_lo = mid
+    mu_hi, r_hi = hi
+    final = None
+    for _ in range(12):
+        r = _refine(r_hi.waypoints, scenario, mu_hi, start_points=len(r_hi.waypoints), max_points=max_points, **kw)
+        if r.length <= max_length:
+            final = r
+            break
+        mu_lo, mu_hi = mu_hi, mu_hi * 1.05
+    final = final or r_hi
+    out = _as_result(final.waypoints, scenario, final.status, final.message + f" (length price {mu_hi:.6g} "
+                     f"meets max_length {max_length:g})", final.nit, final.nfev, final.stages)
+    if seed_ok and _true_objective(seed, scenario) < out.objective:
+        return _as_result(seed, scenario)
+    return out
+
+
+def _true_objective(w, scenario):
+    return route_exposure(w, scenario.threat_arrays()) + scenario.length_price * polyline_length(w)
+
+
+def _as_result(w, scenario, status=Status.UNREFINED, message="refinement did not improve the seed route",
+               nit=0, nfev=0, stages=None):
+    e = route_exposure(w, scenario.threat_arrays())
+    ln = polyline_length(w)
+    return RefineResult(np.asarray(w, float), e + scenario.length_price * ln, e, ln, status, message, nit, nfev,
+                        stages or [])

@@ -79,3 +79,13 @@ def test_every_bundled_scenario_plans_with_exact_reported_exposure(path):
 def test_unknown_method():
     with pytest.raises(ValueError, match="unknown method"):
         plan(load_scenario("scenarios/single_radar_45.yaml"), method="teleport")
+
+
+def test_length_limited_plan_beyond_60_degrees():
+    # Sec. 5.2.2: R_o = R_f = 1, theta_f = 130 deg, l <= 12.667841; the seed reports 0.684614
+    scn = load_scenario("scenarios/single_radar_130.yaml")
+    res = plan(scn)
+    assert res.length <= scn.constraints.max_length
+    go_around = 2.0 / 3.0  # the infimum without a length limit (Eq. 3.45)
+    assert go_around < res.exposure < 0.684614
+    assert res.exposure == pytest.approx(0.68367, abs=2e-5)
