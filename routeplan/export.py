@@ -37,8 +37,18 @@ def _clean(obj):
 
 
 def to_json(result, indent=2):
-    """The ``routeplan plan --json`` object (DESIGN.md contract) as a string."""
-    return json.dumps(_clean(result.to_dict()), indent=indent)
+    """The ``routeplan plan --json`` object (DESIGN.md contract) as a string.
+
+    Indented, with one ``[x, y]`` waypoint per line.
+    """
+    data = _clean(result.to_dict())
+    points = data["waypoints"]
+    marker = "__WAYPOINTS__"
+    data["waypoints"] = marker
+    text = json.dumps(data, indent=indent)
+    pad = " " * (2 * indent)
+    rows = (",\n" + pad).join(json.dumps(p) for p in points)
+    return text.replace(json.dumps(marker), "[\n" + pad + rows + "\n" + " " * indent + "]", 1)
 
 
 def cumulative_profile(result, scenario):

@@ -350,8 +350,11 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         w = resample(w_opt, n)
     f, wb, e, ln = best
     if wb is seed:
-        status = Status.UNREFINED
-        message = message or "refinement did not improve the seed route"
+        if status == Status.CONVERGED and stages and stages[-1]["objective"] <= f * (1 + 10 * tol):
+            message = "the seed route is optimal to the tolerance: refinement converged back to it"
+        else:
+            status = Status.UNREFINED
+            message = message or "refinement did not improve the seed route"
     return RefineResult(wb, f, e, ln, status, message, nit, obj.nfev, stages)
 
 
