@@ -58,7 +58,7 @@ def _plan_roadmap(scenario, algorithm="astar", **_):
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
-                  coarse_points=33, finalists=1, **_):
+                  coarse_points=17, finalists=1, **_):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
