@@ -17,8 +17,19 @@ plan
 __version__ = "0.1.0"
 
 from . import analytic, exposure
-from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError, ScenarioIssue
-from .exposure import route_exposure, route_exposure_grad, route_length, segment_exposure
+from .errors import (
+    NoOptimumError,
+    NoRouteError,
+    RouteplanError,
+    ScenarioError,
+    ScenarioIssue,
+)
+from .exposure import (
+    route_exposure,
+    route_exposure_grad,
+    route_length,
+    segment_exposure,
+)
 from .model import Constraints, NoFlyZone, Route, RouteplanWarning, Scenario, Threat
 from .planner import plan
 from .result import PlanResult, Status

@@ -20,7 +20,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
-from .exposure import _route_exposure_and_grad_unchecked, route_exposure, route_exposure_and_grad, threat_arrays
+from .exposure import (
+    _route_exposure_and_grad_unchecked,
+    route_exposure,
+    route_exposure_and_grad,
+    threat_arrays,
+)
 from .result import Status
 
 __all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length"]

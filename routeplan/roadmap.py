@@ -249,7 +249,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
 
     s_id, g_id = nodes.add(start), nodes.add(goal)
     # 5: start / goal to the vertices of their Voronoi cells, and to each other.
-    for pid, pt in ((s_id, start), (g_id, goal)):
+    for pt in (start, goal):
         if n_real:
             owner = int(np.argmin(np.hypot(*(sites - pt).T)))
             region = vor.regions[vor.point_region[owner]]

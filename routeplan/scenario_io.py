@@ -32,7 +32,12 @@ from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from .errors import ScenarioError, ScenarioIssue
 from .model import (
-    Constraints, NoFlyZone, Scenario, Threat, duplicate_id_issues, geometry_issues_from_parts,
+    Constraints,
+    NoFlyZone,
+    Scenario,
+    Threat,
+    duplicate_id_issues,
+    geometry_issues_from_parts,
 )
 
 __all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "capture_warnings", "SCHEMA_VERSION"]

@@ -138,7 +138,7 @@ def evaluate_passages(found, scenario):
         else:
             circ = two_radar.apollonius_circle(p, q, wi / wj, wj)
 
-            def onto(x):
+            def onto(x, circ=circ):
                 v = x - circ.center
                 n = math.hypot(*v)
                 return circ.center + circ.radius * v / n if n > 0 else circ.point(circ.between_angle)

@@ -8,7 +8,12 @@
 
 from . import two_radar
 from .passive import PassiveSolution, passive_sensor
-from .single_radar import SingleRadarSolution, go_around_cost, single_radar, straight_radial_cost
+from .single_radar import (
+    SingleRadarSolution,
+    go_around_cost,
+    single_radar,
+    straight_radial_cost,
+)
 
 __all__ = [
     "single_radar",
