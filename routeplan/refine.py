@@ -2,11 +2,13 @@
 
 The route is a polyline with free interior waypoints (x, y). Its objective
 ``exposure + λ · length`` is exact for the polyline (closed-form segment exposure,
-:func:`routeplan.exposure.route_exposure_and_grad`) and so is its gradient, so
-``scipy.optimize`` (L-BFGS-B with the bounds as box constraints; SLSQP when a hard
-``max_length`` applies) converges on the true cost of the polyline. The resolution is
-adaptive (Eq. 5.2): the polyline is resampled evenly by arc length with twice the
-segments and re-optimised until the objective changes by less than a tolerance. No-fly
+:func:`routeplan.exposure.route_exposure_and_grad`) and so is its gradient. Each
+resolution stage is solved by damped Newton steps on the block-tridiagonal Hessian
+(finite differences of the exact gradient, 6 evaluations thanks to the band), projected
+onto the bounds; the first stage starts with L-BFGS-B. The resolution is adaptive
+(Eq. 5.2): the polyline is resampled evenly by arc length with twice the segments and
+re-optimised until the objective changes by less than a tolerance. A hard
+``max_length`` is met through the Lagrange multiplier (Sec. 5.3.2). No-fly
 polygons and keep-out discs enter as a penalty on waypoints inside them; the final
 route is checked against them exactly (shapely) and a stage that violates them is
 discarded. The refiner never returns a route whose objective is worse than its seed.
@@ -163,15 +165,6 @@ def _bounds(scenario, n_interior):
     return [(xmin, xmax), (ymin, ymax)] * n_interior
 
 
-def _minimize(fun, x0, bounds, max_length, full, length_jac, maxiter, gtol, ftol):
-    if max_length is None:
-        return minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                        options={"maxiter": maxiter, "ftol": ftol, "gtol": gtol, "maxcor": 10})
-    cons = {"type": "ineq", "fun": lambda x: max_length - polyline_length(full(x)), "jac": length_jac}
-    return minimize(fun, x0, jac=True, method="SLSQP", bounds=bounds, constraints=[cons],
-                    options={"maxiter": maxiter, "ftol": ftol * 1e-2})
-
-
 def _banded_hessian(obj, x, g, step):
     """Finite-difference Hessian of the objective in symmetric banded (upper) form.
 
@@ -283,27 +276,25 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
     return obj.full(res.x), res
 
 
-def _stage(obj, w0, scenario, max_length, maxiter, gtol, ftol, newton=True, newton_ftol=1e-8):
+def _stage(obj, w0, scenario, maxiter, gtol, ftol, newton_ftol, first):
     """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
 
-    Newton on the banded Hessian when there is no hard length limit and ``newton``;
-    otherwise L-BFGS-B (robust far from the optimum, used for the first stage) or SLSQP.
+    Damped Newton on the banded Hessian; the first stage starts with a short L-BFGS-B
+    run, which is robust far from the optimum (e.g. from a roadmap route that detours to
+    a corner of the bounds), where Newton's local model is poor.
     """
-
-    def length_jac(x):
-        return -_length_grad(obj.full(x))[1][1:-1].ravel()
-
-    if max_length is None and newton:
-        return _newton_stage(obj, w0, scenario, maxiter=100, ftol=max(ftol, newton_ftol))
-    xmin, ymin, xmax, ymax = scenario.bounds
-    bounds = [(xmin, xmax), (ymin, ymax)] * (len(w0) - 2)
-    if max_length is None:  # a robust global start, then Newton at the same resolution
-        res = _minimize(obj, w0[1:-1].ravel(), bounds, None, obj.full, length_jac, 150, gtol, max(ftol, 1e-10))
-        w1, res2 = _newton_stage(obj, obj.full(res.x), scenario, maxiter=100, ftol=max(ftol, newton_ftol))
-        res2.nit += int(getattr(res, "nit", 0))
-        return w1, res2
-    res = _minimize(obj, w0[1:-1].ravel(), bounds, max_length, obj.full, length_jac, maxiter, gtol, ftol)
-    return obj.full(res.x), res
+    w = w0
+    lbfgs_it = 0
+    if first:
+        xmin, ymin, xmax, ymax = scenario.bounds
+        res = minimize(obj, w0[1:-1].ravel(), jac=True, method="L-BFGS-B",
+                       bounds=[(xmin, xmax), (ymin, ymax)] * (len(w0) - 2),
+                       options={"maxiter": min(maxiter, 150), "ftol": max(ftol, 1e-10), "gtol": gtol,
+                                "maxcor": 10})
+        w, lbfgs_it = obj.full(res.x), int(res.nit)
+    w, res = _newton_stage(obj, w, scenario, maxiter=100, ftol=max(ftol, newton_ftol))
+    res.nit += lbfgs_it
+    return w, res
 
 
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
@@ -312,7 +303,6 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     seed = np.asarray(seed, float)
     lam = price
     threats = scenario.threat_arrays()
-    max_length = None
 
     def exact(w):
         e = route_exposure(w, threats)
@@ -320,8 +310,7 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         return e + lam * ln, e, ln
 
     seed_obj, seed_e, seed_len = exact(seed)
-    feasible = max_length is None or seed_len <= max_length * (1 + 1e-12)
-    best = (seed_obj if feasible else math.inf, seed, seed_e, seed_len)
+    best = (seed_obj, seed, seed_e, seed_len)
     if penalty_weight is None:
         xmin, ymin, xmax, ymax = scenario.bounds
         scale = max(xmax - xmin, ymax - ymin)
@@ -332,11 +321,10 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
     while True:
         obj.split_far_field(w, far_field_share)
-        w_opt, res = _stage(obj, w, scenario, max_length, maxiter, gtol, ftol, newton=bool(stages),
-                            newton_ftol=1e-3 * tol)
+        w_opt, res = _stage(obj, w, scenario, maxiter, gtol, ftol, 1e-3 * tol, first=not stages)
         nit += int(getattr(res, "nit", 0))
         f, e, ln = exact(w_opt)
-        ok = route_is_clear(w_opt, obstacles) and (max_length is None or ln <= max_length * (1 + 1e-9))
+        ok = route_is_clear(w_opt, obstacles)
         stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": res.message
                        if isinstance(res.message, str) else str(res.message)})
         if not ok:
