@@ -78,3 +78,18 @@ def test_plan_bad_options_exit_2(capsys):
     assert main(["plan", "scenarios/single_radar_45.yaml", "--export", "route.kml"]) == 2
     assert main(["plan", "missing.yaml"]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_plan_walled_off_goal_exits_3(tmp_path, capsys):
+    path = tmp_path / "walled.yaml"
+    path.write_text(
+        "threats: [{id: R, position: [2, 2]}]\nstart: [0, 0]\ngoal: [5, 5]\nbounds: [-1, -1, 8, 8]\n"
+        "no_fly:\n"
+        "  - {id: W, polygon: [[4, 4], [6, 4], [6, 4.5], [4, 4.5]]}\n"
+        "  - {id: E, polygon: [[5.5, 4.4], [6, 4.4], [6, 6], [5.5, 6]]}\n"
+        "  - {id: N, polygon: [[4, 5.6], [6.1, 5.6], [6.1, 6.1], [4, 6.1]]}\n"
+        "  - {id: S, polygon: [[3.9, 4], [4.5, 4], [4.5, 6.1], [3.9, 6.1]]}\n"
+    )
+    assert main(["plan", str(path)]) == 3
+    err = capsys.readouterr().err
+    assert "no route" in err and "Traceback" not in err
