@@ -102,6 +102,16 @@ def plot_scenario(scenario, ax=None, heatmap=True):
         poly = np.vstack([zone.polygon, zone.polygon[:1]])
         artists += ax.fill(poly[:, 0], poly[:, 1], facecolor="#7f7f7f", alpha=0.6, edgecolor="black",
                            hatch="//", label="no-fly zone" if zone is scenario.no_fly[0] else None, zorder=4)
+    from matplotlib.patches import Circle
+
+    first = True
+    for t in scenario.threats:
+        if t.keep_out:
+            circle = Circle(t.position, t.keep_out, fill=False, ls="--", lw=1.2, ec="white", zorder=4,
+                            label="keep-out" if first else None)
+            ax.add_patch(circle)
+            artists.append(circle)
+            first = False
     artists += plot_threats(scenario, ax=ax)
     artists.append(ax.scatter(*scenario.start, marker="o", s=70, c="#2ca02c", edgecolors="black", zorder=7,
                               label="start"))
