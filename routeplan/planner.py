@@ -10,6 +10,7 @@ Every result's exposure is recomputed exactly from its waypoints.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 
@@ -41,7 +42,7 @@ def result_from_waypoints(scenario, method, waypoints, status, message, topology
     )
 
 
-def _plan_roadmap(scenario, algorithm="astar", **_):
+def _plan_roadmap(scenario, algorithm="astar"):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
@@ -58,7 +59,7 @@ def _plan_roadmap(scenario, algorithm="astar", **_):
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
-                  coarse_points=17, finalists=1, **_):
+                  coarse_points=17, finalists=1):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
@@ -167,6 +168,13 @@ def plan(scenario, method="refined", return_details=False, **options):
         fn = METHODS[method]
     except KeyError:
         raise ValueError(f"unknown method {method!r}; choose from {sorted(METHODS)}") from None
+    allowed = [p for p in inspect.signature(fn).parameters if p != "scenario"]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown option(s) {', '.join(unknown)} for method {method!r}; "
+                         f"it takes {', '.join(allowed) or 'no options'}")
+    if "k" in options and (int(options["k"]) != options["k"] or options["k"] < 1):
+        raise ValueError(f"k must be a positive integer, got {options['k']!r}")
     res, rm, records = fn(scenario, **options)
     if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")

@@ -89,3 +89,13 @@ def test_length_limited_plan_beyond_60_degrees():
     go_around = 2.0 / 3.0  # the infimum without a length limit (Eq. 3.45)
     assert go_around < res.exposure < 0.684614
     assert res.exposure == pytest.approx(0.68367, abs=2e-5)
+
+
+def test_unknown_options_are_rejected():
+    scn = load_scenario("scenarios/single_radar_45.yaml")
+    with pytest.raises(ValueError, match="unknown option"):
+        plan(scn, method="roadmap", k=3)
+    with pytest.raises(ValueError, match="unknown option.*tolerance"):
+        plan(scn, tolerance=1e-3)
+    with pytest.raises(ValueError, match="k must be"):
+        plan(scn, k=0)
