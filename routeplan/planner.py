@@ -117,8 +117,8 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     }
     timings = {"roadmap_s": t1 - t0, "search_s": t2 - t1, "topology_s": t3 - t2, "refine_s": t4 - t3,
                "total_s": time.perf_counter() - t0}
-    nit = sum(r[k].nit for r in records for k in ("coarse", "refined") if k in r)
-    nfev = sum(r[k].nfev for r in records for k in ("coarse", "refined") if k in r)
+    nit = sum(r[key].nit for r in records for key in ("coarse", "refined") if key in r)
+    nfev = sum(r[key].nfev for r in records for key in ("coarse", "refined") if key in r)
     res = result_from_waypoints(scenario, "refined", best.waypoints, best.status, best.message, topo, timings,
                                 nit, nfev)
     return res, rm, records

@@ -420,9 +420,9 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
             break
         mu_lo, warm, mu = mu, r.waypoints, 4.0 * mu
     if hi is None:
-        raise_msg = f"could not meet max_length {max_length:g}: routes stay longer"
+        message = f"could not meet max_length {max_length:g}: routes stay longer"
         return RefineResult(seed, _true_objective(seed, scenario) if seed_ok else math.inf,
-                            route_exposure(seed, scenario.threat_arrays()), seed_len, Status.UNREFINED, raise_msg)
+                            route_exposure(seed, scenario.threat_arrays()), seed_len, Status.UNREFINED, message)
     for _ in range(40):
         mu_hi, r_hi = hi
         if mu_hi <= mu_lo * (1 + 1e-4):
