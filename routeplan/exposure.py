@@ -104,7 +104,7 @@ _C3 = tuple((-1) ** n / math.factorial(2 * n + 3) for n in range(9))
 _C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:7]))
 _C5 = tuple((-1) ** n * (2.0 ** (2 * n - 3) - 0.5) / math.factorial(2 * n + 1) for n in range(2, 14))
 # c5 as a series in atan(z)**2 = (theta/2)**2 (used by gradients, where 1e-12 suffices)
-_C5_TERM = tuple(c * 4.0**m for m, c in enumerate(_C5[:8]))
+_C5_TERM = tuple(c * 4.0**m for m, c in enumerate(_C5[:5]))  # next term < 1e-9 relative
 
 
 def _horner(coeffs, x, out=None):
