@@ -330,15 +330,9 @@ class _Pairs:
         out += g5
         return out
 
-    def integral(self, k):
-        """I_k for k in {2, 4, 6} (zero-length segments give 0, hits give inf)."""
-        if k == 2:
-            return self._finish(self.g)
-        if k == 4:
-            return self.radar()
-        if k == 6:
-            return self._finish(self.i6())
-        raise ValueError(f"law must be 2, 4 or 6, got {k}")  # pragma: no cover
+    def passive(self):
+        """I_2 = g = theta / d (zero-length segments give 0, hits give inf)."""
+        return self._finish(self.g)
 
 
 def _as_points(x, name):
@@ -500,7 +494,7 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
             if k == RADAR:
                 vals = pairs.radar(out=work.buf("out"), consume=True)
             else:
-                vals = pairs.integral(PASSIVE)
+                vals = pairs.passive()
             if transposed:
                 vals = vals.T
             if per_site or pairs.hit is not None:
@@ -568,7 +562,7 @@ def _segment_exposure_grad(a, b, sites, powers, laws):
         def task(sl, holder, k=k, sub=sub, pw=pw):
             pr = _Pairs(a[sl], b[sl], sub, holder[0], keep=True)
             holder[0] = pr.work
-            ik = pr.radar() if k == RADAR else pr._finish(pr.g)
+            ik = pr.radar() if k == RADAR else pr.passive()
             nxt = pr.i6() if k == RADAR else pr.radar2() * 0.5
             f1 = pr.rho1 * pr.rho1
             f2 = pr.rho2 * pr.rho2

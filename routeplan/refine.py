@@ -160,11 +160,6 @@ class _Objective:
         return pen, grad
 
 
-def _bounds(scenario, n_interior):
-    xmin, ymin, xmax, ymax = scenario.bounds
-    return [(xmin, xmax), (ymin, ymax)] * n_interior
-
-
 def _banded_hessian(obj, x, g, step):
     """Finite-difference Hessian of the objective in symmetric banded (upper) form.
 
