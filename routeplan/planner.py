@@ -87,8 +87,7 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     coarse.sort(key=lambda t: t[0])
     best, best_rec = None, None
     for _, r in coarse[:finalists]:
-        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points,
-                           start_points=len(r["coarse"].waypoints))
+        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points, resume=True)
         if res.objective > r["coarse"].objective:
             res = r["coarse"]
         r["refined"] = res

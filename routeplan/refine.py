@@ -23,7 +23,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .exposure import (
-    _route_exposure_and_grad_unchecked,
+    _assemble,
+    _segment_exposure_grad,
     route_exposure,
     route_exposure_and_grad,
     threat_arrays,
@@ -127,7 +128,9 @@ class _Objective:
         w = self.full(x)
         if not np.all(np.isfinite(w)):
             return 1e300, np.zeros_like(x)
-        e, g = _route_exposure_and_grad_unchecked(w, *self.threats)
+        val, ga, gb = _segment_exposure_grad(w[:-1], w[1:], *self.threats)
+        self._last = (w, ga, gb)
+        e, g = _assemble(w, val, ga, gb)
         if not math.isfinite(e):
             return 1e300, np.zeros_like(x)
         if self.far is not None:
@@ -142,6 +145,60 @@ class _Objective:
             f += pen
             g += gp
         return f, g[1:-1].ravel()
+
+    def segment_hessians(self, w, step):
+        """Hessian of every segment's exposure + λ · length, shape (E, 4, 4) over (a, b).
+
+        Exposure part by forward differences of the exact per-segment gradients: moving
+        every other waypoint at once moves exactly one end of each segment, so the
+        4 columns of all segments come from 4 gradient evaluations (plus the one at
+        ``w``, usually cached from the last objective call). Length part exact:
+        ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L.
+        """
+        sites, powers, laws = self.threats
+        last = getattr(self, "_last", None)
+        if last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
+            ga0, gb0 = last[1], last[2]
+        else:
+            _, ga0, gb0 = _segment_exposure_grad(w[:-1], w[1:], sites, powers, laws)
+            self.nfev += 1
+        n_seg = len(w) - 1
+        rows = np.arange(n_seg)
+        hs = np.empty((n_seg, 4, 4))
+        for parity in (0, 1):
+            moved_a = rows % 2 == parity  # segment j starts at waypoint j
+            for c in (0, 1):
+                wp = w.copy()
+                wp[parity::2, c] += step
+                _, ga, gb = _segment_exposure_grad(wp[:-1], wp[1:], sites, powers, laws)
+                self.nfev += 1
+                col = np.where(moved_a, c, 2 + c)
+                hs[rows, :2, col] = (ga - ga0) / step
+                hs[rows, 2:, col] = (gb - gb0) / step
+        hs = 0.5 * (hs + hs.transpose(0, 2, 1))
+        if self.lam:
+            d = np.diff(w, axis=0)
+            ln = np.hypot(d[:, 0], d[:, 1])
+            ok = ln > 0
+            u = np.divide(d, ln[:, None], out=np.zeros_like(d), where=ok[:, None])
+            proj = np.eye(2)[None] - u[:, :, None] * u[:, None, :]
+            proj *= np.divide(self.lam, ln, out=np.zeros_like(ln), where=ok)[:, None, None]
+            hs[:, :2, :2] += proj
+            hs[:, 2:, 2:] += proj
+            hs[:, :2, 2:] -= proj
+            hs[:, 2:, :2] -= proj
+        return hs
+
+    def penalty_curvature(self, w):
+        """2 μ on waypoints inside an obstacle (the penalty's curvature), else None."""
+        if not self.obstacles or self.mu <= 0:
+            return None
+        import shapely
+
+        inside = np.zeros(len(w), bool)
+        for poly in self.obstacles:
+            inside |= shapely.contains_xy(poly, w[:, 0], w[:, 1])
+        return 2.0 * self.mu * inside if inside.any() else None
 
     def _penalty(self, w):
         import shapely
@@ -160,44 +217,72 @@ class _Objective:
         return pen, grad
 
 
-def _banded_hessian(obj, x, g, step):
+def _banded_hessian(obj, x, step):
     """Finite-difference Hessian of the objective in symmetric banded (upper) form.
 
     The objective is a sum over segments, so waypoint i couples only with i - 1 and
     i + 1: the Hessian is block-tridiagonal with half-bandwidth 3 in the variables
-    (x0, y0, x1, y1, ...). Perturbing every third waypoint at once in one coordinate
-    recovers all of it from 6 gradient evaluations.
+    (x0, y0, x1, y1, ...). It is assembled from the 4 × 4 Hessian of every segment
+    (:meth:`_Objective.segment_hessians`), the obstacle penalty adding its curvature
+    2 μ on the waypoints inside an obstacle.
     """
+    w = obj.full(x)
+    hs = obj.segment_hessians(w, step)  # (E, 4, 4) over (ax, ay, bx, by)
     m = x.shape[0]
-    n = 2 * m
-    H = np.zeros((n, n))
-    for r in range(3):
-        pts = np.arange(r, m, 3)
-        nb = (pts[:, None] + np.array([-1, 0, 1])[None, :]).ravel()  # neighbours of each point
-        owner = np.repeat(pts, 3)
-        ok = (nb >= 0) & (nb < m)
-        nb, owner = nb[ok], owner[ok]
-        for c in range(2):
-            xp = x.copy()
-            xp[pts, c] += step
-            _, gp = obj(xp.ravel())
-            dg = ((gp - g) / step).reshape(m, 2)
-            cols = 2 * owner + c
-            H[2 * nb, cols] = dg[nb, 0]
-            H[2 * nb + 1, cols] = dg[nb, 1]
-    H = 0.5 * (H + H.T)
-    u = 3
-    ab = np.zeros((u + 1, n))
-    for k in range(u + 1):
-        ab[u - k, k:] = np.diagonal(H, k)
+    # waypoint i (variable block q = i - 1) is the end b of segment i - 1 and the start a of segment i
+    diag = hs[:-1, 2:, 2:] + hs[1:, :2, :2]  # (m, 2, 2)
+    off = hs[1:-1, :2, 2:]  # (m - 1, 2, 2): rows of waypoint i, columns of waypoint i + 1
+    pen = obj.penalty_curvature(w)
+    if pen is not None:
+        diag[:, 0, 0] += pen[1:-1]
+        diag[:, 1, 1] += pen[1:-1]
+    ab = np.zeros((4, 2 * m))
+    ab[3, 0::2] = diag[:, 0, 0]
+    ab[3, 1::2] = diag[:, 1, 1]
+    ab[2, 1::2] = 0.5 * (diag[:, 0, 1] + diag[:, 1, 0])
+    ab[2, 2::2] = off[:, 1, 0]
+    ab[1, 2::2] = off[:, 0, 0]
+    ab[1, 3::2] = off[:, 1, 1]
+    ab[0, 3::2] = off[:, 0, 1]
     return ab
 
 
-def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
+def _tangent_shift(ab, w, gamma):
+    """Stiffen the Newton model along the route: add ``gamma`` · c_i · t_i t_iᵀ per waypoint.
+
+    Sliding a waypoint along the route (tangent t_i) barely changes the objective, so
+    the Hessian is nearly singular there and plain Newton steps slide waypoints far
+    along the route, through threats, and back. Each waypoint's 2 × 2 diagonal block
+    gets ``gamma`` times its own curvature across the route, c_i = n_iᵀ H_ii n_i, along
+    t_i. The objective is unchanged; only the step is. ``ab`` is the upper banded
+    Hessian of :func:`_banded_hessian` (modified in place), ``w`` the full polyline.
+    """
+    t = w[2:] - w[:-2]
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+    nx, ny = -t[:, 1], t[:, 0]
+    hxx, hyy, hxy = ab[-1, 0::2], ab[-1, 1::2], ab[-2, 1::2]
+    c = gamma * np.maximum(nx * nx * hxx + ny * ny * hyy + 2.0 * nx * ny * hxy, 0.0)
+    ab[-1, 0::2] += c * t[:, 0] ** 2
+    ab[-1, 1::2] += c * t[:, 1] ** 2
+    ab[-2, 1::2] += c * t[:, 0] * t[:, 1]
+
+
+_NEWTON_LIMIT = "Newton: iteration limit"
+_NEWTON_SOFT = "Newton: stage gain below the stage tolerance"
+
+
+def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):
     """Damped Newton on the banded Hessian, projected onto the bounds.
 
-    A handful of iterations reach the tolerance where L-BFGS needs thousands: the
-    tangential directions along the route are nearly flat, which Newton's model sees.
+    A handful of iterations reach the tolerance where L-BFGS needs thousands. The
+    model is stiffened along the route (:func:`_tangent_shift`) by ``gamma``, which
+    shrinks after every full step and grows after a step had to be shortened, so
+    steps move waypoints across the route (where the objective is decided) at Newton
+    speed and along it only as far as the model can be trusted.
+
+    Converged when a full, undamped step gains less than ``ftol`` (relative). After
+    ``soft_iters`` steps it also stops once a step gains less than ``soft_ftol``: an
+    intermediate resolution stage only has to warm-start the next one.
     """
     from scipy.linalg import LinAlgError, solveh_banded
 
@@ -207,14 +292,15 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
     x = w0[1:-1].copy()
     f, g = obj(x.ravel())
     step = 1e-7 * max(xmax - xmin, ymax - ymin)
-    mu, nit, message = 0.0, 0, "Newton: iteration limit"
+    mu, nit, message = 0.0, 0, _NEWTON_LIMIT
     ab0, age = None, 0
     for nit in range(1, maxiter + 1):
         # the Hessian changes slowly near the optimum: reuse it for a few full steps
         if ab0 is None or age >= hessian_reuse:
-            ab0, age = _banded_hessian(obj, x, g, step), 0
+            ab0, age = _banded_hessian(obj, x, step), 0
         age += 1
         ab = ab0.copy()
+        _tangent_shift(ab, obj.full(x.ravel()), gamma)
         diag_scale = float(np.max(np.abs(ab[-1]))) or 1.0
         # variables held at a bound by the gradient are removed from the Newton system
         xv, gv = x.ravel(), g.copy()
@@ -255,12 +341,16 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
                 break
             continue
         mu = mu * 0.3 if t == 1.0 else mu
+        gamma = max(0.3 * gamma, 1e-4) if t == 1.0 else min(10.0 * gamma, 10.0)
         if t < 1.0:
             ab0 = None
-        done = abs(f - fn) <= ftol * max(abs(fn), 1e-300)
+        gain = abs(f - fn) / max(abs(fn), 1e-300)
         x, f, g = xn, fn, gn
-        if done:
+        if gain <= ftol and t == 1.0 and mu <= 1e-6 * diag_scale:
             message = "Newton: relative reduction below tolerance"
+            break
+        if soft_iters is not None and nit >= soft_iters and gain <= soft_ftol:
+            message = _NEWTON_SOFT
             break
 
     class _Res:
@@ -271,7 +361,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, hessian_reuse=3):
     return obj.full(res.x), res
 
 
-def _stage(obj, w0, scenario, maxiter, gtol, ftol, newton_ftol, first):
+def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first, lbfgs_iters=150):
     """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
 
     Damped Newton on the banded Hessian; the first stage starts with a short L-BFGS-B
@@ -284,20 +374,21 @@ def _stage(obj, w0, scenario, maxiter, gtol, ftol, newton_ftol, first):
         xmin, ymin, xmax, ymax = scenario.bounds
         res = minimize(obj, w0[1:-1].ravel(), jac=True, method="L-BFGS-B",
                        bounds=[(xmin, xmax), (ymin, ymax)] * (len(w0) - 2),
-                       options={"maxiter": min(maxiter, 150), "ftol": max(ftol, 1e-10), "gtol": gtol,
-                                "maxcor": 10})
+                       options={"maxiter": lbfgs_iters, "ftol": soft_ftol, "gtol": gtol, "maxcor": 10})
         w, lbfgs_it = obj.full(res.x), int(res.nit)
-    w, res = _newton_stage(obj, w, scenario, maxiter=100, ftol=max(ftol, newton_ftol))
+    w, res = _newton_stage(obj, w, scenario, maxiter=maxiter, ftol=ftol, soft_iters=soft_iters, soft_ftol=soft_ftol)
     res.nit += lbfgs_it
     return w, res
 
 
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-            maxiter=2000, gtol=1e-8, ftol=1e-12, penalty_weight=None, far_field_share=1e-4):
+            maxiter=100, stage_iterations=6, gtol=1e-8, penalty_weight=None, far_field_share=1e-4,
+            resume=False):
     """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
     lam = price
     threats = scenario.threat_arrays()
+    newton_ftol = 1e-3 * tol
 
     def exact(w):
         e = route_exposure(w, threats)
@@ -313,21 +404,32 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     obj = _Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price)
     n = max(9, start_points or 2 * len(seed) - 1)
     w = resample(seed, n)
-    stages, nit, prev, status, message = [], 0, None, Status.ITERATION_LIMIT, ""
+    stages, nit, status, message = [], 0, Status.ITERATION_LIMIT, ""
+    prev = seed_obj if resume else None
     while True:
         obj.split_far_field(w, far_field_share)
-        w_opt, res = _stage(obj, w, scenario, maxiter, gtol, ftol, 1e-3 * tol, first=not stages)
-        nit += int(getattr(res, "nit", 0))
+        # intermediate stages only warm-start the next one: a few Newton steps each
+        w_opt, res = _stage(obj, w, scenario, maxiter, stage_iterations, tol, gtol, newton_ftol,
+                            first=not stages and not resume)
+        nit += int(res.nit)
         f, e, ln = exact(w_opt)
+        converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
+        last = converged or 2 * len(w_opt) - 1 > max_points
+        if last and res.message == _NEWTON_SOFT and maxiter > res.nit:
+            # the last stage: polish it to the Newton tolerance
+            w_pol, res2 = _newton_stage(obj, w_opt, scenario, maxiter=maxiter - res.nit, ftol=newton_ftol)
+            nit += int(res2.nit)
+            f2, e2, ln2 = exact(w_pol)
+            if f2 <= f and route_is_clear(w_pol, obstacles):
+                w_opt, f, e, ln, res = w_pol, f2, e2, ln2, res2
         ok = route_is_clear(w_opt, obstacles)
-        stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": res.message
-                       if isinstance(res.message, str) else str(res.message)})
+        stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": str(res.message)})
         if not ok:
             message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"
             break
         if f < best[0]:
             best = (f, w_opt, e, ln)
-        if prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300):
+        if converged:
             status, message = Status.CONVERGED, f"objective changed by < {tol:g} (relative) at {len(w_opt)} points"
             break
         prev = f
@@ -362,19 +464,18 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         Waypoints of the first stage (default ``max(9, 2 K - 1)``).
     max_points : int
         Largest resolution tried.
-    maxiter : int
-        Iteration limit of each optimisation stage.
-    gtol, ftol : float
-        Projected-gradient and relative-reduction tolerances of L-BFGS-B per stage.
-    penalty_weight : float or None
-        Weight of the obstacle penalty (default: 100 × the seed's objective per unit area).
-    far_field_share : float
-        Threats contributing less than this share of the exposure at the start of a
-        stage are linearised during that stage (0 disables; needs >= 50 threats).
-
     **options
-        ``maxiter``, ``gtol``, ``ftol``, ``penalty_weight``, ``far_field_share`` (see
-        the optimiser stages).
+        ``stage_iterations`` (6): Newton steps per resolution stage; a stage only
+        warm-starts the next, so it need not converge. ``maxiter`` (100): Newton steps
+        of the last stage, which is polished until a step gains less than
+        ``1e-3 · tol`` (relative). ``gtol`` (1e-8): projected-gradient tolerance of the
+        short L-BFGS-B start of the first stage. ``penalty_weight`` (None): weight of
+        the obstacle penalty (default: 100 × the seed's objective per unit area).
+        ``far_field_share`` (1e-4): threats contributing less than this share of the
+        exposure at the start of a stage are linearised during that stage (0 disables;
+        needs >= 50 threats). ``resume`` (False): the seed is itself a refined stage
+        (e.g. a coarse refinement): its objective is the previous stage's, the first
+        stage doubles its resolution and skips the L-BFGS-B start.
 
     Returns
     -------
