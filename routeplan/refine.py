@@ -4,10 +4,12 @@ The route is a polyline with free interior waypoints (x, y). Its objective
 ``exposure + λ · length`` is exact for the polyline (closed-form segment exposure,
 :func:`routeplan.exposure.route_exposure_and_grad`) and so is its gradient. Each
 resolution stage is solved by damped Newton steps on the block-tridiagonal Hessian
-(finite differences of the exact gradient, 6 evaluations thanks to the band), projected
-onto the bounds; the first stage starts with L-BFGS-B. The resolution is adaptive
-(Eq. 5.2): the polyline is resampled evenly by arc length with twice the segments and
-re-optimised until the objective changes by less than a tolerance. A hard
+(finite differences of the exact per-segment gradients, 4 evaluations), projected onto
+the bounds, with the model stiffened along the route and Levenberg-Marquardt damping
+when a step has to be shortened; the first stage starts with a short L-BFGS-B run.
+The resolution is adaptive (Eq. 5.2): the polyline is resampled evenly by arc length
+with twice the segments and re-optimised until the objective changes by less than a
+tolerance. A hard
 ``max_length`` is met through the Lagrange multiplier (Sec. 5.3.2). No-fly
 polygons and keep-out discs enter as a penalty on waypoints inside them; the final
 route is checked against them exactly (shapely) and a stage that violates them is
@@ -17,7 +19,7 @@ discarded. The refiner never returns a route whose objective is worse than its s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import minimize
@@ -104,9 +106,9 @@ class _Objective:
     def split_far_field(self, w, share):
         """Linearise the threats that contribute little on route ``w`` (one stage).
 
-        Threats whose exposure along ``w`` is below ``share`` of the total enter the
-        stage's objective through their exact value and gradient at ``w`` only; the
-        others are evaluated exactly at every step. Each stage re-linearises, and every
+        The threats of least exposure along ``w`` that together contribute at most
+        ``share`` of the total enter the stage's objective through their exact value
+        and gradient at ``w`` only; the others are evaluated exactly at every step. Each stage re-linearises, and every
         reported number is recomputed with all threats.
         """
         sites, powers, laws = self.all_threats
@@ -114,8 +116,10 @@ class _Objective:
         if share <= 0 or len(sites) < 50:
             return
         per = route_exposure(w, self.all_threats, per_threat=True)
-        far = per < share * per.sum()
-        if far.sum() < 0.25 * len(sites):
+        order = np.argsort(per)
+        far = np.zeros(len(per), bool)
+        far[order[np.cumsum(per[order]) <= share * per.sum()]] = True
+        if far.sum() < 0.1 * len(sites):
             return
         far_th = (sites[far], powers[far], laws[far])
         e0, g0 = route_exposure_and_grad(w, far_th)
@@ -293,7 +297,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
     f, g = obj(x.ravel())
     step = 1e-7 * max(xmax - xmin, ymax - ymin)
     mu, nit, message = 0.0, 0, _NEWTON_LIMIT
-    ab0, age = None, 0
+    ab0, age, small = None, 0, 0
     for nit in range(1, maxiter + 1):
         # the Hessian changes slowly near the optimum: reuse it for a few full steps
         if ab0 is None or age >= hessian_reuse:
@@ -340,7 +344,10 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
                 message = "Newton: no descent step"
                 break
             continue
-        mu = mu * 0.3 if t == 1.0 else mu
+        if t == 1.0:
+            mu *= 0.3
+        else:  # the model was far off: damp harder (Levenberg-Marquardt)
+            mu = max(10.0 * mu, 1e-2 * diag_scale)
         gamma = max(0.3 * gamma, 1e-4) if t == 1.0 else min(10.0 * gamma, 10.0)
         if t < 1.0:
             ab0 = None
@@ -349,7 +356,8 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
         if gain <= ftol and t == 1.0 and mu <= 1e-6 * diag_scale:
             message = "Newton: relative reduction below tolerance"
             break
-        if soft_iters is not None and nit >= soft_iters and gain <= soft_ftol:
+        small = small + 1 if gain <= soft_ftol else 0
+        if soft_iters is not None and nit >= soft_iters and small and (t == 1.0 or small >= 3):
             message = _NEWTON_SOFT
             break
 
@@ -361,7 +369,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
     return obj.full(res.x), res
 
 
-def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first, lbfgs_iters=150):
+def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first, lbfgs_iters=20):
     """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
 
     Damped Newton on the banded Hessian; the first stage starts with a short L-BFGS-B
@@ -382,8 +390,8 @@ def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first,
 
 
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-            maxiter=100, stage_iterations=6, gtol=1e-8, penalty_weight=None, far_field_share=1e-4,
-            resume=False):
+            maxiter=100, stage_iterations=6, gtol=1e-8, penalty_weight=None, far_field_share=1e-3,
+            resume=False, lbfgs_start=True):
     """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
     lam = price
@@ -405,23 +413,15 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     n = max(9, start_points or 2 * len(seed) - 1)
     w = resample(seed, n)
     stages, nit, status, message = [], 0, Status.ITERATION_LIMIT, ""
-    prev = seed_obj if resume else None
+    prev = None  # stages are compared within this run only, never with the seed
     while True:
         obj.split_far_field(w, far_field_share)
         # intermediate stages only warm-start the next one: a few Newton steps each
         w_opt, res = _stage(obj, w, scenario, maxiter, stage_iterations, tol, gtol, newton_ftol,
-                            first=not stages and not resume)
+                            first=not stages and not resume and lbfgs_start)
         nit += int(res.nit)
         f, e, ln = exact(w_opt)
         converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
-        last = converged or 2 * len(w_opt) - 1 > max_points
-        if last and res.message == _NEWTON_SOFT and maxiter > res.nit:
-            # the last stage: polish it to the Newton tolerance
-            w_pol, res2 = _newton_stage(obj, w_opt, scenario, maxiter=maxiter - res.nit, ftol=newton_ftol)
-            nit += int(res2.nit)
-            f2, e2, ln2 = exact(w_pol)
-            if f2 <= f and route_is_clear(w_pol, obstacles):
-                w_opt, f, e, ln, res = w_pol, f2, e2, ln2, res2
         ok = route_is_clear(w_opt, obstacles)
         stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": str(res.message)})
         if not ok:
@@ -465,17 +465,18 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     max_points : int
         Largest resolution tried.
     **options
-        ``stage_iterations`` (6): Newton steps per resolution stage; a stage only
-        warm-starts the next, so it need not converge. ``maxiter`` (100): Newton steps
-        of the last stage, which is polished until a step gains less than
-        ``1e-3 · tol`` (relative). ``gtol`` (1e-8): projected-gradient tolerance of the
-        short L-BFGS-B start of the first stage. ``penalty_weight`` (None): weight of
-        the obstacle penalty (default: 100 × the seed's objective per unit area).
-        ``far_field_share`` (1e-4): threats contributing less than this share of the
-        exposure at the start of a stage are linearised during that stage (0 disables;
-        needs >= 50 threats). ``resume`` (False): the seed is itself a refined stage
-        (e.g. a coarse refinement): its objective is the previous stage's, the first
-        stage doubles its resolution and skips the L-BFGS-B start.
+        ``stage_iterations`` (6) and ``maxiter`` (100): each resolution stage takes at
+        least ``stage_iterations`` and at most ``maxiter`` Newton steps; it ends when a
+        full step gains less than ``1e-3 · tol`` (relative), or, after
+        ``stage_iterations``, when steps gain less than ``tol``: a stage only has to be
+        accurate to the tolerance that compares it with the next. ``gtol`` (1e-8):
+        projected-gradient tolerance of the short L-BFGS-B start of the first stage.
+        ``penalty_weight`` (None): weight of the obstacle penalty (default: 100 × the
+        seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
+        least exposure that together contribute at most this share at the start of a
+        stage are linearised during that stage (0 disables; needs >= 50 threats). ``resume`` (False): the seed is itself a refined stage
+        (e.g. a coarse refinement): the first stage doubles its resolution and skips
+        the L-BFGS-B start (stages are still compared only with each other).
 
     Returns
     -------
@@ -496,10 +497,13 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     """
     scenario_lam = scenario.length_price
     max_length = scenario.constraints.max_length
+    resume = options.pop("resume", False)
     kw = dict(obstacles=obstacles, tol=tol, **options)
-    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, **kw)
+    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, resume=resume,
+                  **kw)
     if max_length is None:
         return res
+    # below, every refinement prices length differently from its warm start: no resuming
     seed = np.asarray(seed, float)
     seed_len = polyline_length(seed)
     seed_ok = seed_len <= max_length
@@ -538,6 +542,21 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
             break
         mu_lo, mu_hi = mu_hi, mu_hi * 1.05
     final = final or r_hi
+    # the coarse bisection prices length for coarse routes: finish it at full resolution,
+    # each price a single warm-started stage at the final route's resolution
+    if final is not r_hi:
+        m = len(final.waypoints)
+        for _ in range(30):
+            if mu_hi <= mu_lo * (1 + 1e-5) or final.length >= max_length * (1 - 1e-6):
+                break
+            mid = math.sqrt(mu_lo * mu_hi) if mu_lo > 0 else 0.25 * mu_hi
+            r = _refine(final.waypoints, scenario, mid, start_points=m, max_points=m, lbfgs_start=False, **kw)
+            if r.length <= max_length:
+                if r.exposure < final.exposure:
+                    final = replace(r, status=final.status, message=final.message, stages=final.stages + r.stages)
+                mu_hi = mid
+            else:
+                mu_lo = mid
     out = _as_result(final.waypoints, scenario, final.status, final.message + f" (length price {mu_hi:.6g} "
                      f"meets max_length {max_length:g})", final.nit, final.nfev, final.stages)
     if seed_ok and _true_objective(seed, scenario) < out.objective:

@@ -88,7 +88,10 @@ def test_length_limited_plan_beyond_60_degrees():
     assert res.length <= scn.constraints.max_length
     go_around = 2.0 / 3.0  # the infimum without a length limit (Eq. 3.45)
     assert go_around < res.exposure < 0.684614
-    assert res.exposure == pytest.approx(0.68367, abs=2e-5)
+    # the limit is active at the optimum: the route uses (nearly) all of it
+    assert res.length >= scn.constraints.max_length * (1 - 1e-4)
+    # 0.683645 at 513 waypoints (docs/errata.md); never worse than our earlier 0.683673
+    assert res.exposure == pytest.approx(0.68365, abs=2e-5)
 
 
 def test_unknown_options_are_rejected():
