@@ -5,6 +5,8 @@ unit area): N radars uniform in a square of side sqrt(N / 0.3125), powers unifor
 [0.5, 2], start and goal at opposite corners, length price lambda = 1.
 
 Usage: python benchmarks/plan_scaling.py [--sizes 10 100 1000] [--seeds 3]
+
+One untimed warm-up plan runs first (module imports and first-call caches).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def main():
     ap.add_argument("--seeds", type=int, default=3)
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; median over {args.seeds} seeded fields")
+    plan(random_field(10, 99))  # warm-up: first-call imports and caches are not the planner's time
     print(f"{'radars':>7} {'total s':>8} {'roadmap':>8} {'search':>8} {'topology':>9} {'refine':>8} "
           f"{'points':>7} {'roadmap obj':>12} {'refined obj':>12}")
     for n in args.sizes:
