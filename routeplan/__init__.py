@@ -31,7 +31,7 @@ from .exposure import (
     segment_exposure,
 )
 from .model import Constraints, NoFlyZone, Route, RouteplanWarning, Scenario, Threat
-from .planner import plan
+from .planner import compare, plan
 from .result import PlanResult, Status
 from .scenario_io import load_scenario, loads_scenario, scenario_from_dict
 
@@ -48,6 +48,7 @@ __all__ = [
     "Constraints",
     "Route",
     "plan",
+    "compare",
     "PlanResult",
     "Status",
     "route_exposure",

@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-from .errors import NoRouteError
+from .baselines import fmm_route, grid_route, minimax_route, straight_route
+from .errors import NoRouteError, RouteplanError
 from .exposure import route_exposure
 from .refine import polyline_length, refine_route, route_is_clear
 from .result import PlanResult, Status
@@ -24,7 +25,7 @@ from .roadmap import build_roadmap, obstacles
 from .search import distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
-__all__ = ["plan", "METHODS", "result_from_waypoints"]
+__all__ = ["plan", "compare", "METHODS", "result_from_waypoints"]
 
 
 def result_from_waypoints(scenario, method, waypoints, status, message, topology=None, timings=None,
@@ -123,7 +124,39 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     return res, rm, records
 
 
-METHODS = {"refined": _plan_refined, "roadmap": _plan_roadmap}
+def _baseline(name, route_fn, scenario, **options):
+    t0 = time.perf_counter()
+    wp, info = route_fn(scenario, **options)
+    elapsed = time.perf_counter() - t0
+    sites = scenario.threat_arrays()[0]
+    topo = {"signature": [list(s) for s in topology_signature(wp, sites)], name: info}
+    timings = {"roadmap_s": 0.0, "search_s": 0.0, "topology_s": 0.0, "refine_s": 0.0, "total_s": elapsed}
+    status, message = Status.CONVERGED, f"{name} baseline"
+    if name == "fmm" and info.get("refine_status") not in (None, "CONVERGED"):
+        status = Status[info["refine_status"]]
+        message = f"fmm baseline; polish: {info.get('refine_message', '')}"
+    res = result_from_waypoints(scenario, name, wp, status, message, topo, timings)
+    return res, None, []
+
+
+def _plan_straight(scenario):
+    return _baseline("straight", straight_route, scenario)
+
+
+def _plan_minimax(scenario, step=None, length_budget=1.1):
+    return _baseline("minimax", minimax_route, scenario, step=step, length_budget=length_budget)
+
+
+def _plan_grid(scenario, resolution=151, connectivity=16):
+    return _baseline("grid", grid_route, scenario, resolution=resolution, connectivity=connectivity)
+
+
+def _plan_fmm(scenario, grid=401, polish=True, tol=1e-5):
+    return _baseline("fmm", fmm_route, scenario, grid=grid, polish=polish, tol=tol)
+
+
+METHODS = {"refined": _plan_refined, "roadmap": _plan_roadmap, "straight": _plan_straight,
+           "minimax": _plan_minimax, "grid": _plan_grid, "fmm": _plan_fmm}
 
 
 def plan(scenario, method="refined", return_details=False, **options):
@@ -132,16 +165,22 @@ def plan(scenario, method="refined", return_details=False, **options):
     Parameters
     ----------
     scenario : Scenario
-    method : {"refined", "roadmap"}
+    method : {"refined", "roadmap", "straight", "minimax", "grid", "fmm"}
         ``refined`` (default) runs the whole pipeline; ``roadmap`` stops at the best
-        roadmap route.
+        roadmap route. The baselines (:mod:`routeplan.baselines`): ``straight`` (the
+        segment, or the shortest path around obstacles), ``minimax`` (Sec. 6.4),
+        ``grid`` (lattice Dijkstra on exact edge costs), ``fmm`` (fast marching,
+        polished by the refiner; extra ``[fmm]``).
     return_details : bool
         Also return ``(roadmap, candidate records)`` for plotting and studies.
     **options
         ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
         (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
         ``max_points`` (largest refiner resolution), ``finalists`` (candidates refined
-        to full resolution, default 2).
+        to full resolution, default 1), ``coarse_points``. ``minimax``: ``step`` (Δl,
+        default 1 % of |start − goal|), ``length_budget`` (1.1). ``grid``:
+        ``resolution`` (151 nodes along the longer side), ``connectivity`` (8 or 16).
+        ``fmm``: ``grid`` (401), ``polish`` (True), ``tol``.
 
     Returns
     -------
@@ -178,3 +217,51 @@ def plan(scenario, method="refined", return_details=False, **options):
     if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return (res, rm, records) if return_details else res
+
+
+def compare(scenario, methods=None, options=None):
+    """Plan one scenario with several methods and score them alike.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    methods : sequence of str or None
+        Default: every method of :data:`METHODS` (``fmm`` only when scikit-fmm is
+        installed).
+    options : dict or None
+        Per-method options, e.g. ``{"grid": {"resolution": 201}}``.
+
+    Returns
+    -------
+    list of PlanResult or RouteplanError
+        One entry per method, in order; a method that finds no route (or lacks its
+        extra) contributes the exception instead of a result.
+
+    Examples
+    --------
+    >>> import routeplan
+    >>> scn = routeplan.load_scenario("scenarios/single_radar_45.yaml")
+    >>> [r.method for r in routeplan.compare(scn, ["refined", "straight"])]
+    ['refined', 'straight']
+    """
+    if methods is None:
+        methods = [m for m in METHODS if m != "fmm" or _has_fmm()]
+    options = options or {}
+    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(options) - set(methods))
+    if unknown:
+        raise ValueError(f"unknown or unused method(s) {', '.join(unknown)}; choose from {sorted(METHODS)}")
+    out = []
+    for m in methods:
+        try:
+            out.append(plan(scenario, method=m, **options.get(m, {})))
+        except RouteplanError as exc:
+            out.append(exc)
+    return out
+
+
+def _has_fmm():
+    try:
+        import skfmm  # noqa: F401
+    except ImportError:
+        return False
+    return True

@@ -1,0 +1,236 @@
+"""The minimax technique of seed Sec. 6.4: greedy single-threat avoidance.
+
+Repeat until the goal is reached: (1) find the threat with the highest individual
+exposure along the remaining plan, (2) plan the single-threat optimum that avoids it
+from the current position to the goal — the closed form of Theorem 3.3.1 (radar,
+θ_f < 60°) or 4.2.1 (passive sensor) when its length is within the budget, otherwise
+the length-constrained single-threat optimum (Sec. 5.3.2; solved in polar form about
+the threat, or by the refiner on that threat alone where obstacles or the bounds
+intervene) — and (3) fly Δl along it. The plan is
+only redrawn when the dominant threat changes: the tail of a single-threat optimum is
+optimal for the same threat from any of its points (the principle of optimality).
+
+Its decisions are minimax; its result is scored like every other method's, by the
+exact total exposure (+ λ · length) of the flown path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..analytic import passive_sensor, single_radar
+from ..errors import NoRouteError
+from ..exposure import RADAR, route_exposure
+from ..model import Constraints, Scenario
+from ..refine import polyline_length, refine_route, route_is_clear
+from ..roadmap import obstacles
+from .straight import straight_route
+
+__all__ = ["minimax_route", "single_threat_plan"]
+
+
+def _polar(p, site):
+    d = np.asarray(p, float) - site
+    return math.hypot(*d), math.atan2(d[1], d[0])
+
+
+def _closed_form(pos, goal, site, law, n=65):
+    """Points of the single-threat closed-form optimum, or None where none exists."""
+    r0, a0 = _polar(pos, site)
+    rf, af = _polar(goal, site)
+    cross = (pos[0] - site[0]) * (goal[1] - site[1]) - (pos[1] - site[1]) * (goal[0] - site[0])
+    theta = abs(math.remainder(af - a0, 2.0 * math.pi))
+    if law == RADAR:
+        if theta >= math.pi / 3 - 1e-9 or (theta == 0.0 and r0 == rf):
+            return None
+        sol = single_radar(r0, rf, theta)
+    else:
+        if not 0.0 < theta < math.pi - 1e-9:
+            return None
+        sol = passive_sensor(r0, rf, theta)
+    pts = sol.points(n)
+    if cross < 0:
+        pts[:, 1] = -pts[:, 1]
+    c, s = math.cos(a0), math.sin(a0)
+    out = pts @ np.array([[c, s], [-s, c]]) + site
+    out[0], out[-1] = pos, goal
+    return out, sol.length
+
+
+def _polar_plan(pos, goal, site, law, budget, n=16):
+    """Length-limited single-threat optimum in polar form about the threat, or None.
+
+    The path is R(θ) at n + 1 equally spaced angles from the start's radial to the
+    goal's; the exposure ∫ R^-k ds is taken by the midpoint rule on each chord and
+    minimised subject to length <= ``budget`` by SLSQP with analytic gradients (the
+    discrete form of Sec. 5.3.2's constrained problem). Used only for the plan's shape:
+    the flown path is scored exactly.
+    """
+    from scipy.optimize import minimize
+
+    r0, a0 = _polar(pos, site)
+    rf, af = _polar(goal, site)
+    dtheta_signed = math.remainder(af - a0, 2.0 * math.pi)
+    theta_f = abs(dtheta_signed)
+    if theta_f < 1e-9:
+        return None
+    sgn = 1.0 if dtheta_signed >= 0 else -1.0
+    th = np.linspace(0.0, theta_f, n + 1)
+    if theta_f < math.pi - 1e-6:  # the straight segment, in polar form
+        init = r0 * rf * math.sin(theta_f) / (r0 * np.sin(th) + rf * np.sin(theta_f - th))
+    else:
+        init = r0 + (rf - r0) * th / theta_f
+    dth = theta_f / n
+    k = law
+
+    def parts(x):
+        r = np.concatenate([[r0], x, [rf]])
+        q = np.diff(r)
+        m = 0.5 * (r[:-1] + r[1:])
+        ds = np.sqrt(q * q + (m * dth) ** 2)
+        da = (-q + 0.5 * m * dth * dth) / ds
+        db = (q + 0.5 * m * dth * dth) / ds
+        return m, ds, da, db
+
+    def fun(x):
+        m, ds, da, db = parts(x)
+        mk = m ** -k
+        f = float((ds * mk).sum())
+        ta = da * mk - 0.5 * k * ds * mk / m
+        tb = db * mk - 0.5 * k * ds * mk / m
+        return f, ta[1:] + tb[:-1]
+
+    def length(x):
+        return budget - float(parts(x)[1].sum())
+
+    def length_grad(x):
+        _, _, da, db = parts(x)
+        return -(da[1:] + db[:-1])
+
+    scale = max(r0, rf)
+    res = minimize(fun, init[1:-1], jac=True, method="SLSQP",
+                   bounds=[(1e-3 * min(r0, rf), 1e3 * scale)] * (n - 1),
+                   constraints=[{"type": "ineq", "fun": length, "jac": length_grad}],
+                   options={"maxiter": 200, "ftol": 1e-10})
+    if not np.all(np.isfinite(res.x)):
+        return None
+    r = np.concatenate([[r0], res.x, [rf]])
+    ang = a0 + sgn * th
+    out = site + np.column_stack([r * np.cos(ang), r * np.sin(ang)])
+    out[0], out[-1] = pos, goal
+    return out
+
+
+def _inside(w, bounds):
+    return bool(np.all((w[:, 0] >= bounds[0]) & (w[:, 0] <= bounds[2]) & (w[:, 1] >= bounds[1]) & (w[:, 1] <= bounds[3])))
+
+
+def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
+    """Least-exposure path from ``pos`` to ``goal`` past one threat, length <= ``budget``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the threat, bounds and obstacles.
+    threat_index : int
+    pos, goal : array_like, shape (2,)
+    budget : float
+        Length limit of the plan.
+    warm : ndarray or None
+        A route from ``pos`` to ``goal`` to start the numerical solution from.
+
+    Returns
+    -------
+    ndarray, shape (M, 2)
+    """
+    threat = scenario.threats[threat_index]
+    site = np.asarray(threat.position, float)
+    law = RADAR if threat.kind == "radar" else 2
+    obs = obstacles(scenario)
+    cf = _closed_form(pos, goal, site, law)
+    if cf is not None and cf[1] <= budget and route_is_clear(cf[0], obs) and _inside(cf[0], scenario.bounds):
+        return cf[0]
+    pp = _polar_plan(pos, goal, site, law, budget)
+    if pp is not None and route_is_clear(pp, obs) and _inside(pp, scenario.bounds):
+        return pp
+    sub = Scenario([threat], start=tuple(pos), goal=tuple(goal), bounds=scenario.bounds,
+                   no_fly=scenario.no_fly, constraints=Constraints(max_length=budget), name="minimax-step")
+    seed = warm if warm is not None else np.array([pos, goal])
+    res = refine_route(seed, sub, obs, tol=1e-4, max_points=65)
+    return res.waypoints
+
+
+def _advance(path, dist):
+    """Point ``dist`` along polyline ``path`` and the remaining polyline from it."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if dist >= cum[-1]:
+        return path[-1].copy(), path[-1:].copy()
+    k = int(np.searchsorted(cum, dist, side="right")) - 1
+    t = (dist - cum[k]) / seg[k] if seg[k] > 0 else 0.0
+    p = path[k] + t * (path[k + 1] - path[k])
+    return p, np.vstack([p, path[k + 1:]])
+
+
+def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
+    """Fly the minimax technique of Sec. 6.4 from start to goal.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    step : float or None
+        Δl, the distance flown between decisions (default 1 % of |start − goal|).
+    length_budget : float
+        Length limit of each single-threat plan as a multiple of the remaining
+        straight distance; with ``constraints.max_length`` the limit is what is left of
+        it (at least the straight distance).
+    max_steps : int
+        Safety limit on the number of steps.
+
+    Returns
+    -------
+    waypoints : ndarray, shape (M, 2)
+        The flown path: one waypoint per step.
+    info : dict
+        ``step``, ``steps``, ``replans`` and ``dominant`` (threat ids in the order they
+        dominated).
+
+    References
+    ----------
+    Hebert (2001), Sec. 6.4, Figs. 6.18–6.20; Theorems 3.3.1, 4.2.1.
+    """
+    start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
+    dist = math.hypot(*(goal - start))
+    dl = 0.01 * dist if step is None else float(step)
+    if not dl > 0 or not math.isfinite(dl):
+        raise ValueError(f"step must be a positive length, got {step!r}")
+    if not length_budget >= 1.0:
+        raise ValueError(f"length_budget must be >= 1, got {length_budget!r}")
+    if not scenario.threats:
+        wp, _ = straight_route(scenario)
+        return wp, {"step": dl, "steps": 0, "replans": 0, "dominant": []}
+    sites, powers, laws = scenario.threat_arrays()
+    max_length = scenario.constraints.max_length
+    plan, _ = straight_route(scenario)
+    pos, flown, flown_len = start.copy(), [start.copy()], 0.0
+    current, replans, dominant, steps = None, 0, [], 0
+    while math.hypot(*(goal - pos)) > dl:
+        steps += 1
+        if steps > max_steps:
+            raise NoRouteError(f"minimax did not reach the goal in {max_steps} steps of {dl:g}")
+        per = route_exposure(plan, (sites, powers, laws), per_threat=True)
+        i = int(np.argmax(per))
+        if i != current:
+            left = math.hypot(*(goal - pos))
+            budget = length_budget * left if max_length is None else max(max_length - flown_len, left * (1 + 1e-9))
+            plan = single_threat_plan(scenario, i, pos, goal, budget, warm=plan)
+            current, replans = i, replans + 1
+            dominant.append(scenario.threats[i].id)
+        new, plan = _advance(plan, dl)
+        flown_len += math.hypot(*(new - pos))
+        pos = new
+        flown.append(pos.copy())
+    flown.append(goal.copy())
+    return np.array(flown), {"step": dl, "steps": steps, "replans": replans, "dominant": dominant}
