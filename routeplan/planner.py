@@ -72,9 +72,11 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
         ps = evaluate_passages(passages(rm, c.nodes), scenario)
         dominated = [p for p in ps if p.ratio is not None and p.ratio > 1.0]
         records.append({"candidate": c, "passages": ps, "pruned": bool(dominated) and prune})
-    if all(r["pruned"] for r in records):
-        for r in records:
-            r["pruned"] = False
+    # The criterion weighs one pair of threats alone; the roadmap has already priced the
+    # ways around that pair among all the threats. So the roadmap's best candidate is
+    # never pruned (on random_field_20 it is the optimum, with D = 1.69 and 1.97).
+    if records:
+        min(records, key=lambda r: r["candidate"].objective)["pruned"] = False
     t3 = time.perf_counter()
     obs = obstacles(scenario)
     # coarse refinement of every kept candidate, then full resolution for the best few

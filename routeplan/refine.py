@@ -205,19 +205,31 @@ class _Objective:
         return 2.0 * self.mu * inside if inside.any() else None
 
     def _penalty(self, w):
+        """μ · squared distance to the boundary of every vertex and segment sample inside an obstacle.
+
+        Samples at 1/4, 1/2 and 3/4 of each segment keep segments, not only waypoints,
+        out of the obstacles; their gradient goes to the segment's ends by the
+        interpolation weights.
+        """
         import shapely
 
         pen, grad = 0.0, np.zeros_like(w)
-        for poly in self.obstacles:
-            inside = shapely.contains_xy(poly, w[:, 0], w[:, 1])
-            inside[0] = inside[-1] = False
-            if not inside.any():
-                continue
-            pts = shapely.points(w[inside])
-            near = shapely.get_coordinates(shapely.shortest_line(pts, poly.exterior))[1::2]
-            v = w[inside] - near
-            pen += self.mu * float((v * v).sum())
-            grad[inside] += 2.0 * self.mu * v
+        a, b = w[:-1], w[1:]
+        for t in (0.0, 0.25, 0.5, 0.75):
+            pts = (1.0 - t) * a + t * b
+            for poly in self.obstacles:
+                inside = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+                if t == 0.0:
+                    inside[0] = False  # the start is fixed
+                if not inside.any():
+                    continue
+                q = pts[inside]
+                near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.exterior))[1::2]
+                v = q - near
+                pen += self.mu * float((v * v).sum())
+                idx = np.flatnonzero(inside)
+                np.add.at(grad, idx, 2.0 * self.mu * (1.0 - t) * v)
+                np.add.at(grad, idx + 1, 2.0 * self.mu * t * v)
         return pen, grad
 
 
@@ -369,6 +381,39 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
     return obj.full(res.x), res
 
 
+def _repair(w, obstacles, scenario):
+    """Replace every segment that enters an obstacle by the shortest detour around it.
+
+    Waypoints inside an obstacle are first moved to the nearest point just outside it.
+    Returns None when some segment cannot be detoured.
+    """
+    import shapely
+
+    from .roadmap import _segments_clear, shortest_clear_path
+
+    xmin, ymin, xmax, ymax = scenario.bounds
+    margin = 1e-4 * max(xmax - xmin, ymax - ymin)
+    w = np.array(w, float)
+    for poly in obstacles:
+        inside = shapely.contains_xy(poly, w[1:-1, 0], w[1:-1, 1])
+        if inside.any():
+            grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0).exterior
+            for i in np.flatnonzero(inside) + 1:
+                w[i] = shapely.get_coordinates(shapely.shortest_line(shapely.Point(w[i]), grown))[1]
+    clear = _segments_clear(w[:-1], w[1:], obstacles)
+    out = [w[0]]
+    for k in range(len(w) - 1):
+        if clear[k]:
+            out.append(w[k + 1])
+            continue
+        path = shortest_clear_path(w[k], w[k + 1], obstacles, margin, scenario.bounds)
+        if path is None:
+            return None
+        out.extend(path[1:])
+    out = np.array(out)
+    return out if route_is_clear(out, obstacles) else None
+
+
 def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first, lbfgs_iters=20):
     """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
 
@@ -423,6 +468,15 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         f, e, ln = exact(w_opt)
         converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
         ok = route_is_clear(w_opt, obstacles)
+        if not ok:
+            # the optimum hugs an obstacle and a segment cuts its corner: detour that
+            # segment around the obstacle (shortest way, exact objective recomputed)
+            fixed = _repair(w_opt, obstacles, scenario)
+            if fixed is not None:
+                w_opt = fixed
+                f, e, ln = exact(w_opt)
+                converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
+                ok = True
         stages.append({"points": len(w_opt), "objective": f, "valid": bool(ok), "optimizer": str(res.message)})
         if not ok:
             message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"

@@ -107,6 +107,52 @@ def _segments_clear(a, b, polygons):
     return ~hits
 
 
+def grown_vertices(polys, margin, bounds=None):
+    """Vertices of every polygon pushed out by ``margin`` (mitred joins), shape (K, 2).
+
+    With ``bounds`` (xmin, ymin, xmax, ymax) only the vertices inside them are kept.
+    """
+    pts = []
+    for poly in polys:
+        grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
+        ring = np.asarray(grown.exterior.coords)[:-1]
+        if bounds is not None:
+            ring = ring[(ring[:, 0] >= bounds[0]) & (ring[:, 0] <= bounds[2])
+                        & (ring[:, 1] >= bounds[1]) & (ring[:, 1] <= bounds[3])]
+        pts.append(ring)
+    return np.vstack(pts) if pts else np.empty((0, 2))
+
+
+def shortest_clear_path(a, b, polys, margin, bounds=None):
+    """Shortest path from ``a`` to ``b`` that stays out of every polygon, or None.
+
+    The path runs through the visibility graph of ``a``, ``b`` and the polygons'
+    vertices pushed out by ``margin``: the shortest obstacle-avoiding path up to that
+    margin.
+
+    Returns
+    -------
+    ndarray, shape (M, 2) or None
+        ``a`` first and ``b`` last; None when the polygons separate them.
+    """
+    import itertools
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if _segments_clear(a[None], b[None], polys)[0]:
+        return np.array([a, b])
+    pts = np.vstack([a, b, grown_vertices(polys, margin, bounds)])
+    pairs = np.array(list(itertools.combinations(range(len(pts)), 2)))
+    clear = _segments_clear(pts[pairs[:, 0]], pts[pairs[:, 1]], polys)
+    graph = nx.Graph()
+    graph.add_nodes_from([0, 1])
+    for u, v in pairs[clear]:
+        graph.add_edge(int(u), int(v), weight=float(np.hypot(*(pts[u] - pts[v]))))
+    try:
+        return pts[nx.dijkstra_path(graph, 0, 1)]
+    except nx.NetworkXNoPath:
+        return None
+
+
 class _NodeIndex:
     """Deduplicates node positions (merges points closer than ``tol``)."""
 
@@ -145,6 +191,24 @@ def _clip_segment(p, q, box):
         if t0 > t1:
             return None
     return (x0 + t0 * dx, y0 + t0 * dy), (x0 + t1 * dx, y0 + t1 * dy)
+
+
+def _perimeter_points(box, m):
+    """``m`` points evenly spaced along the perimeter of ``box`` (corners included)."""
+    x0, y0, x1, y1 = box
+    w, h = x1 - x0, y1 - y0
+    t = np.linspace(0.0, 2.0 * (w + h), m, endpoint=False)
+    pts = np.empty((m, 2))
+    for k, s in enumerate(t):
+        if s < w:
+            pts[k] = (x0 + s, y0)
+        elif s < w + h:
+            pts[k] = (x1, y0 + s - w)
+        elif s < 2 * w + h:
+            pts[k] = (x1 - (s - w - h), y1)
+        else:
+            pts[k] = (x0, y1 - (s - 2 * w - h))
+    return pts
 
 
 def build_roadmap(scenario, visibility_neighbours=8):
@@ -194,6 +258,12 @@ def build_roadmap(scenario, visibility_neighbours=8):
     ring_r = 3.0 * scale + (float(np.abs(sites).max()) if len(sites) else 0.0)
     ang = np.linspace(0, 2 * np.pi, _RING_SITES, endpoint=False)
     ring = ring_r * np.column_stack([np.cos(ang), np.sin(ang)])
+    # Sentinels on the bounds' perimeter: their ridges with the real sites run halfway
+    # between the outer threats and the bounds, the corridors that go around the field.
+    fence = _perimeter_points(box, max(16, 8 * math.ceil(math.sqrt(max(len(sites), 1)))))
+    if len(sites):
+        fence = fence[cKDTree(sites).query(fence)[0] > 1e-6 * scale]
+    ring = np.vstack([ring, fence])
     all_sites = np.vstack([sites, ring]) if len(sites) else ring
     n_real = len(sites)
     try:

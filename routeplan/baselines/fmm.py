@@ -130,11 +130,12 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
 
     Examples
     --------
-    >>> from routeplan import load_scenario
+    >>> from routeplan import load_scenario, route_exposure
     >>> from routeplan.baselines import fmm_route
-    >>> wp, info = fmm_route(load_scenario("scenarios/single_radar_45.yaml"), grid=101)
-    >>> round(info["travel_time"], 2)
-    0.62
+    >>> scn = load_scenario("scenarios/single_radar_45.yaml")
+    >>> wp, info = fmm_route(scn, grid=101)
+    >>> round(info["travel_time"], 2), round(route_exposure(wp, scn), 5)  # closed form: 0.61592
+    (0.63, 0.61592)
     """
     xs, ys, T, h = travel_time_field(scenario, grid)
     from scipy.interpolate import RegularGridInterpolator

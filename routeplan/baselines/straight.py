@@ -2,27 +2,12 @@
 
 from __future__ import annotations
 
-import itertools
-
-import networkx as nx
 import numpy as np
 
 from ..errors import NoRouteError
-from ..roadmap import _segments_clear, obstacles
+from ..roadmap import _segments_clear, grown_vertices, obstacles, shortest_clear_path
 
 __all__ = ["straight_route"]
-
-
-def _grown_vertices(polys, margin, bounds):
-    """Vertices of every obstacle pushed out by ``margin`` (mitred), inside ``bounds``."""
-    pts = []
-    for poly in polys:
-        grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ring = np.asarray(grown.exterior.coords)[:-1]
-        inside = ((ring[:, 0] >= bounds[0]) & (ring[:, 0] <= bounds[2])
-                  & (ring[:, 1] >= bounds[1]) & (ring[:, 1] <= bounds[3]))
-        pts.append(ring[inside])
-    return np.vstack(pts) if pts else np.empty((0, 2))
 
 
 def straight_route(scenario):
@@ -62,14 +47,7 @@ def straight_route(scenario):
         return np.array([start, goal]), {"visibility_nodes": 0}
     xmin, ymin, xmax, ymax = scenario.bounds
     margin = 1e-3 * max(xmax - xmin, ymax - ymin)
-    pts = np.vstack([start, goal, _grown_vertices(polys, margin, scenario.bounds)])
-    pairs = np.array(list(itertools.combinations(range(len(pts)), 2)))
-    clear = _segments_clear(pts[pairs[:, 0]], pts[pairs[:, 1]], polys)
-    graph = nx.Graph()
-    for (u, v) in pairs[clear]:
-        graph.add_edge(int(u), int(v), weight=float(np.hypot(*(pts[u] - pts[v]))))
-    try:
-        nodes = nx.dijkstra_path(graph, 0, 1)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        raise NoRouteError("obstacles separate start from goal: no straight-line route around them") from None
-    return pts[nodes], {"visibility_nodes": len(pts)}
+    path = shortest_clear_path(start, goal, polys, margin, scenario.bounds)
+    if path is None:
+        raise NoRouteError("obstacles separate start from goal: no straight-line route around them")
+    return path, {"visibility_nodes": 2 + len(grown_vertices(polys, margin, scenario.bounds))}
