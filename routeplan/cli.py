@@ -115,7 +115,8 @@ def validate(
 @_guard
 def plan(
     file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
-    method: Annotated[str, typer.Option(help="Planner: refined (default) or roadmap.")] = "refined",
+    method: Annotated[str, typer.Option(
+        help="Planner: refined (default), roadmap, or a baseline: straight, minimax, grid, fmm.")] = "refined",
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object.")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the plan.")] = None,
     export: Annotated[Path | None, typer.Option(help="Write the route as .geojson or .csv.")] = None,
@@ -163,6 +164,85 @@ def plan(
         fig.savefig(plot, dpi=120)
         plt.close(fig)
         _err(f"wrote {plot}")
+
+
+def compare_rows(scenario, names, results):
+    """Table rows (dicts) of :func:`routeplan.compare` results: one per method."""
+    ok = [r for r in results if not isinstance(r, Exception)]
+    max_length = scenario.constraints.max_length
+
+    def feasible(r):
+        return max_length is None or r.length <= max_length * (1 + 1e-9)
+
+    best = min((r.objective for r in ok if feasible(r)), default=math.nan)
+    rows = []
+    for name, r in zip(names, results):
+        if isinstance(r, Exception):
+            rows.append({"method": name, "status": "no_route", "message": str(r),
+                         "exposure": None, "length": None, "objective": None, "time_s": None, "ratio": None})
+            continue
+        rows.append({"method": r.method, "status": r.status.name.lower() if feasible(r) else "too_long",
+                     "message": r.message, "exposure": r.exposure, "length": r.length, "objective": r.objective,
+                     "time_s": r.timings.get("total_s"), "ratio": r.objective / best if best > 0 else None})
+    return rows
+
+
+@app.command()
+@_guard
+def compare(
+    file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
+    methods: Annotated[str | None, typer.Option(
+        help="Comma-separated methods (default: all; fmm when scikit-fmm is installed).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the table as JSON.")] = False,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG with every method's route.")] = None,
+):
+    """Plan a scenario with several methods and compare them side by side."""
+    from .planner import METHODS
+    from .planner import compare as compare_methods
+    from .scenario_io import load_scenario
+
+    chosen = None if methods is None else [m.strip() for m in methods.split(",") if m.strip()]
+    if chosen is not None:
+        bad = [m for m in chosen if m not in METHODS]
+        if bad or not chosen:
+            raise ValueError(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {sorted(METHODS)}")
+    scn = load_scenario(file)
+    results = compare_methods(scn, chosen)
+    names = chosen or [m for m in METHODS if m != "fmm" or _has_fmm()]
+    rows = compare_rows(scn, names, results)
+    if as_json:
+        typer.echo(json.dumps({"scenario": scn.name, "methods": rows}, indent=1))
+    else:
+        typer.echo(f"{scn.name}" + (f" (objective = exposure + {scn.length_price:g} x length)"
+                                    if scn.length_price else ""))
+        typer.echo(f"{'method':<9} {'status':<16} {'exposure':>12} {'length':>10} {'objective':>12} "
+                   f"{'time s':>8} {'obj/best':>9}")
+        for row in rows:
+            if row["objective"] is None:
+                typer.echo(f"{row['method']:<9} {row['status']:<16} {row['message']}")
+                continue
+            typer.echo(f"{row['method']:<9} {row['status']:<16} {row['exposure']:>12.6g} {row['length']:>10.5g} "
+                       f"{row['objective']:>12.6g} {row['time_s']:>8.3f} {row['ratio']:>9.5f}")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .plotting import plot_compare
+
+        fig, ax = plt.subplots(figsize=(8, 6.5))
+        plot_compare([r for r in results if not isinstance(r, Exception)], scn, ax=ax)
+        fig.tight_layout()
+        fig.savefig(plot, dpi=120)
+        plt.close(fig)
+        _err(f"wrote {plot}")
+
+
+def _has_fmm():
+    from .planner import _has_fmm as has
+
+    return has()
 
 
 def _solution_dict(sol, fields):

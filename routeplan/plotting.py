@@ -165,3 +165,30 @@ def plot_plan(result, scenario, roadmap=None, records=(), ax=None):
                  + (f", objective {result.objective:.6g}" if scenario.length_price else ""), fontsize=10)
     ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
     return ax
+
+
+def plot_compare(results, scenario, ax=None):
+    """Every method's route over the exposure heatmap, labelled with its objective.
+
+    Parameters
+    ----------
+    results : sequence of PlanResult
+    scenario : Scenario
+    ax : matplotlib Axes or None
+
+    Returns
+    -------
+    list of matplotlib artists (the routes' lines)
+    """
+    ax = _axes(ax)
+    plot_scenario(scenario, ax=ax)
+    styles = {"refined": dict(color="tab:blue", lw=2.4), "roadmap": dict(color="tab:cyan", lw=1.2, ls="--"),
+              "straight": dict(color="0.4", lw=1.0, ls=":"), "minimax": dict(color="tab:red", lw=1.4),
+              "grid": dict(color="tab:green", lw=1.2), "fmm": dict(color="gold", lw=1.4, ls="-.")}
+    lines = []
+    for r in results:
+        style = styles.get(r.method, {})
+        lines += plot_route(r.waypoints, ax=ax, label=f"{r.method}: {r.objective:.5g}", **style)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{scenario.name}: objective by method")
+    return lines

@@ -162,7 +162,9 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
     wp = geo
     if polish:
         res = refine_route(seed, scenario, obs, tol=tol, start_points=len(seed))
-        if res.objective <= info["geodesic_objective"]:
+        limit = scenario.constraints.max_length
+        too_long = limit is not None and polyline_length(geo) > limit
+        if res.objective <= info["geodesic_objective"] or (too_long and res.length <= limit):
             wp = res.waypoints
         info.update(polished=True, refine_status=res.status.name, refine_message=res.message)
     return wp, info

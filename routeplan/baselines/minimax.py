@@ -163,15 +163,19 @@ def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
 
 
 def _advance(path, dist):
-    """Point ``dist`` along polyline ``path`` and the remaining polyline from it."""
+    """Fly ``dist`` along polyline ``path``.
+
+    Returns the plan's vertices passed on the way, the point reached, and the rest of
+    the plan from that point (so the flown path is exactly a prefix of the plan).
+    """
     seg = np.hypot(*np.diff(path, axis=0).T)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     if dist >= cum[-1]:
-        return path[-1].copy(), path[-1:].copy()
+        return path[1:-1].copy(), path[-1].copy(), path[-1:].copy()
     k = int(np.searchsorted(cum, dist, side="right")) - 1
     t = (dist - cum[k]) / seg[k] if seg[k] > 0 else 0.0
     p = path[k] + t * (path[k + 1] - path[k])
-    return p, np.vstack([p, path[k + 1:]])
+    return path[1:k + 1].copy(), p, np.vstack([p, path[k + 1:]])
 
 
 def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
@@ -192,7 +196,7 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     Returns
     -------
     waypoints : ndarray, shape (M, 2)
-        The flown path: one waypoint per step.
+        The flown path: one waypoint per step (plus the plan's vertices passed).
     info : dict
         ``step``, ``steps``, ``replans`` and ``dominant`` (threat ids in the order they
         dominated).
@@ -228,9 +232,10 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
             plan = single_threat_plan(scenario, i, pos, goal, budget, warm=plan)
             current, replans = i, replans + 1
             dominant.append(scenario.threats[i].id)
-        new, plan = _advance(plan, dl)
-        flown_len += math.hypot(*(new - pos))
-        pos = new
-        flown.append(pos.copy())
+        passed, new, plan = _advance(plan, dl)
+        for q in (*passed, new):
+            flown_len += math.hypot(*(q - pos))
+            pos = q
+            flown.append(pos.copy())
     flown.append(goal.copy())
     return np.array(flown), {"step": dl, "steps": steps, "replans": replans, "dominant": dominant}
