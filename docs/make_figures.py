@@ -52,6 +52,21 @@ def plan_figure(scenario_path, path):
     plt.close(fig)
 
 
+def compare_figure(scenario_path, path):
+    """The ``routeplan compare --plot`` picture of one scenario (every method)."""
+    from routeplan import compare, load_scenario
+    from routeplan.plotting import plot_compare
+
+    scn = load_scenario(scenario_path)
+    results = [r for r in compare(scn) if not isinstance(r, Exception)]
+    fig, ax = plt.subplots(figsize=(8, 6.5))
+    plot_compare(results, scn, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     single_radar_family()
     plan_figure("scenarios/random_field_20.yaml", "docs/plan_random_field_20.png")
+    compare_figure("scenarios/no_fly_corridor.yaml", "docs/compare_no_fly_corridor.png")

@@ -193,6 +193,13 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     max_steps : int
         Safety limit on the number of steps.
 
+    Raises
+    ------
+    NoRouteError
+        When the flown path grows to 3 times the length budget (``max_length``, or
+        ``length_budget`` × |start − goal|) without reaching the goal: greedy
+        single-threat decisions can cycle.
+
     Returns
     -------
     waypoints : ndarray, shape (M, 2)
@@ -220,10 +227,14 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     plan, _ = straight_route(scenario)
     pos, flown, flown_len = start.copy(), [start.copy()], 0.0
     current, replans, dominant, steps = None, 0, [], 0
+    give_up = 3.0 * (max_length if max_length is not None else length_budget * dist)
     while math.hypot(*(goal - pos)) > dl:
         steps += 1
         if steps > max_steps:
             raise NoRouteError(f"minimax did not reach the goal in {max_steps} steps of {dl:g}")
+        if flown_len > give_up:
+            raise NoRouteError(f"minimax is caught in a cycle near ({pos[0]:.6g}, {pos[1]:.6g}): it has flown "
+                               f"{flown_len:.6g}, 3 times its length budget, without reaching the goal")
         per = route_exposure(plan, (sites, powers, laws), per_threat=True)
         i = int(np.argmax(per))
         if i != current:

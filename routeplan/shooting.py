@@ -1,0 +1,266 @@
+r"""The shooting method of seed Sec. 5.3: Euler equations as two-point boundary value problems.
+
+Single radar at the origin, start at polar :math:`(R_o, 0)`, goal at
+:math:`(R_f, \theta_f)`. The augmented functional (5.11),
+:math:`J_A = \int (R^{-4} + \lambda)\sqrt{\dot R^2 + R^2}\, d\theta`, has the Euler equation
+(5.12)–(5.13)
+
+.. math::
+
+    \ddot R = -\frac{3R^2 - \lambda R^6 + 2\dot R^2 - 2\lambda R^4 \dot R^2}{R + \lambda R^5},
+
+which is :math:`\ddot R = -3R - 2\dot R^2/R` for :math:`\lambda = 0` (the first integral
+:math:`(\dot R^2 + R^2)^{-1/2} R^{-2} = C` of Eq. 5.4, differentiated). The seed prints
+(5.5) without the square on :math:`\dot R` and (5.7), (5.13) without the minus sign;
+its unnumbered equation before (5.12) is right (``docs/errata.md``). For a given λ the missing initial slope
+:math:`\dot R(0)` is found by shooting: ``scipy.integrate.solve_ivp`` (DOP853, exposure
+and length integrated alongside as extra states) inside a bracketing root finder
+(``scipy.optimize.brentq``) on :math:`R(\theta_f) - R_f`. For a prescribed length l the
+multiplier is found by an outer root search on the extremal's length (monotone in λ,
+Fig. 5.8), in log λ for λ > 0, with every shot warm-started from the previous one
+(continuation in λ). ``scipy.integrate.solve_bvp`` with λ as a free parameter was tried
+first: from a short starting path it exceeded its mesh on long loops (θ_f = 130°,
+l = 12.67), where the continuation in λ converges.
+
+Existence (Sec. 5.3.2.1): lengths below |AB| are impossible (Remark 5.3.1); for
+θ_f < 60° lengths beyond the unconstrained optimum l* need λ < 0, and Legendre's
+condition :math:`1 + \lambda R^4 \ge 0` (Proposition 5.3.1) bounds how far: such a
+solution is reported as :class:`NoOptimumError`, never returned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from .analytic._checks import check_angle, check_positive
+from .analytic.single_radar import single_radar
+from .errors import NoOptimumError
+
+__all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length"]
+
+
+@dataclass(frozen=True)
+class ShootingSolution:
+    """An extremal R(θ) of Eq. (5.11) for one multiplier λ.
+
+    Attributes
+    ----------
+    theta, radius, slope : ndarray
+        Samples of θ, R(θ) and dR/dθ along the path.
+    cost : float
+        Exposure ∫ sqrt(Ṙ² + R²) / R⁴ dθ (Eq. 5.10a), integrated with the ODE.
+    length : float
+        Path length (Eq. 5.10b).
+    lam : float
+        The Lagrange multiplier λ.
+    r0, rf, theta_f : float
+        The problem.
+    """
+
+    theta: np.ndarray
+    radius: np.ndarray
+    slope: np.ndarray
+    cost: float
+    length: float
+    lam: float
+    r0: float
+    rf: float
+    theta_f: float
+
+    def points(self):
+        """Cartesian points (radar at the origin, start on +x), shape (n, 2)."""
+        return np.column_stack([self.radius * np.cos(self.theta), self.radius * np.sin(self.theta)])
+
+
+def _rhs(lam):
+    def f(theta, y):
+        r, rd = y[0], y[1]
+        ds = np.sqrt(rd * rd + r * r)
+        r4 = r ** 4
+        # Eq. (5.13) with the sign of the seed's unnumbered equation before it (the printed
+        # (5.7) and (5.13) drop the minus; docs/errata.md)
+        rdd = -(3 * r * r - lam * r ** 6 + 2 * rd * rd - 2 * lam * r4 * rd * rd) / (r + lam * r ** 5)
+        return np.array([rd, rdd, ds / r4, ds])
+
+    return f
+
+
+def _integrate(r0, slope, theta_f, lam, dense=False):
+    def small(theta, y):
+        return y[0] - 1e-6 * r0
+
+    def large(theta, y):
+        return y[0] - 1e6 * r0
+
+    small.terminal = large.terminal = True
+    return solve_ivp(_rhs(lam), (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
+                     atol=1e-14 * r0, events=(small, large), dense_output=dense)
+
+
+def _miss(r0, rf, theta_f, lam):
+    def miss(slope):
+        sol = _integrate(r0, slope, theta_f, lam)
+        if sol.status == 1:  # ran into the radar or off to infinity before theta_f
+            return -rf if sol.t_events[0].size else 1e6 * r0
+        return sol.y[0, -1] - rf
+
+    return miss
+
+
+def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
+    """Extremal of Eq. (5.11) through the shooting method, for a given multiplier λ.
+
+    Parameters
+    ----------
+    r0, rf : float
+        Start and goal ranges from the radar.
+    theta_f : float
+        Angle between them (radians), 0 < θ_f < π.
+    lam : float
+        Lagrange multiplier λ of the length (0: the unconstrained problem, Eq. 5.5).
+    slope_guess : float or None
+        Starting guess of Ṙ(0) (default: the closed form's R_o cot φ when it exists,
+        else 0).
+
+    Returns
+    -------
+    ShootingSolution
+
+    Raises
+    ------
+    NoOptimumError
+        When no extremal is found (e.g. θ_f >= 60° with λ <= 0), or when it violates
+        Legendre's condition 1 + λ R⁴ >= 0 (Proposition 5.3.1).
+
+    Examples
+    --------
+    >>> import math
+    >>> from routeplan.shooting import shoot_single_radar
+    >>> round(shoot_single_radar(1.0, 10.0, math.radians(10)).cost, 8)  # Sec. 5.3.1: 0.33304469
+    0.33304469
+    """
+    r0 = check_positive(r0, "r0")
+    rf = check_positive(rf, "rf")
+    theta_f = check_angle(theta_f, "theta_f", 0.0, math.pi)
+    if theta_f == 0.0 or theta_f == math.pi:
+        raise ValueError("theta_f must be strictly between 0 and pi for the polar form R(theta)")
+    lam = float(lam)
+    if slope_guess is None:
+        try:
+            sol = single_radar(r0, rf, theta_f)
+            slope_guess = r0 / math.tan(sol.phi)
+        except NoOptimumError:
+            slope_guess = 0.0
+    miss = _miss(r0, rf, theta_f, lam)
+    lo = hi = float(slope_guess)
+    f_lo = f_hi = miss(lo)
+    step = 0.05 * r0 + 0.05 * abs(lo)
+    for _ in range(200):  # expand a bracket around the guess
+        if f_lo * f_hi <= 0:
+            break
+        lo, hi = lo - step, hi + step
+        f_lo, f_hi = miss(lo), miss(hi)
+        step *= 1.5
+    else:
+        raise NoOptimumError(f"no extremal from R_o = {r0:g} to R_f = {rf:g} over {math.degrees(theta_f):g} deg "
+                             f"for lambda = {lam:g} (the shooting found no sign change)")
+    slope = brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)), rtol=1e-15, maxiter=200)
+    out = _integrate(r0, slope, theta_f, lam, dense=True)
+    th = np.linspace(0.0, theta_f, 401)
+    y = out.sol(th)
+    if lam < 0 and np.any(1.0 + lam * y[0] ** 4 < 0):
+        raise NoOptimumError(f"the extremal for lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 "
+                             "(Proposition 5.3.1): it is not a minimum", bound=None)
+    return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), lam, r0, rf, theta_f)
+
+
+def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
+    """Minimum-exposure path of prescribed length past one radar (Sec. 5.3.2).
+
+    Parameters
+    ----------
+    r0, rf, theta_f : float
+        The problem (θ_f in radians, 0 < θ_f < π).
+    length : float
+        Required path length l (Eq. 5.10b).
+    lam_guess : float or None
+        Unused; kept for symmetry with :func:`shoot_single_radar`.
+
+    Returns
+    -------
+    ShootingSolution
+        With ``lam`` the multiplier that meets the length.
+
+    Raises
+    ------
+    ValueError
+        For ``length`` below the straight distance |AB| (Remark 5.3.1).
+    NoOptimumError
+        When the length needs λ beyond the critical λ_c of Proposition 5.3.1 (loitering
+        too long for θ_f < 60°), or no extremal is found.
+
+    Examples
+    --------
+    >>> import math
+    >>> from routeplan.shooting import single_radar_with_length
+    >>> s = single_radar_with_length(1.0, 1.0, math.radians(130), 12.667841)
+    >>> round(s.length, 6), round(s.cost, 4)
+    (12.667841, 0.6846)
+    """
+    r0 = check_positive(r0, "r0")
+    rf = check_positive(rf, "rf")
+    theta_f = check_angle(theta_f, "theta_f", 0.0, math.pi)
+    length = check_positive(length, "length")
+    chord = math.sqrt(r0 * r0 + rf * rf - 2 * r0 * rf * math.cos(theta_f))
+    if length <= chord * (1 + 1e-12):
+        raise ValueError(f"length {length:g} is not longer than the straight distance |AB| = {chord:.10g}: "
+                         "no path of that length exists (Remark 5.3.1)")
+    warm = {"slope": None}
+
+    def length_at(lam):
+        sol = shoot_single_radar(r0, rf, theta_f, lam, slope_guess=warm["slope"])
+        warm["slope"] = float(sol.slope[0])
+        return sol
+
+    # the optimal length decreases as the price of length grows (Fig. 5.8)
+    unconstrained = theta_f < math.pi / 3
+    l_star = length_at(0.0).length if unconstrained else math.inf
+    if abs(length - l_star) <= 1e-12 * length:
+        return length_at(0.0)
+    if length < l_star:  # lambda > 0: bracket in log(lambda)
+        lo, hi = -12.0, 2.0
+        while length_at(math.exp(hi)).length > length:
+            hi += 2.0
+            if hi > 60:
+                raise NoOptimumError(f"no extremal as short as {length:g} found")
+        warm["slope"] = None
+        while length_at(math.exp(lo)).length < length:
+            lo -= 4.0
+            if lo < -80:
+                raise NoOptimumError(f"no extremal as long as {length:g} found")
+        u = brentq(lambda v: length_at(math.exp(v)).length - length, lo, hi, xtol=1e-13, rtol=1e-14)
+        lam = math.exp(u)
+    else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
+        lo, longest = 0.0, l_star
+        step = 1e-3
+        while True:
+            trial = lo - step
+            try:
+                got = length_at(trial).length
+            except NoOptimumError:
+                raise NoOptimumError(
+                    f"length {length:g} exceeds what a minimum can reach: past lambda ~ {lo:.6g} the extremals "
+                    f"stop being minima (Proposition 5.3.1); the longest found is {longest:.10g}") from None
+            if got >= length:
+                break
+            lo, longest, step = trial, got, step * 2.0
+        lam = brentq(lambda v: length_at(v).length - length, trial, lo, xtol=1e-15, rtol=1e-14)
+    sol = length_at(lam)
+    if abs(sol.length - length) > 1e-8 * length:
+        raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")
+    return sol
