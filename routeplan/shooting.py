@@ -150,6 +150,9 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     if theta_f == 0.0 or theta_f == math.pi:
         raise ValueError("theta_f must be strictly between 0 and pi for the polar form R(theta)")
     lam = float(lam)
+    if lam < 0 and 1.0 + lam * max(r0, rf) ** 4 < 0:
+        raise NoOptimumError(f"lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
+                             "points already (Proposition 5.3.1): no extremal is a minimum")
     if slope_guess is None:
         try:
             sol = single_radar(r0, rf, theta_f)
@@ -160,7 +163,7 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     lo = hi = float(slope_guess)
     f_lo = f_hi = miss(lo)
     step = 0.05 * r0 + 0.05 * abs(lo)
-    for _ in range(200):  # expand a bracket around the guess
+    for _ in range(60):  # expand a bracket around the guess
         if f_lo * f_hi <= 0:
             break
         lo, hi = lo - step, hi + step

@@ -1,0 +1,54 @@
+"""Shooting method (Sec. 5.3) against the closed form and the direct method."""
+
+import math
+
+import numpy as np
+import pytest
+
+from routeplan import Constraints, Scenario, Threat, plan, route_exposure
+from routeplan.analytic import single_radar
+from routeplan.errors import NoOptimumError
+from routeplan.shooting import shoot_single_radar, single_radar_with_length
+
+
+@pytest.mark.parametrize("ratio,deg", [(10.0, 10.0), (1.0, 45.0), (2.5, 30.0), (0.5, 20.0)])
+def test_unconstrained_shooting_reproduces_theorem_3_3_1(ratio, deg):
+    th = math.radians(deg)
+    exact = single_radar(1.0, ratio, th)
+    sol = shoot_single_radar(1.0, ratio, th)
+    assert sol.cost == pytest.approx(exact.cost, rel=1e-7)  # Sec. 5.3.1 asks for <= 1e-7
+    assert sol.length == pytest.approx(exact.length, rel=1e-7)
+    np.testing.assert_allclose(sol.radius, exact.radius(sol.theta), rtol=1e-7)
+
+
+def test_sec_5_3_1_table_value():
+    # the seed's shooting result 0.33304497 (error 2.8e-7); the closed form is 0.33304469990
+    sol = shoot_single_radar(1.0, 10.0, math.radians(10.0))
+    assert abs(sol.cost - 0.3330446999015) < 1e-12
+
+
+def test_length_constrained_below_the_optimal_length():
+    th = math.radians(45.0)
+    sol = single_radar_with_length(1.0, 1.0, th, 1.0)  # l* = 1.3229, |AB| = 0.7654
+    assert sol.length == pytest.approx(1.0, rel=1e-9)
+    assert sol.lam > 0
+    assert sol.cost > single_radar(1.0, 1.0, th).cost
+    # the direct method on the same problem agrees to 1e-4
+    goal = (math.cos(th), math.sin(th))
+    scn = Scenario([Threat("R", (0.0, 0.0))], start=(1.0, 0.0), goal=goal, bounds=(-3, -3, 3, 3),
+                   constraints=Constraints(max_length=1.0))
+    res = plan(scn)
+    assert res.length <= 1.0
+    assert res.exposure == pytest.approx(sol.cost, rel=1e-4)
+    # and the shooting path, as a polyline, costs what the shooting says
+    pts = sol.points()
+    assert route_exposure(pts, scn) == pytest.approx(sol.cost, rel=1e-4)
+
+
+def test_existence_limits():
+    th = math.radians(45.0)
+    with pytest.raises(ValueError, match="straight distance"):
+        single_radar_with_length(1.0, 1.0, th, 0.7)  # |AB| = 0.765
+    # Proposition 5.3.1: with 1 + lambda R^4 < 0 on the path no extremal is a minimum
+    with pytest.raises(NoOptimumError):
+        shoot_single_radar(1.0, 1.0, th, lam=-2.0)
