@@ -84,7 +84,9 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     for r in records:
         if r["pruned"]:
             continue
-        res = refine_route(r["candidate"].waypoints, scenario, obs, tol=tol, max_points=coarse_points)
+        wp = r["candidate"].waypoints
+        res = refine_route(wp, scenario, obs, tol=tol, max_points=coarse_points,
+                           start_points=min(2 * len(wp) - 1, 4 * coarse_points - 3))
         r["coarse"] = res
         coarse.append((res.objective, r))
     coarse.sort(key=lambda t: t[0])
