@@ -141,8 +141,8 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     --------
     >>> import math
     >>> from routeplan.shooting import shoot_single_radar
-    >>> round(shoot_single_radar(1.0, 10.0, math.radians(10)).cost, 8)  # Sec. 5.3.1: 0.33304469
-    0.33304469
+    >>> round(shoot_single_radar(1.0, 10.0, math.radians(10)).cost, 10)  # closed form 0.3330446999
+    0.3330446999
     """
     r0 = check_positive(r0, "r0")
     rf = check_positive(rf, "rf")
@@ -211,9 +211,9 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     --------
     >>> import math
     >>> from routeplan.shooting import single_radar_with_length
-    >>> s = single_radar_with_length(1.0, 1.0, math.radians(130), 12.667841)
-    >>> round(s.length, 6), round(s.cost, 4)
-    (12.667841, 0.6846)
+    >>> s = single_radar_with_length(1.0, 1.0, math.radians(45), 1.0)  # l* = 1.3229
+    >>> round(s.length, 9), round(s.cost, 6), round(s.lam, 4)
+    (1.0, 0.633895, 0.1722)
     """
     r0 = check_positive(r0, "r0")
     rf = check_positive(rf, "rf")
