@@ -239,6 +239,52 @@ def compare(
         _err(f"wrote {plot}")
 
 
+@app.command()
+@_guard
+def pareto(
+    file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
+    lengths: Annotated[str, typer.Option(help="Comma-separated length limits, e.g. 1.0,1.1,1.2.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the front as JSON.")] = False,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of exposure against length.")] = None,
+):
+    """Least exposure for each length limit: the exposure-length trade-off (Sec. 5.3.2)."""
+    from .pareto import exposure_vs_length
+    from .scenario_io import load_scenario
+
+    try:
+        values = [float(v) for v in lengths.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"--lengths: expected comma-separated numbers, got {lengths!r}") from None
+    scn = load_scenario(file)
+    front = exposure_vs_length(scn, values)
+    if as_json:
+        typer.echo(json.dumps({"scenario": scn.name, "front": [
+            {"max_length": p.max_length, "exposure": p.exposure, "length": p.length, "status": p.status.lower(),
+             "waypoints": p.waypoints.tolist()} for p in front]}))
+    else:
+        typer.echo(f"{scn.name}: least exposure by length limit")
+        typer.echo(f"{'max_length':>12} {'length':>12} {'exposure':>14}  status")
+        for p in front:
+            typer.echo(f"{p.max_length:>12.6g} {p.length:>12.8g} {p.exposure:>14.10g}  {p.status.lower()}")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        pts = sorted(front, key=lambda p: p.max_length)
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot([p.length for p in pts], [p.exposure for p in pts], "o-")
+        ax.set_xlabel("route length")
+        ax.set_ylabel("exposure")
+        ax.set_title(f"{scn.name}: exposure against length")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(plot, dpi=120)
+        plt.close(fig)
+        _err(f"wrote {plot}")
+
+
 def _has_fmm():
     from .planner import _has_fmm as has
 

@@ -1,0 +1,110 @@
+"""Exposure against path length: the trade-off front of a scenario (Sec. 5.3.2, Fig. 5.10).
+
+For each length limit the least-exposed route no longer than it is planned with a hard
+``max_length`` (the refiner meets it through the length price, Sec. 5.3.2). The sweep
+runs from the longest limit down, each route warm-started from the previous one, so the
+front follows one topology as it tightens; the first limit is planned by the full
+pipeline (roadmap, topologies, refinement).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NoRouteError
+from .model import Constraints
+from .refine import refine_route
+from .roadmap import obstacles
+
+__all__ = ["ParetoPoint", "exposure_vs_length"]
+
+
+@dataclass(frozen=True)
+class ParetoPoint:
+    """One point of the front.
+
+    Attributes
+    ----------
+    max_length : float
+        The length limit.
+    exposure, length : float
+        Exact exposure and length of the route found (length <= max_length).
+    waypoints : ndarray, shape (M, 2)
+    status, message : str
+        The refiner's status name and message.
+    """
+
+    max_length: float
+    exposure: float
+    length: float
+    waypoints: np.ndarray
+    status: str
+    message: str
+
+
+def exposure_vs_length(scenario, lengths, tol=1e-5):
+    """Least exposure for each length limit: the exposure-length front.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its own ``max_length`` is ignored; its ``length_price`` still prices length.
+    lengths : sequence of float
+        Length limits, each longer than the straight distance from start to goal.
+    tol : float
+        Refiner tolerance (Eq. 5.2).
+
+    Returns
+    -------
+    list of ParetoPoint
+        In the order of ``lengths``.
+
+    Raises
+    ------
+    ValueError
+        For a limit not longer than |start − goal| (Remark 5.3.1), or none given.
+
+    Examples
+    --------
+    >>> from routeplan import load_scenario
+    >>> from routeplan.pareto import exposure_vs_length
+    >>> front = exposure_vs_length(load_scenario("scenarios/single_radar_45.yaml"), [1.0, 1.4])
+    >>> [round(p.exposure, 4) for p in front]  # 1.4 exceeds the optimal length 1.3229
+    [0.6339, 0.6159]
+    """
+    from .planner import plan
+
+    lengths = [float(v) for v in lengths]
+    if not lengths:
+        raise ValueError("give at least one length")
+    chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
+    bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
+    if bad:
+        raise ValueError(f"length limits must exceed the straight distance {chord:.10g} "
+                         f"(Remark 5.3.1); got {', '.join(f'{v:g}' for v in bad)}")
+    obs = obstacles(scenario)
+    order = sorted(range(len(lengths)), key=lambda i: -lengths[i])
+    out = [None] * len(lengths)
+    warm = None
+    for i in order:
+        limited = dataclasses.replace(scenario, constraints=Constraints(
+            max_length=lengths[i], length_price=scenario.length_price))
+        if warm is None:
+            res = plan(limited)
+            wp, status, message = res.waypoints, res.status.name, res.message
+        else:
+            r = refine_route(warm, limited, obs, tol=tol)
+            if not math.isfinite(r.objective) or r.length > lengths[i] * (1 + 1e-9):
+                raise NoRouteError(f"no route within length {lengths[i]:g} found from the previous one")
+            wp, status, message = r.waypoints, r.status.name, r.message
+        from .exposure import route_exposure
+        from .refine import polyline_length
+
+        out[i] = ParetoPoint(lengths[i], route_exposure(wp, scenario) if scenario.threats else 0.0,
+                             polyline_length(wp), np.asarray(wp), status, message)
+        warm = wp
+    return out
