@@ -23,9 +23,11 @@ first: from a short starting path it exceeded its mesh on long loops (θ_f = 130
 l = 12.67), where the continuation in λ converges.
 
 Existence (Sec. 5.3.2.1): lengths below |AB| are impossible (Remark 5.3.1); for
-θ_f < 60° lengths beyond the unconstrained optimum l* need λ < 0, and Legendre's
-condition :math:`1 + \lambda R^4 \ge 0` (Proposition 5.3.1) bounds how far: such a
-solution is reported as :class:`NoOptimumError`, never returned.
+θ_f < 60° lengths beyond the unconstrained optimum l* need λ < 0, bounded by Legendre's
+condition :math:`1 + \lambda R^4 \ge 0` (Proposition 5.3.1). A λ that violates it at the
+end points is reported as :class:`NoOptimumError`; other loitering extremals (λ < 0)
+are not supported yet (``NotImplementedError``): their shooting runs into the
+singularity :math:`1 + \lambda R^4 = 0` of the ODE.
 """
 
 from __future__ import annotations
@@ -92,20 +94,25 @@ def _rhs(lam):
 
 def _integrate(r0, slope, theta_f, lam, dense=False):
     def small(theta, y):
-        return y[0] - 1e-6 * r0
+        return y[0] - 1e-3 * r0
 
     def large(theta, y):
         return y[0] - 1e6 * r0
 
-    small.terminal = large.terminal = True
+    def legendre(theta, y):  # 1 + lam R^4 -> 0: the ODE is singular there (Prop. 5.3.1)
+        return 1.0 + lam * y[0] ** 4 - 1e-9 if lam < 0 else 1.0
+
+    small.terminal = large.terminal = legendre.terminal = True
     return solve_ivp(_rhs(lam), (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
-                     atol=1e-14 * r0, events=(small, large), dense_output=dense)
+                     atol=1e-14 * r0, events=(small, large, legendre), dense_output=dense)
 
 
 def _miss(r0, rf, theta_f, lam):
     def miss(slope):
         sol = _integrate(r0, slope, theta_f, lam)
-        if sol.status == 1:  # ran into the radar or off to infinity before theta_f
+        if sol.status == -1:  # the integrator gave up (a singular extremal)
+            return -rf
+        if sol.status == 1:  # ran into the radar, off to infinity or into 1 + lam R^4 = 0
             return -rf if sol.t_events[0].size else 1e6 * r0
         return sol.y[0, -1] - rf
 
@@ -134,8 +141,10 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     Raises
     ------
     NoOptimumError
-        When no extremal is found (e.g. θ_f >= 60° with λ <= 0), or when it violates
-        Legendre's condition 1 + λ R⁴ >= 0 (Proposition 5.3.1).
+        When no extremal is found, or when λ < 0 violates Legendre's condition
+        1 + λ R⁴ >= 0 at the end points (Proposition 5.3.1).
+    NotImplementedError
+        For other λ < 0 (loitering): not supported yet.
 
     Examples
     --------
@@ -153,6 +162,9 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     if lam < 0 and 1.0 + lam * max(r0, rf) ** 4 < 0:
         raise NoOptimumError(f"lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
                              "points already (Proposition 5.3.1): no extremal is a minimum")
+    if lam < 0:
+        raise NotImplementedError("loitering extremals (lambda < 0) are not supported yet: the shooting "
+                                  "does not converge reliably there")
     if slope_guess is None:
         try:
             sol = single_radar(r0, rf, theta_f)
@@ -204,8 +216,10 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     ValueError
         For ``length`` below the straight distance |AB| (Remark 5.3.1).
     NoOptimumError
-        When the length needs λ beyond the critical λ_c of Proposition 5.3.1 (loitering
-        too long for θ_f < 60°), or no extremal is found.
+        When no extremal is found.
+    NotImplementedError
+        For θ_f < 60° and a length above the optimal l* (loitering, λ < 0): not
+        supported yet.
 
     Examples
     --------
@@ -249,20 +263,8 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         u = brentq(lambda v: length_at(math.exp(v)).length - length, lo, hi, xtol=1e-13, rtol=1e-14)
         lam = math.exp(u)
     else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
-        lo, longest = 0.0, l_star
-        step = 1e-3
-        while True:
-            trial = lo - step
-            try:
-                got = length_at(trial).length
-            except NoOptimumError:
-                raise NoOptimumError(
-                    f"length {length:g} exceeds what a minimum can reach: past lambda ~ {lo:.6g} the extremals "
-                    f"stop being minima (Proposition 5.3.1); the longest found is {longest:.10g}") from None
-            if got >= length:
-                break
-            lo, longest, step = trial, got, step * 2.0
-        lam = brentq(lambda v: length_at(v).length - length, trial, lo, xtol=1e-15, rtol=1e-14)
+        raise NotImplementedError(f"length {length:g} is longer than the optimal length {l_star:.10g}: "
+                                  "loitering paths (lambda < 0) are not supported yet")
     sol = length_at(lam)
     if abs(sol.length - length) > 1e-8 * length:
         raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")

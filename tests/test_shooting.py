@@ -52,3 +52,8 @@ def test_existence_limits():
     # Proposition 5.3.1: with 1 + lambda R^4 < 0 on the path no extremal is a minimum
     with pytest.raises(NoOptimumError):
         shoot_single_radar(1.0, 1.0, th, lam=-2.0)
+
+
+def test_loitering_is_refused_not_guessed():
+    with pytest.raises(NotImplementedError, match="loitering"):
+        single_radar_with_length(1.0, 1.0, math.radians(45.0), 1.5)  # l* = 1.3229
