@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import NoRouteError
+from .exposure import route_exposure
 from .model import Constraints
-from .refine import refine_route
+from .refine import polyline_length, refine_route
 from .roadmap import obstacles
 
 __all__ = ["ParetoPoint", "exposure_vs_length"]
@@ -101,9 +102,6 @@ def exposure_vs_length(scenario, lengths, tol=1e-5):
             if not math.isfinite(r.objective) or r.length > lengths[i] * (1 + 1e-9):
                 raise NoRouteError(f"no route within length {lengths[i]:g} found from the previous one")
             wp, status, message = r.waypoints, r.status.name, r.message
-        from .exposure import route_exposure
-        from .refine import polyline_length
-
         out[i] = ParetoPoint(lengths[i], route_exposure(wp, scenario) if scenario.threats else 0.0,
                              polyline_length(wp), np.asarray(wp), status, message)
         warm = wp

@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-from shapely.geometry import LineString
 
 from routeplan import Scenario, Threat, compare, load_scenario, plan, route_exposure
 from routeplan.analytic import single_radar

@@ -24,7 +24,7 @@ from ..analytic import passive_sensor, single_radar
 from ..errors import NoRouteError
 from ..exposure import RADAR, route_exposure
 from ..model import Constraints, Scenario
-from ..refine import polyline_length, refine_route, route_is_clear
+from ..refine import refine_route, route_is_clear
 from ..roadmap import obstacles
 from .straight import straight_route
 
