@@ -66,7 +66,41 @@ def compare_figure(scenario_path, path):
     plt.close(fig)
 
 
+def pareto_figure(path="docs/pareto_single_radar_45.png"):
+    """Exposure against length past one radar: planner (direct method) and shooting method."""
+    import math
+
+    import numpy as np
+
+    from routeplan import load_scenario
+    from routeplan.analytic import single_radar
+    from routeplan.pareto import exposure_vs_length
+    from routeplan.shooting import single_radar_with_length
+
+    scn = load_scenario("scenarios/single_radar_45.yaml")
+    th = math.radians(45)
+    opt = single_radar(1.0, 1.0, th)
+    lengths = np.linspace(0.80, 1.40, 9)
+    front = exposure_vs_length(scn, lengths)
+    shoot = [single_radar_with_length(1.0, 1.0, th, float(v)) for v in np.linspace(0.80, opt.length - 1e-3, 8)]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot([s.length for s in shoot] + [opt.length], [s.cost for s in shoot] + [opt.cost], "-", color="0.3",
+            label="shooting method (Sec. 5.3.2), exact length")
+    ax.plot([p.length for p in front], [p.exposure for p in front], "o", color="tab:blue",
+            label="routeplan pareto (planner, length <= limit)")
+    ax.axvline(opt.length, color="tab:red", lw=0.8, ls="--", label=f"unconstrained optimum l* = {opt.length:.4f}")
+    ax.set_xlabel("route length")
+    ax.set_ylabel("exposure")
+    ax.set_title("One radar, R_o = R_f = 1, θ_f = 45°: exposure against length")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     single_radar_family()
     plan_figure("scenarios/random_field_20.yaml", "docs/plan_random_field_20.png")
     compare_figure("scenarios/no_fly_corridor.yaml", "docs/compare_no_fly_corridor.png")
+    pareto_figure()
