@@ -43,7 +43,7 @@ from .analytic._checks import check_angle, check_positive
 from .analytic.single_radar import single_radar
 from .errors import NoOptimumError
 
-__all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length"]
+__all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length", "shoot_polar"]
 
 
 @dataclass(frozen=True)
@@ -269,3 +269,151 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     if abs(sol.length - length) > 1e-8 * length:
         raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")
     return sol
+
+
+def _field(sites, powers, laws, lam):
+    """G(x) = Σ α / r^k + λ and its gradient, for points x of shape (2,)."""
+
+    def g(x):
+        d = x[None, :] - sites
+        r2 = (d * d).sum(axis=1)
+        val = powers / r2 ** (laws / 2.0)
+        grad = (-(laws * val / r2)[:, None] * d).sum(axis=0)
+        return float(val.sum()) + lam, grad
+
+    return g
+
+
+def _polar_rhs(field, origin):
+    r"""Euler equation of ∫ G(θ, R) sqrt(Ṙ² + R²) dθ in polar form about ``origin``.
+
+    :math:`\ddot R = \frac{\dot R^2 + R^2}{R^2}\Big(\frac{G_R}{G}R^2 + R - \frac{G_\theta}{G}\dot R\Big)
+    + \frac{\dot R^2}{R}`, which is :math:`\ddot R = -3R - 2\dot R^2/R` for one radar at the
+    origin (G = R⁻⁴), Eq. (5.5) corrected.
+    """
+
+    def f(theta, y):
+        r, rd = y[0], y[1]
+        c, s = math.cos(theta), math.sin(theta)
+        x = origin + r * np.array([c, s])
+        g, grad = field(x)
+        g_r = grad[0] * c + grad[1] * s
+        g_t = r * (grad[1] * c - grad[0] * s)
+        ds2 = rd * rd + r * r
+        rdd = ds2 / (r * r) * (g_r / g * r * r + r - g_t / g * rd) + rd * rd / r
+        return np.array([rd, rdd, math.sqrt(ds2), math.sqrt(ds2)])
+
+    return f
+
+
+def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slope_guess=None):
+    """Extremal of ∫ (Σ α_i / r_i^k + λ) ds between two points, by shooting in polar form.
+
+    The n-threat generalisation of Eqs. (5.12)–(5.13) and of the two-radar equations
+    (6.20), (6.25): the path is R(θ) about ``origin``, and its Euler equation is derived
+    for any threat field G (see :func:`_polar_rhs`).
+
+    Parameters
+    ----------
+    sites : array_like, shape (N, 2)
+    powers : array_like, shape (N,)
+    start, goal : array_like, shape (2,)
+        Seen from ``origin`` at an angle strictly between 0 and π.
+    origin : array_like or None
+        Pole of the polar coordinates (default: the first site).
+    laws : array_like or None
+        Range exponents (default 4: radars).
+    lam : float
+        Length price λ (Lagrange multiplier of a length constraint).
+    slope_guess : float or None
+        Guess of dR/dθ at the start (default: that of the straight segment).
+
+    Returns
+    -------
+    ShootingSolution
+        ``theta`` is measured from the start's direction about ``origin``; ``cost`` is
+        the exposure ∫ Σ α_i / r_i^k ds (without the λ term), ``length`` the length.
+
+    Examples
+    --------
+    >>> import math
+    >>> from routeplan.shooting import shoot_polar
+    >>> th = math.radians(45)
+    >>> twin = shoot_polar([[0, 0], [0, 0]], [1, 1], (1, 0), (math.cos(th), math.sin(th)))
+    >>> round(twin.cost, 6)  # two radars at the origin: twice the single-radar 0.615920
+    1.231839
+    """
+    sites = np.asarray(sites, float).reshape(-1, 2)
+    powers = np.asarray(powers, float).reshape(-1)
+    laws = np.full(len(sites), 4.0) if laws is None else np.asarray(laws, float).reshape(-1)
+    origin = sites[0] if origin is None else np.asarray(origin, float)
+    a, b = np.asarray(start, float) - origin, np.asarray(goal, float) - origin
+    r0, rf = math.hypot(*a), math.hypot(*b)
+    a0 = math.atan2(a[1], a[0])
+    dth = math.remainder(math.atan2(b[1], b[0]) - a0, 2.0 * math.pi)
+    if not (r0 > 0 and rf > 0) or not 1e-12 < abs(dth) < math.pi - 1e-12:
+        raise ValueError("start and goal must be seen from the origin at an angle strictly between 0 and pi")
+    # work in a frame where the start is on +x and the goal at +|dth|
+    sgn = 1.0 if dth > 0 else -1.0
+    rot = np.array([[math.cos(a0), math.sin(a0)], [-math.sin(a0), math.cos(a0)]])
+    local = (sites - origin) @ rot.T
+    local[:, 1] *= sgn
+    theta_f = abs(dth)
+    field = _field(local, powers, laws, float(lam))
+    rhs = _polar_rhs(field, np.zeros(2))
+    if slope_guess is None:  # the straight segment's dR/dtheta at the start
+        bx, by = rf * math.cos(theta_f), rf * math.sin(theta_f)
+        ux, uy = bx - r0, by
+        slope_guess = r0 * ux / uy
+
+    def integrate(slope, dense=False):
+        def small(theta, y):
+            return y[0] - 1e-3 * r0
+
+        def large(theta, y):
+            return y[0] - 1e6 * r0
+
+        def steep(theta, y):  # dR/dtheta blowing up
+            return abs(y[1]) - 1e4 * max(r0, y[0])
+
+        def near(theta, y):  # the extremal dives into a threat
+            x = y[0] * np.array([math.cos(theta), math.sin(theta)])
+            return float(np.min(np.hypot(*(local - x).T))) - 1e-3 * r0
+
+        small.terminal = large.terminal = steep.terminal = near.terminal = True
+        return solve_ivp(rhs, (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
+                         atol=1e-14 * r0, events=(small, large, steep, near), dense_output=dense)
+
+    def miss(slope):
+        sol = integrate(slope)
+        if sol.status != 0:
+            return 1e6 * r0 if sol.status == 1 and sol.t_events[1].size else -rf
+        return sol.y[0, -1] - rf
+
+    lo = hi = float(slope_guess)
+    f_lo = f_hi = miss(lo)
+    step = 0.05 * r0 + 0.05 * abs(lo)
+    for _ in range(60):
+        if f_lo * f_hi <= 0 or abs(f_lo) <= 1e-10 * rf:
+            break
+        lo, hi = lo - step, hi + step
+        f_lo, f_hi = miss(lo), miss(hi)
+        step *= 1.5
+    else:
+        raise NoOptimumError("the polar shooting found no extremal (no sign change of the end-point miss)")
+    slope = lo if abs(f_lo) <= 1e-10 * rf else hi if f_hi == 0 else brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)),
+                                                             rtol=1e-15, maxiter=200)
+    out = integrate(slope, dense=True)
+    th = np.linspace(0.0, theta_f, 401)
+    y = out.sol(th)
+    # exposure without the length price: integrate G - lam along the dense path
+    length = float(out.y[3, -1])
+
+    def exposure_rate(theta, _y):
+        yy = out.sol(theta)
+        x = yy[0] * np.array([math.cos(theta), math.sin(theta)])
+        return [(field(x)[0] - lam) * math.sqrt(yy[0] ** 2 + yy[1] ** 2)]
+
+    cost = float(solve_ivp(exposure_rate, (0.0, theta_f), [0.0], method="DOP853", rtol=1e-12,
+                           atol=1e-16).y[0, -1])
+    return ShootingSolution(th, y[0], y[1], cost, length, float(lam), r0, rf, theta_f)

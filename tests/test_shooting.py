@@ -8,7 +8,7 @@ import pytest
 from routeplan import Constraints, Scenario, Threat, plan, route_exposure
 from routeplan.analytic import single_radar
 from routeplan.errors import NoOptimumError
-from routeplan.shooting import shoot_single_radar, single_radar_with_length
+from routeplan.shooting import shoot_polar, shoot_single_radar, single_radar_with_length
 
 
 @pytest.mark.parametrize("ratio,deg", [(10.0, 10.0), (1.0, 45.0), (2.5, 30.0), (0.5, 20.0)])
@@ -57,3 +57,19 @@ def test_existence_limits():
 def test_loitering_is_refused_not_guessed():
     with pytest.raises(NotImplementedError, match="loitering"):
         single_radar_with_length(1.0, 1.0, math.radians(45.0), 1.5)  # l* = 1.3229
+
+
+def test_polar_shooting_two_radars_at_one_site_is_twice_one_radar():
+    th = math.radians(45.0)
+    twin = shoot_polar([[0.0, 0.0], [0.0, 0.0]], [1.0, 1.0], (1.0, 0.0), (math.cos(th), math.sin(th)))
+    assert twin.cost == pytest.approx(2.0 * single_radar(1.0, 1.0, th).cost, rel=1e-9)
+
+
+def test_polar_shooting_endpoints_on_the_bisector_give_the_bisector():
+    # Sec. 6.3, Fig. 6.8: radars (0,0), (1,0); A, B on the Voronoi edge x = 1/2
+    sol = shoot_polar([[0.0, 0.0], [1.0, 0.0]], [1.0, 1.0], (0.5, -0.5), (0.5, 0.5))
+    x = sol.radius * np.cos(sol.theta - math.pi / 4)  # back to the radars' frame
+    assert np.abs(x - 0.5).max() < 1e-9
+    assert sol.length == pytest.approx(1.0, rel=1e-9)
+    seg = route_exposure([[0.5, -0.5], [0.5, 0.5]], ([[0.0, 0.0], [1.0, 0.0]], [1.0, 1.0], [4, 4]))
+    assert sol.cost == pytest.approx(seg, rel=1e-9)
