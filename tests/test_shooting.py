@@ -73,3 +73,19 @@ def test_polar_shooting_endpoints_on_the_bisector_give_the_bisector():
     assert sol.length == pytest.approx(1.0, rel=1e-9)
     seg = route_exposure([[0.5, -0.5], [0.5, 0.5]], ([[0.0, 0.0], [1.0, 0.0]], [1.0, 1.0], [4, 4]))
     assert sol.cost == pytest.approx(seg, rel=1e-9)
+
+
+@pytest.mark.parametrize("alpha", [1.0, 3.0])
+def test_general_euler_equation_agrees_with_eq_6_20(alpha):
+    # radar of power alpha at the origin, unit radar at (1, 0): the seed's Eq. (6.20)
+    from routeplan.shooting import _field, _polar_rhs
+
+    rhs = _polar_rhs(_field(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([alpha, 1.0]), np.array([4.0, 4.0]), 0.0),
+                     np.zeros(2))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        r, rd, th = rng.uniform(0.3, 2.0), rng.uniform(-1.0, 1.0), rng.uniform(0.2, 2.5)
+        q = r * r - 2 * r * math.cos(th) + 1
+        seed = -r + 2 * (rd * rd + r * r) / r * (r**4 * (1 - r * r + 2 * rd * math.sin(th)) - alpha * q**3) / (
+            r**4 * q + alpha * q**3)
+        assert rhs(th, np.array([r, rd, 0.0, 0.0]))[1] == pytest.approx(seed, rel=1e-12)
