@@ -436,7 +436,7 @@ def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first,
 
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
             maxiter=100, stage_iterations=6, gtol=1e-8, penalty_weight=None, far_field_share=1e-3,
-            resume=False, lbfgs_start=True):
+            resume=False):
     """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
     lam = price
@@ -463,7 +463,7 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         obj.split_far_field(w, far_field_share)
         # intermediate stages only warm-start the next one: a few Newton steps each
         w_opt, res = _stage(obj, w, scenario, maxiter, stage_iterations, tol, gtol, newton_ftol,
-                            first=not stages and not resume and lbfgs_start)
+                            first=not stages and not resume)
         nit += int(res.nit)
         f, e, ln = exact(w_opt)
         converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
@@ -528,9 +528,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         ``penalty_weight`` (None): weight of the obstacle penalty (default: 100 × the
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
-        stage are linearised during that stage (0 disables; needs >= 50 threats). ``resume`` (False): the seed is itself a refined stage
-        (e.g. a coarse refinement): the first stage doubles its resolution and skips
-        the L-BFGS-B start (stages are still compared only with each other).
+        stage are linearised during that stage (0 disables; needs >= 50 threats).
+        ``resume`` (False): the seed is already refined (a coarse refinement, or a
+        warm start at another length price), so the first stage skips the L-BFGS-B
+        start; stages are still compared only with each other.
 
     Returns
     -------
@@ -604,7 +605,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
             if mu_hi <= mu_lo * (1 + 1e-5) or final.length >= max_length * (1 - 1e-6):
                 break
             mid = math.sqrt(mu_lo * mu_hi) if mu_lo > 0 else 0.25 * mu_hi
-            r = _refine(final.waypoints, scenario, mid, start_points=m, max_points=m, lbfgs_start=False, **kw)
+            r = _refine(final.waypoints, scenario, mid, start_points=m, max_points=m, resume=True, **kw)
             if r.length <= max_length:
                 if r.exposure < final.exposure:
                     final = replace(r, status=final.status, message=final.message, stages=final.stages + r.stages)
