@@ -151,19 +151,9 @@ def plan(
         write_export(res, scn, export)
         _err(f"wrote {export}")
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
         from .plotting import plot_plan
 
-        fig, ax = plt.subplots(figsize=(8, 6.5))
-        plot_plan(res, scn, roadmap, records, ax=ax)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=120)
-        plt.close(fig)
-        _err(f"wrote {plot}")
+        _write_figure(plot, lambda ax: plot_plan(res, scn, roadmap, records, ax=ax))
 
 
 def compare_rows(scenario, names, results):
@@ -224,19 +214,10 @@ def compare(
             typer.echo(f"{row['method']:<9} {row['status']:<16} {row['exposure']:>12.6g} {row['length']:>10.5g} "
                        f"{row['objective']:>12.6g} {row['time_s']:>8.3f} {row['ratio']:>9.5f}")
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
         from .plotting import plot_compare
 
-        fig, ax = plt.subplots(figsize=(8, 6.5))
-        plot_compare([r for r in results if not isinstance(r, Exception)], scn, ax=ax)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=120)
-        plt.close(fig)
-        _err(f"wrote {plot}")
+        found = [r for r in results if not isinstance(r, Exception)]
+        _write_figure(plot, lambda ax: plot_compare(found, scn, ax=ax))
 
 
 @app.command()
@@ -267,22 +248,24 @@ def pareto(
         for p in front:
             typer.echo(f"{p.max_length:>12.6g} {p.length:>12.8g} {p.exposure:>14.10g}  {p.status.lower()}")
     if plot is not None:
-        import matplotlib
+        from .plotting import plot_front
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        _write_figure(plot, lambda ax: plot_front(front, scn, ax=ax), figsize=(6, 4))
 
-        pts = sorted(front, key=lambda p: p.max_length)
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ax.plot([p.length for p in pts], [p.exposure for p in pts], "o-")
-        ax.set_xlabel("route length")
-        ax.set_ylabel("exposure")
-        ax.set_title(f"{scn.name}: exposure against length")
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=120)
-        plt.close(fig)
-        _err(f"wrote {plot}")
+
+def _write_figure(path, draw, figsize=(8, 6.5)):
+    """Draw with ``draw(ax)`` on a fresh figure and save it as a PNG (headless backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=figsize)
+    draw(ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    _err(f"wrote {path}")
 
 
 def _has_fmm():

@@ -192,3 +192,20 @@ def plot_compare(results, scenario, ax=None):
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{scenario.name}: objective by method")
     return lines
+
+
+def plot_front(front, scenario, ax=None):
+    """Exposure against route length of :func:`routeplan.pareto.exposure_vs_length` points.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+    """
+    ax = _axes(ax)
+    pts = sorted(front, key=lambda p: p.max_length)
+    lines = ax.plot([p.length for p in pts], [p.exposure for p in pts], "o-")
+    ax.set_xlabel("route length")
+    ax.set_ylabel("exposure")
+    ax.set_title(f"{scenario.name}: exposure against length")
+    ax.grid(alpha=0.3)
+    return lines
