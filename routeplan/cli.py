@@ -32,6 +32,8 @@ app = typer.Typer(
 )
 analytic_app = typer.Typer(help="Closed-form solutions of the seed (Hebert 2001).", no_args_is_help=True)
 app.add_typer(analytic_app, name="analytic")
+study_app = typer.Typer(help="Monte Carlo studies: seeded random threat fields x methods.", no_args_is_help=True)
+app.add_typer(study_app, name="study")
 
 
 def _err(msg):
@@ -251,6 +253,68 @@ def pareto(
         from .plotting import plot_front
 
         _write_figure(plot, lambda ax: plot_front(front, scn, ax=ax), figsize=(6, 4))
+
+
+def _study_modules():
+    try:
+        import pandas  # noqa: F401
+        import pyarrow  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError as exc:
+        raise RouteplanError(f"studies need the extra [study] ({exc.name} is missing): "
+                             "pip install 'routeplan[study]'") from None
+    from . import study
+
+    return study
+
+
+@study_app.command("run")
+@_guard
+def study_run(
+    file: Annotated[Path, typer.Argument(help="Study YAML file.", show_default=False)],
+    out: Annotated[Path, typer.Option(help="Results directory (manifest.json and results/*.parquet).")],
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: every core).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue DIR: skip finished trials.")] = False,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Run on an existing Dask cluster, tcp://HOST:PORT (extra [dask]).")] = None,
+    dask_local: Annotated[bool, typer.Option("--dask-local", help="Run on a local Dask cluster.")] = False,
+    trials: Annotated[int | None, typer.Option(help="Run this many trials instead of the file's.")] = None,
+):
+    """Run a study; one Parquet part per finished batch, resumable."""
+    study = _study_modules()
+    if scheduler is not None and dask_local:
+        raise ValueError("give --scheduler or --dask-local, not both")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    if trials is not None and trials < 1:
+        raise ValueError(f"--trials must be at least 1, got {trials}")
+    spec = study.load_study(file)
+    backend = "dask" if (scheduler or dask_local) else "processes"
+    info = study.run_study(spec, out, workers=workers, resume=resume, backend=backend, scheduler=scheduler,
+                           trials=trials)
+    df = study.read_results(out)
+    counts = df["status"].value_counts().to_dict() if len(df) else {}
+    rate = info["ran"] / info["elapsed_s"] if info["elapsed_s"] > 0 else float("nan")
+    typer.echo(f"{spec.name}: ran {info['ran']} trial(s), skipped {info['skipped']} finished, "
+               f"in {info['elapsed_s']:.1f} s ({rate:.2f} trials/s)")
+    typer.echo(f"  {len(df)} rows in {Path(out) / 'results'}: "
+               + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+
+
+@study_app.command("report")
+@_guard
+def study_report(
+    results: Annotated[Path, typer.Argument(help="Results directory of `routeplan study run`.",
+                                            show_default=False)],
+    out: Annotated[Path | None, typer.Option(help="Report directory (default: RESULTS/report).")] = None,
+):
+    """Summaries and figures of a study: report.md, summary.csv/json, PNGs."""
+    _study_modules()
+    from .study.report import write_report
+
+    rep = write_report(results, out)
+    typer.echo(Path(rep["report"]).read_text())
+    _err(f"wrote {rep['report']} and {len(rep['figures'])} figure(s)")
 
 
 def _write_figure(path, draw, figsize=(8, 6.5)):

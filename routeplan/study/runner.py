@@ -1,0 +1,287 @@
+"""Running a study: trials × methods on local processes or a Dask cluster.
+
+Every (trial, method) becomes one row; a method that finds no route, runs out of time
+or raises is a row with that status, never dropped. Trial ``i`` depends only on
+``(seed, i)``, and the kernel runs on one thread inside trials, so a table is the same
+whatever the backend, the worker count or the order (only ``time_s`` differs).
+
+Timeouts interrupt a method with ``SIGALRM`` in the main thread of the process that runs
+the trial. Dask runs tasks on worker threads, so there each batch runs in a child
+Python process (``python -m routeplan.study.worker``) whose main thread does the same.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from .generate import GenerationError, generate_scenario, scenario_digest
+from .spec import StudySpec
+from .storage import ResultsDir
+
+__all__ = ["run_study", "run_trial", "run_batch", "default_workers"]
+
+
+class TrialTimeout(BaseException):
+    """Raised inside a method that runs past the study's timeout (a BaseException, so
+    library code that catches ``Exception`` cannot swallow it)."""
+
+
+@contextmanager
+def _alarm(seconds):
+    def _ring(signum, frame):
+        raise TrialTimeout
+
+    old = signal.signal(signal.SIGALRM, _ring)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def default_workers():
+    """Usable cores of this machine."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def _summary(scn):
+    kinds = [t.kind for t in scn.threats]
+    return {
+        "n_threats": len(kinds), "n_radars": kinds.count("radar"), "n_passive": kinds.count("passive"),
+        "n_no_fly": len(scn.no_fly), "length_price": float(scn.length_price),
+        "start_goal_distance": float(np.hypot(*(scn.goal - scn.start))), "scenario_digest": scenario_digest(scn),
+    }
+
+
+def _method_row(scn, method, timeout):
+    from ..planner import plan
+
+    t0 = time.perf_counter()
+    row = {"status": "ok", "message": ""}
+    try:
+        with _alarm(timeout):
+            res = plan(scn, method=method.name, **method.options)
+    except TrialTimeout:
+        row.update(status="timeout", message=f"ran past the study's timeout of {timeout:g} s")
+    except (NoRouteError, NoOptimumError) as exc:
+        row.update(status="no_route", message=str(exc))
+    except ScenarioError as exc:
+        row.update(status="invalid", message=str(exc))
+    except RouteplanError as exc:
+        row.update(status="no_route", message=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # a bug or a bad option value: recorded, the study goes on
+        row.update(status="crashed", message=f"{type(exc).__name__}: {exc}")
+    else:
+        topo = res.topology or {}
+        row.update(
+            converged=bool(res.success), message=res.message, exposure=float(res.exposure),
+            length=float(res.length), objective=float(res.objective), n_waypoints=len(res.waypoints),
+            nit=int(res.nit), nfev=int(res.nfev),
+            candidates=len(topo["candidates"]) if "candidates" in topo else None,
+            kept=topo.get("kept"), pruned=topo.get("pruned"),
+        )
+    row["time_s"] = time.perf_counter() - t0
+    return row
+
+
+def run_trial(spec, trial):
+    """The rows of one trial: one per method, in the study's order.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    trial : int
+
+    Returns
+    -------
+    list of dict
+        Rows with the columns of :data:`routeplan.study.storage.COLUMNS`.
+    """
+    from ..exposure import set_num_threads
+
+    set_num_threads(1)
+    base = {"trial": int(trial)}
+    try:
+        scn = generate_scenario(spec.generator, spec.seed, trial)
+    except (GenerationError, ScenarioError) as exc:
+        return [dict(base, method=m.key, planner=m.name, status="invalid", message=str(exc), time_s=0.0)
+                for m in spec.methods]
+    base.update(_summary(scn), side=float(spec.generator.field_side(len(scn.threats))))
+    return [dict(base, method=m.key, planner=m.name, **_method_row(scn, m, spec.timeout)) for m in spec.methods]
+
+
+def _run_inline(spec, trials, emit):
+    for t in trials:
+        for row in run_trial(spec, t):
+            emit(row)
+
+
+def run_batch(config, trials):
+    """Rows of several trials; the task that every backend runs.
+
+    Parameters
+    ----------
+    config : dict
+        ``StudySpec.config()`` (plain data, cheap to send to workers).
+    trials : sequence of int
+
+    Returns
+    -------
+    list of dict
+    """
+    spec = StudySpec.model_validate(config)
+    rows = []
+    if threading.current_thread() is threading.main_thread():
+        _run_inline(spec, trials, rows.append)
+        return rows
+    # A worker thread (Dask) cannot take SIGALRM: run the batch in a child process.
+    budget = 60.0 + spec.timeout * len(spec.methods) * len(trials) * 1.5
+    payload = json.dumps({"config": config, "trials": [int(t) for t in trials]})
+    try:
+        proc = subprocess.run([sys.executable, "-m", "routeplan.study.worker"], input=payload, text=True,
+                              capture_output=True, timeout=budget, check=False)
+        out, err, code = proc.stdout, proc.stderr, proc.returncode
+    except subprocess.TimeoutExpired as exc:
+        out, err, code = exc.stdout or "", "the batch ran past its time budget", -1
+        out = out.decode() if isinstance(out, bytes) else out
+    rows = [json.loads(line) for line in out.splitlines() if line.strip()]
+    done = {(r["trial"], r["method"]) for r in rows}
+    message = f"worker process exited with code {code}: {err.strip().splitlines()[-1] if err.strip() else ''}"
+    for t in trials:
+        for m in spec.methods:
+            if (t, m.key) not in done:
+                rows.append({"trial": int(t), "method": m.key, "planner": m.name, "status": "crashed",
+                             "message": message, "time_s": 0.0})
+    return rows
+
+
+def _crashed_rows(spec, trials, exc):
+    return [{"trial": int(t), "method": m.key, "planner": m.name, "status": "crashed",
+             "message": f"batch failed: {type(exc).__name__}: {exc}", "time_s": 0.0}
+            for t in trials for m in spec.methods]
+
+
+def _init_worker():
+    os.environ["ROUTEPLAN_NUM_THREADS"] = "1"
+
+
+@contextmanager
+def _executor(backend, workers, scheduler):
+    if backend == "processes":
+        import multiprocessing as mp
+
+        with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
+            yield ex
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise RouteplanError("Dask backends need the extra: pip install 'routeplan[dask]'") from None
+    if scheduler is not None:
+        with Client(scheduler, timeout="20s") as client:
+            yield client.get_executor(pure=False)
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cluster, Client(cluster) as client:
+        yield client.get_executor(pure=False)
+
+
+def _batches(trials, size):
+    return [trials[i:i + size] for i in range(0, len(trials), size)]
+
+
+def run_study(spec, out, workers=None, resume=False, backend="processes", scheduler=None, trials=None,
+              progress=None):
+    """Run a study and store its rows under ``out``.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : str or os.PathLike
+        Results directory (see :mod:`routeplan.study.storage`).
+    workers : int or None
+        Processes (default: every usable core).
+    resume : bool
+        Continue a directory: finished trials are skipped.
+    backend : {"processes", "serial", "dask"}
+        ``serial`` runs in this process (debugging); ``dask`` runs on a local Dask
+        cluster, or on ``scheduler`` (``tcp://HOST:PORT``) when given.
+    scheduler : str or None
+    trials : int or None
+        Run this many trials instead of the file's ``trials``.
+    progress : bool or None
+        Progress bar on stderr; ``None``: only when stderr is a terminal.
+
+    Returns
+    -------
+    dict
+        ``{"trials", "ran", "skipped", "rows", "elapsed_s", "out"}``.
+    """
+    if trials is not None:
+        if int(trials) != trials or trials < 1:
+            raise ValueError(f"trials must be a positive integer, got {trials!r}")
+        spec = spec.model_copy(update={"trials": int(trials)})
+    if backend not in ("processes", "serial", "dask"):
+        raise ValueError(f"unknown backend {backend!r}; choose processes, serial or dask")
+    if scheduler is not None:
+        backend = "dask"
+    workers = default_workers() if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    rd = ResultsDir(out)
+    rd.open(spec, resume)
+    done = rd.finished_trials() if resume else set()
+    pending = [t for t in range(spec.trials) if t not in done]
+    size = spec.batch_size or max(1, min(20, math.ceil(len(pending) / (4 * workers)) if pending else 1))
+    batches = _batches(pending, size)
+    config = spec.config()
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    n_rows = 0
+    bar = tqdm(total=len(pending), unit="trial", file=sys.stderr, disable=None if progress is None else not progress,
+               desc=spec.name)
+    try:
+        if backend == "serial":
+            for b in batches:
+                rows = run_batch(config, b)
+                rd.write_part(rows)
+                n_rows += len(rows)
+                bar.update(len(b))
+        else:
+            with _executor(backend, workers, scheduler) as ex:
+                futures = {ex.submit(run_batch, config, b): b for b in batches}
+                try:
+                    for fut in cf.as_completed(futures):
+                        b = futures[fut]
+                        try:
+                            rows = fut.result()
+                        except Exception as exc:  # a worker died: its trials become rows, not gaps
+                            rows = _crashed_rows(spec, b, exc)
+                        rd.write_part(rows)
+                        n_rows += len(rows)
+                        bar.update(len(b))
+                except BaseException:
+                    for f in futures:
+                        f.cancel()
+                    raise
+    finally:
+        bar.close()
+    return {"trials": spec.trials, "ran": len(pending), "skipped": len(done & set(range(spec.trials))),
+            "rows": n_rows, "elapsed_s": time.perf_counter() - t0, "out": str(rd.path)}
