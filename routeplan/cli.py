@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from . import __version__
@@ -90,12 +91,13 @@ def validate(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print errors only.")] = False,
 ):
     """Check scenario files; print every error as FILE:LINE:COL: field: message (exit 2)."""
-    from .scenario_io import capture_warnings, load_scenario
+    from .model import Rendezvous
+    from .scenario_io import capture_warnings, load_any
 
     failed = False
     for path in files:
         try:
-            scn, notes = capture_warnings(load_scenario, path)
+            scn, notes = capture_warnings(load_any, path)
         except ScenarioError as exc:
             failed = True
             for issue in exc.issues:
@@ -105,8 +107,9 @@ def validate(
             _err(f"{path}: warning: {note}")
         if not quiet:
             kinds = [t.kind for t in scn.threats]
+            vehicles = f"{len(scn.vehicles)} vehicle(s), " if isinstance(scn, Rendezvous) else ""
             typer.echo(
-                f"{path}: ok — {scn.name!r}: {kinds.count('radar')} radar(s), {kinds.count('passive')} "
+                f"{path}: ok — {scn.name!r}: {vehicles}{kinds.count('radar')} radar(s), {kinds.count('passive')} "
                 f"passive sensor(s), {len(scn.no_fly)} no-fly zone(s), bounds {list(scn.bounds)}"
             )
     if failed:
@@ -253,6 +256,58 @@ def pareto(
         from .plotting import plot_front
 
         _write_figure(plot, lambda ax: plot_front(front, scn, ax=ax), figsize=(6, 4))
+
+
+@app.command()
+@_guard
+def rendezvous(
+    file: Annotated[Path, typer.Argument(help="Scenario YAML file with vehicles.", show_default=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object.")] = False,
+    plot: Annotated[Path | None, typer.Option(
+        help="Write a PNG: exposure against common length (Fig. 6.3) and the routes (Fig. 6.4).")] = None,
+    points: Annotated[int, typer.Option(help="Waypoints of each route.")] = 257,
+):
+    """Isochronous rendezvous (Sec. 6.2): one common length, least total exposure."""
+    from .rendezvous import rendezvous as plan_rendezvous
+    from .scenario_io import load_rendezvous
+
+    if points < 9:
+        raise ValueError(f"--points must be at least 9, got {points}")
+    problem = load_rendezvous(file)
+    res = plan_rendezvous(problem, points=points)
+    if as_json:
+        typer.echo(json.dumps(res.to_dict()))
+    else:
+        typer.echo(f"{problem.name}: common length {res.common_length:.10g}, total exposure "
+                   f"{res.total_exposure:.10g}" + (f", objective {res.total_objective:.10g}"
+                                                 if problem.constraints.length_price else ""))
+        typer.echo(f"{'vehicle':<10} {'alone: length':>14} {'exposure':>12} {'length range':>22} "
+                   f"{'exposure':>12} {'price':>11}")
+        for v in res.vehicles:
+            hi = f"{v.length_range[1]:.6g}" if math.isfinite(v.length_range[1]) else "open"
+            typer.echo(f"{v.id:<10} {v.optimal_length:>14.8g} {v.optimal_exposure:>12.8g} "
+                       f"{'[' + f'{v.length_range[0]:.6g}, ' + hi + ']':>22} {v.exposure:>12.8g} {v.price:>11.4g}")
+    if plot is not None:
+        from .plotting import plot_rendezvous_costs, plot_rendezvous_routes
+
+        _write_figures(plot, [lambda ax: plot_rendezvous_costs(res, ax=ax),
+                              lambda ax: plot_rendezvous_routes(res, problem, ax=ax)])
+
+
+def _write_figures(path, draws, size=(6.0, 5.0)):
+    """Panels side by side, one per ``draw(ax)``, saved as a PNG (headless backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(draws), figsize=(size[0] * len(draws), size[1]))
+    for ax, draw in zip(np.atleast_1d(axes), draws):
+        draw(ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    _err(f"wrote {path}")
 
 
 def _study_modules():

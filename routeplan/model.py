@@ -22,6 +22,8 @@ __all__ = [
     "NoFlyZone",
     "Constraints",
     "Scenario",
+    "Vehicle",
+    "Rendezvous",
     "Route",
     "RouteplanWarning",
     "THREAT_KINDS",
@@ -464,4 +466,129 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
                                f"from start to goal ({direct:.6g}): no route can meet it"))
         if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
             issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
+    return issues
+
+
+@dataclass(frozen=True, eq=False)
+class Vehicle:
+    """One air vehicle of a rendezvous (Sec. 6.2).
+
+    Parameters
+    ----------
+    id : str
+    start : array_like, shape (2,)
+    max_length : float or None
+        Its own length limit (fuel); ``None``: the scenario's ``max_length``, if any.
+    """
+
+    id: str
+    start: np.ndarray
+    max_length: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _frozen_array(self.start))
+
+
+@dataclass(frozen=True, eq=False)
+class Rendezvous:
+    """Several vehicles that must reach one goal at the same time (Sec. 6.2).
+
+    All fly at the same constant speed, so a common arrival time is a common path
+    length. Everything but the starts is shared: threats, goal, bounds, no-fly zones,
+    constraints.
+
+    Parameters
+    ----------
+    vehicles : sequence of Vehicle
+    threats, goal, bounds, no_fly, constraints, name, source
+        As for :class:`Scenario`; ``bounds=None`` covers every start.
+
+    Raises
+    ------
+    ScenarioError
+        Every geometric problem, the vehicles' as ``vehicles[i].start``.
+    """
+
+    vehicles: tuple
+    threats: tuple
+    goal: np.ndarray
+    bounds: tuple | None = None
+    no_fly: tuple = ()
+    constraints: Constraints = field(default_factory=Constraints)
+    name: str = "rendezvous"
+    source: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        object.__setattr__(self, "threats", tuple(self.threats))
+        object.__setattr__(self, "no_fly", tuple(self.no_fly))
+        object.__setattr__(self, "goal", _frozen_array(self.goal))
+        if not self.vehicles:
+            raise ScenarioError([ScenarioIssue("vehicles", "a rendezvous needs at least one vehicle")])
+        issues = [ScenarioIssue(path, msg) for path, msg in rendezvous_issues_from_parts(
+            [(v.id, v.start, v.max_length) for v in self.vehicles],
+            [(t.id, t.position, t.power, t.kind, t.keep_out) for t in self.threats], self.goal, self.bounds,
+            [(z.id, z.polygon) for z in self.no_fly], self.constraints)]
+        if issues:
+            raise ScenarioError(issues)
+        if self.bounds is None:
+            pts = [v.start for v in self.vehicles] + [self.goal] + [t.position for t in self.threats]
+            pts += [p for z in self.no_fly for p in z.polygon]
+            object.__setattr__(self, "bounds", default_bounds(np.array(pts, float)))
+        else:
+            object.__setattr__(self, "bounds", tuple(float(v) for v in self.bounds))
+
+    def scenario(self, vehicle):
+        """The single-vehicle :class:`Scenario` of ``vehicle`` (a Vehicle, id or index)."""
+        if isinstance(vehicle, int):
+            vehicle = self.vehicles[vehicle]
+        elif isinstance(vehicle, str):
+            vehicle = next(v for v in self.vehicles if v.id == vehicle)
+        limit = vehicle.max_length if vehicle.max_length is not None else self.constraints.max_length
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RouteplanWarning)  # merges were reported for the rendezvous
+            return Scenario(self.threats, vehicle.start, self.goal, self.bounds, self.no_fly,
+                            Constraints(limit, self.constraints.length_price), f"{self.name}:{vehicle.id}",
+                            self.source)
+
+    def __repr__(self):
+        return f"Rendezvous({self.name!r}, {len(self.vehicles)} vehicles, {len(self.threats)} threats)"
+
+
+def rendezvous_issues_from_parts(vehicles, threats, goal, bounds=None, no_fly=(), constraints=None):
+    """Geometric checks of a rendezvous: each vehicle's start as a scenario's start.
+
+    Parameters
+    ----------
+    vehicles : list of (id, start, max_length) or None entries
+    threats, goal, bounds, no_fly, constraints
+        As for :func:`geometry_issues_from_parts`.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(field_path, message)``; a start's problems are reported at ``vehicles[i].start``,
+        a vehicle's length limit at ``vehicles[i].max_length``.
+    """
+    shared = geometry_issues_from_parts(threats, None, goal, bounds, no_fly, None)
+    issues = list(shared)
+    ids = duplicate_id_issues([None if v is None else v[0] for v in vehicles], "vehicles")
+    issues += ids
+    for i, item in enumerate(vehicles):
+        if item is None:
+            continue
+        vid, start, max_length = item
+        own = Constraints(max_length if max_length is not None else
+                          (constraints.max_length if constraints is not None else None), 0.0)
+        for path, msg in geometry_issues_from_parts(threats, start, goal, bounds, no_fly, own):
+            if (path, msg) in shared or path.startswith(("threats", "no_fly", "bounds")):
+                continue
+            if path == "goal":
+                path, msg = f"vehicles[{i}].start", f"vehicle {vid!r} starts at the goal"
+            elif path == "start":
+                path, msg = f"vehicles[{i}].start", f"vehicle {vid!r}: " + msg.replace("start", "its start", 1)
+            elif path == "constraints.max_length":
+                path = f"vehicles[{i}].max_length" if max_length is not None else "constraints.max_length"
+                msg = f"vehicle {vid!r}: {msg}"
+            issues.append((path, msg))
     return issues

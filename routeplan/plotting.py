@@ -7,7 +7,8 @@ import numpy as np
 
 from .exposure import exposure_density, threat_arrays
 
-__all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan"]
+__all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan", "plot_compare", "plot_front",
+           "plot_rendezvous_costs", "plot_rendezvous_routes"]
 
 
 def _axes(ax):
@@ -209,3 +210,59 @@ def plot_front(front, scenario, ax=None):
     ax.set_title(f"{scenario.name}: exposure against length")
     ax.grid(alpha=0.3)
     return lines
+
+
+def plot_rendezvous_costs(result, ax=None):
+    """Exposure above each vehicle's own optimum against the common length, and the
+    composite (their sum) with its minimum (the seed's Figs. 6.2 and 6.3).
+
+    Parameters
+    ----------
+    result : RendezvousResult
+    ax : matplotlib Axes or None
+
+    Returns
+    -------
+    list of matplotlib artists
+    """
+    ax = _axes(ax)
+    out = []
+    lo = max(v.curve_length.min() for v in result.vehicles)
+    hi = min(v.curve_length.max() for v in result.vehicles)
+    for i, v in enumerate(result.vehicles):
+        color = f"C{i}"
+        out += ax.plot(v.curve_length, v.curve_exposure - v.optimal_exposure, "o-", ms=3, color=color,
+                       label=f"{v.id}: J − {v.optimal_exposure:.5g} (own optimum at L = {v.optimal_length:.5g})")
+        out.append(ax.axvline(v.optimal_length, color=color, lw=0.8, ls=":"))
+    base = sum(v.optimal_exposure for v in result.vehicles)
+    grid = np.linspace(lo, hi, 200)
+    out += ax.plot(grid, result.composite(grid) - base, color="black", lw=2, label=f"sum − {base:.6g}")
+    out += ax.plot([result.common_length], [result.total_exposure - base], "*", color="gold", ms=14, mec="black",
+                   label=f"common length {result.common_length:.6g}, total {result.total_exposure:.6g}")
+    ax.set_xlabel("path length L (common arrival time)")
+    ax.set_ylabel("exposure above the vehicle's own optimum")
+    ax.set_title(f"{result.name}: cost of a common length")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return out
+
+
+def plot_rendezvous_routes(result, problem, ax=None):
+    """Every vehicle's route at the common length over the exposure heatmap (Fig. 6.4).
+
+    Returns
+    -------
+    list of matplotlib artists
+    """
+    ax = _axes(ax)
+    plot_exposure(problem.threats, problem.bounds, ax=ax)
+    out = plot_threats(problem.threats, ax=ax)
+    for i, v in enumerate(result.vehicles):
+        out += plot_route(v.waypoints, ax=ax, color=f"C{i}", lw=2,
+                          label=f"{v.id}: exposure {v.exposure:.5g}, length {v.length:.5g}")
+        out += ax.plot(*v.waypoints[0], "o", color=f"C{i}", mec="black")
+    out += ax.plot(*problem.goal, "*", color="white", mec="black", ms=14, label="rendezvous point")
+    ax.set_title(f"{result.name}: routes at the common length (total exposure {result.total_exposure:.6g})",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    return out

@@ -17,6 +17,12 @@ Schema (see README for a full example)::
     no_fly:                               # optional list
       - {id: str, polygon: [[x, y], ...]}
     constraints: {max_length: L, length_price: lambda}   # optional
+
+A rendezvous (Sec. 6.2) gives ``vehicles`` instead of ``start``::
+
+    vehicles:
+      - {id: V1, start: [x, y], max_length: L}   # max_length optional (fuel)
+    goal: [x, y]                                  # shared
 """
 
 from __future__ import annotations
@@ -34,13 +40,17 @@ from .errors import ScenarioError, ScenarioIssue
 from .model import (
     Constraints,
     NoFlyZone,
+    Rendezvous,
     Scenario,
     Threat,
+    Vehicle,
     duplicate_id_issues,
     geometry_issues_from_parts,
+    rendezvous_issues_from_parts,
 )
 
-__all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "capture_warnings", "SCHEMA_VERSION"]
+__all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "load_rendezvous", "loads_rendezvous",
+           "load_any", "capture_warnings", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
 
@@ -70,11 +80,18 @@ class ConstraintsSpec(_Base):
     length_price: Real = Field(default=0.0, ge=0)
 
 
+class VehicleSpec(_Base):
+    id: str = Field(min_length=1)
+    start: Point
+    max_length: Real | None = Field(default=None, gt=0)
+
+
 class ScenarioSpec(_Base):
     version: Literal[1] = 1
     name: str | None = None
     threats: list[ThreatSpec] = Field(default_factory=list)
-    start: Point
+    start: Point | None = None
+    vehicles: list[VehicleSpec] | None = Field(default=None, min_length=1)
     goal: Point
     bounds: tuple[Real, Real, Real, Real] | None = None
     no_fly: list[NoFlySpec] = Field(default_factory=list)
@@ -149,16 +166,22 @@ def _pydantic_message(err):
 
 
 def _schema_issues(doc, source):
+    issues = []
+    if "start" in doc and "vehicles" in doc:
+        line, col = _key_position(doc, ("vehicles",))
+        issues.append(ScenarioIssue("vehicles", "give start (one vehicle) or vehicles (a rendezvous), not both",
+                                    source, line, col))
+    elif "start" not in doc and "vehicles" not in doc:
+        issues.append(ScenarioIssue("start", "required field is missing (or give vehicles for a rendezvous)",
+                                    source, 1, 1))
     try:
         ScenarioSpec.model_validate(doc)
-        return []
     except ValidationError as exc:
-        issues = []
         for err in exc.errors():
             loc = tuple(err["loc"])
             line, col = _key_position(doc, loc) if err["type"] == "extra_forbidden" else _position(doc, loc)
             issues.append(ScenarioIssue(_path_str(loc), _pydantic_message(err), source, line, col))
-        return issues
+    return issues
 
 
 def _try(model, value):
@@ -199,13 +222,24 @@ def _parts(doc):
     raw = doc.get("constraints") if isinstance(doc.get("constraints"), dict) else {}
     max_len = _try(ConstraintsSpec, {"max_length": raw.get("max_length")})
     constraints = Constraints(max_len.max_length if max_len else None, 0.0)
-    return threats, start, goal, bounds, zones, constraints, ids
+    raw_vehicles = doc.get("vehicles") if isinstance(doc.get("vehicles"), list) else []
+    vehicles = [None if v is None else (v.id, v.start, v.max_length)
+                for v in (_try(VehicleSpec, it) for it in raw_vehicles)]
+    ids["vehicles"] = [str(it["id"]) if isinstance(it, dict) and it.get("id") is not None else None
+                       for it in raw_vehicles]
+    return threats, start, goal, bounds, zones, constraints, ids, vehicles
 
 
 def _build(spec, source, default_name):
     threats = [Threat(t.id, t.position, t.power, t.kind, t.keep_out) for t in spec.threats]
     zones = [NoFlyZone(z.id, z.polygon) for z in spec.no_fly]
     constraints = Constraints(spec.constraints.max_length, spec.constraints.length_price)
+    if spec.vehicles is not None:
+        return Rendezvous(
+            vehicles=[Vehicle(v.id, v.start, v.max_length) for v in spec.vehicles], threats=threats,
+            goal=spec.goal, bounds=spec.bounds, no_fly=zones, constraints=constraints,
+            name=spec.name or default_name, source=source,
+        )
     return Scenario(
         threats=threats, start=spec.start, goal=spec.goal, bounds=spec.bounds, no_fly=zones,
         constraints=constraints, name=spec.name or default_name, source=source,
@@ -217,9 +251,13 @@ def _validate_document(doc, source, default_name):
         raise ScenarioError([ScenarioIssue("", "a scenario must be a YAML mapping (key: value pairs)", source, 1, 1)])
     issues = _schema_issues(doc, source)
     failed = {i.field for i in issues}
-    threats, start, goal, bounds, zones, constraints, ids = _parts(doc)
-    found = geometry_issues_from_parts(threats, start, goal, bounds, zones, constraints)
-    found += [d for key in ("threats", "no_fly") for d in duplicate_id_issues(ids[key], key)]
+    threats, start, goal, bounds, zones, constraints, ids, vehicles = _parts(doc)
+    if "vehicles" in doc:
+        found = rendezvous_issues_from_parts(vehicles, threats, goal, bounds, zones, constraints)
+        found = [f for f in found if not f[0].startswith("vehicles") or not f[0].endswith(".id")]
+    else:
+        found = geometry_issues_from_parts(threats, start, goal, bounds, zones, constraints)
+    found += [d for key in ("threats", "no_fly", "vehicles") for d in duplicate_id_issues(ids[key], key)]
     for path, msg in found:
         if path in failed:
             continue
@@ -235,6 +273,78 @@ def _yaml():
     yaml = YAML(typ="rt")
     yaml.allow_duplicate_keys = False
     return yaml
+
+
+def _load_text(text, source):
+    """YAML text → validated Scenario or Rendezvous."""
+    try:
+        doc = _yaml().load(text)
+    except MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line, col = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
+        problem = exc.problem or str(exc).splitlines()[0]
+        if exc.context and "duplicate" in str(exc.problem or ""):
+            problem = f"{problem} ({exc.context})"
+        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {problem}", source, line, col)]) from None
+    except YAMLError as exc:
+        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
+    if doc is None:
+        raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
+    name = Path(source).stem if source and not source.startswith("<") else "scenario"
+    return _validate_document(doc, source, name)
+
+
+def _read(path):
+    source = str(path)
+    try:
+        return Path(path).read_text(encoding="utf-8"), source
+    except FileNotFoundError:
+        raise ScenarioError([ScenarioIssue("", "no such file", source)]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([ScenarioIssue("", f"cannot read the file: {exc}", source)]) from None
+
+
+def _expect(obj, kind, source):
+    if kind is Scenario and isinstance(obj, Rendezvous):
+        raise ScenarioError([ScenarioIssue("vehicles", "this is a rendezvous (it has vehicles): use "
+                                           "load_rendezvous / `routeplan rendezvous`", source)])
+    if kind is Rendezvous and isinstance(obj, Scenario):
+        raise ScenarioError([ScenarioIssue("vehicles", "a rendezvous needs vehicles: [{id, start}, ...] "
+                                           "(this scenario has one start)", source)])
+    return obj
+
+
+def load_any(path):
+    """Load a scenario file: a :class:`Scenario`, or a :class:`Rendezvous` when it has vehicles."""
+    return _load_text(*_read(path))
+
+
+def loads_rendezvous(text, source="<string>"):
+    """Parse a rendezvous (a scenario with ``vehicles``) from YAML text."""
+    return _expect(_load_text(text, source), Rendezvous, source)
+
+
+def load_rendezvous(path):
+    """Load and validate a rendezvous file (``vehicles`` and a shared ``goal``).
+
+    Returns
+    -------
+    Rendezvous
+
+    Raises
+    ------
+    ScenarioError
+        Every problem, each as ``FILE:LINE:COL: field.path: message``.
+
+    Examples
+    --------
+    >>> from routeplan.scenario_io import load_rendezvous
+    >>> r = load_rendezvous("scenarios/rendezvous_two_ships.yaml")
+    >>> [v.id for v in r.vehicles]
+    ['ship1', 'ship2']
+    """
+    text, source = _read(path)
+    return _expect(_load_text(text, source), Rendezvous, source)
 
 
 def loads_scenario(text, source="<string>"):
@@ -255,21 +365,7 @@ def loads_scenario(text, source="<string>"):
     ScenarioError
         Every problem found, each with ``source:line:column``.
     """
-    try:
-        doc = _yaml().load(text)
-    except MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line, col = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
-        problem = exc.problem or str(exc).splitlines()[0]
-        if exc.context and "duplicate" in str(exc.problem or ""):
-            problem = f"{problem} ({exc.context})"
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {problem}", source, line, col)]) from None
-    except YAMLError as exc:
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
-    if doc is None:
-        raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
-    name = Path(source).stem if source and not source.startswith("<") else "scenario"
-    return _validate_document(doc, source, name)
+    return _expect(_load_text(text, source), Scenario, source)
 
 
 def load_scenario(path):
@@ -296,14 +392,8 @@ def load_scenario(path):
     >>> len(s.threats), s.start.tolist()
     (1, [1.0, 0.0])
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([ScenarioIssue("", "no such file", source)]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([ScenarioIssue("", f"cannot read the file: {exc}", source)]) from None
-    return loads_scenario(text, source)
+    text, source = _read(path)
+    return _expect(_load_text(text, source), Scenario, source)
 
 
 def scenario_from_dict(data, source=None):

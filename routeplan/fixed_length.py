@@ -1,0 +1,214 @@
+"""Routes of a prescribed length: the direct method with an equality constraint (Eq. 5.10).
+
+Minimise the exact exposure J(w) of a polyline subject to L(w) = ℓ. Each interior
+waypoint moves only along a fixed normal of a reference route (one unknown per
+waypoint: sliding along the route changes nothing and would make the problem
+singular). Newton's method on the optimality system
+
+    ∇J + μ ∇L = 0,    L − ℓ = 0,
+
+with the tridiagonal Hessian of J + μL from central differences of the exact gradient
+(3 colours), converges in a few steps from a nearby route. The multiplier μ is the
+length price of Eq. (5.11): dJ*/dℓ = −μ. μ < 0 means loitering, and the route is a
+minimum only while G(x) + μ > 0 along it (Legendre's condition, Prop. 5.3.1), which is
+checked. Obstacles are not handled here (the callers check the route).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from .exposure import _route_exposure_and_grad_unchecked, exposure_density, route_exposure
+from .refine import _length_grad, polyline_length, resample
+
+__all__ = ["FixedLengthResult", "fixed_length_route"]
+
+
+@dataclass(frozen=True)
+class FixedLengthResult:
+    """A route of prescribed length.
+
+    Attributes
+    ----------
+    waypoints : ndarray, shape (M, 2)
+    exposure, length : float
+        Exact, from the waypoints.
+    price : float
+        The multiplier μ (dJ/dℓ = −μ; negative when the route loiters).
+    converged : bool
+        Newton's method met its tolerance.
+    minimum : bool
+        Legendre's condition G + μ > 0 holds along the route (Prop. 5.3.1) and the
+        reduced Hessian is positive definite: a local minimum.
+    nit : int
+    """
+
+    waypoints: np.ndarray
+    exposure: float
+    length: float
+    price: float
+    converged: bool
+    minimum: bool
+    nit: int
+
+
+def _normals(w):
+    t = np.zeros_like(w)
+    t[1:-1] = w[2:] - w[:-2]
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+    return np.column_stack([-t[:, 1], t[:, 0]])
+
+
+class _Offsets:
+    """Exposure and length of ``ref + s · normals`` as functions of the offsets s."""
+
+    def __init__(self, ref, threats):
+        self.ref, self.nv = ref, _normals(ref)
+        self.threats = threats
+
+    def points(self, s):
+        w = self.ref.copy()
+        w[1:-1] += s[:, None] * self.nv[1:-1]
+        return w
+
+    def grads(self, s):
+        w = self.points(s)
+        e, g = _route_exposure_and_grad_unchecked(w, *self.threats)
+        ln, gl = _length_grad(w)
+        return e, ln, (g * self.nv).sum(1)[1:-1], (gl * self.nv).sum(1)[1:-1]
+
+    def hessian(self, s, mu, h):
+        """Tridiagonal Hessian of J + μL in s (banded storage, 3 × n)."""
+        n = len(s)
+        ab = np.zeros((3, n))
+        for c in range(3):
+            e = np.zeros(n)
+            e[c::3] = h
+            gp = self.grads(s + e)
+            gm = self.grads(s - e)
+            d = ((gp[2] + mu * gp[3]) - (gm[2] + mu * gm[3])) / (2 * h)
+            idx = np.arange(c, n, 3)
+            ab[1, idx] = d[idx]
+            up = idx[idx >= 1]
+            ab[0, up] = d[up - 1]          # H[k-1, k]
+            low = idx[idx + 1 < n]
+            ab[2, low] = d[low + 1]        # H[k+1, k]
+        sym = 0.5 * (ab[0, 1:] + ab[2, :-1])
+        ab[0, 1:], ab[2, :-1] = sym, sym
+        return ab
+
+
+def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-12, maxiter=40):
+    """Least-exposure route of exactly ``length`` near ``seed``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Threats and endpoints (``seed`` must run from start to goal).
+    seed : array_like, shape (K, 2)
+        A nearby route, e.g. the optimum at a neighbouring length.
+    length : float
+        Prescribed length ℓ, longer than |start − goal| (Remark 5.3.1).
+    points : int or None
+        Waypoints (default: as many as ``seed``); the seed is respaced evenly.
+    price : float or None
+        Starting multiplier (default: the least-squares one at the seed).
+    tol : float
+        Newton stops when the offsets move less than ``tol`` × the route length and the
+        length is met to ``tol`` (relative).
+    maxiter : int
+
+    Returns
+    -------
+    FixedLengthResult
+
+    Raises
+    ------
+    ValueError
+        For a length not longer than the straight line.
+
+    References
+    ----------
+    Hebert (2001), Eqs. (5.10)-(5.11) (length-constrained problem and its multiplier),
+    Prop. 5.3.1 (Legendre's condition, critical multiplier).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from routeplan import load_scenario
+    >>> from routeplan.analytic import single_radar
+    >>> scn = load_scenario("scenarios/single_radar_45.yaml")
+    >>> seed = single_radar(1.0, 1.0, np.radians(45)).points(65)
+    >>> r = fixed_length_route(scn, seed, 1.4)        # longer than l* = 1.3229: loitering
+    >>> round(r.length, 12), r.price < 0, r.minimum
+    (1.4, True, True)
+    """
+    seed = np.asarray(seed, float)
+    chord = math.hypot(*(seed[-1] - seed[0]))
+    if not (math.isfinite(length) and length > chord):
+        raise ValueError(f"length must exceed the straight distance {chord:.10g} (Remark 5.3.1), got {length!r}")
+    n = points or len(seed)
+    ref = resample(seed, n)
+    threats = tuple(np.asarray(a) for a in scenario.threat_arrays())
+    off = _Offsets(ref, threats)
+    s = np.zeros(n - 2)
+    e, ln, gj, gl = off.grads(s)
+    mu = -float(gj @ gl / (gl @ gl)) if price is None else float(price)
+    h = 1e-6 * ln / n
+    converged, nit = False, 0
+
+    def residual(e_, ln_, gj_, gl_, mu_):
+        return float(np.linalg.norm(gj_ + mu_ * gl_) / max(abs(e_), 1e-300) * ln_ + abs(ln_ - length) / length)
+
+    res = residual(e, ln, gj, gl, mu)
+    for nit in range(1, maxiter + 1):
+        ab = off.hessian(s, mu, h)
+        r = gj + mu * gl
+        c = ln - length
+        try:
+            u = solve_banded((1, 1), ab, r)
+            v = solve_banded((1, 1), ab, gl)
+        except (np.linalg.LinAlgError, ValueError):
+            break
+        denom = gl @ v
+        if not np.isfinite(denom) or denom == 0:
+            break
+        dmu = (c - gl @ u) / denom
+        ds = -u - dmu * v
+        t = 1.0
+        for _ in range(30):  # shorten the step until the optimality residual drops
+            s_new, mu_new = s + t * ds, mu + t * dmu
+            e_n, ln_n, gj_n, gl_n = off.grads(s_new)
+            res_n = residual(e_n, ln_n, gj_n, gl_n, mu_new)
+            if np.isfinite(res_n) and (res_n < res or res_n < 1e-13):
+                break
+            t *= 0.5
+        else:
+            break
+        step = float(np.abs(t * ds).max())
+        s, mu, e, ln, gj, gl, res = s_new, mu_new, e_n, ln_n, gj_n, gl_n, res_n
+        if step <= tol * ln and abs(ln - length) <= tol * length:
+            converged = True
+            break
+    w = off.points(s)
+    minimum = converged and _is_minimum(off, s, mu, h, w, threats)
+    return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(mu), converged,
+                             bool(minimum), nit)
+
+
+def _is_minimum(off, s, mu, h, w, threats):
+    """Legendre's condition along the route and a positive-definite reduced Hessian."""
+    mid = 0.5 * (w[1:] + w[:-1])
+    if (exposure_density(mid, threats) + mu).min() <= 0:
+        return False
+    ab = off.hessian(s, mu, h)
+    n = ab.shape[1]
+    dense = np.diag(ab[1]) + np.diag(ab[0, 1:], 1) + np.diag(ab[2, :-1], -1)
+    gl = off.grads(s)[3]
+    q, _ = np.linalg.qr(np.column_stack([gl, np.eye(n)[:, : n - 1]]))
+    z = q[:, 1:]  # basis of the constraint's tangent space
+    return bool(np.linalg.eigvalsh(z.T @ dense @ z).min() > 0)

@@ -1,0 +1,312 @@
+"""Isochronous rendezvous of several vehicles (Sec. 6.2): the hierarchical algorithm.
+
+All vehicles fly at one constant speed, so arriving together means flying one common
+path length L. **Lower level**: each vehicle's least exposure J_i(L) for a route of
+length exactly L: shorter than its own optimum l*_i at a positive length price, longer
+(loitering) at a negative one, Eq. (5.11). The curve is traced by continuation in the
+price μ, and dJ_i/dL = −μ on it (the multiplier is the price of length). **Upper
+level**: the common length that minimises Σ_i (J_i(L) + λ L), where
+Σ_i (λ − μ_i(L)) = 0, inside the lengths every vehicle can fly; then each vehicle's
+route at exactly that length.
+
+A loitering route is a minimum only while the price keeps the integrand positive along
+it, G(x) + μ > 0 (Legendre's condition, Prop. 5.3.1: 1 + λR⁴ > 0 for one radar): the
+sweep stops there, which bounds the vehicle's longest length. If the vehicles' length
+ranges do not overlap there is no rendezvous (Prop. 6.2.1), reported with the ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.optimize import brentq
+
+from .errors import NoRouteError
+from .model import Constraints
+from .fixed_length import fixed_length_route
+from .refine import polyline_length, route_is_clear
+from .roadmap import obstacles
+
+__all__ = ["rendezvous", "RendezvousResult", "VehicleRoute"]
+
+
+@dataclass(frozen=True)
+class VehicleRoute:
+    """One vehicle's part of a rendezvous.
+
+    Attributes
+    ----------
+    id : str
+    optimal_length : float
+        Length of its own least-objective route (alone, no common length).
+    optimal_exposure : float
+    length_range : (float, float)
+        Shortest and longest route it can fly: the shortest clear path, and its length
+        limit (``max_length``), the loitering limit (Prop. 5.3.1) or where its route
+        would leave the bounds, whichever comes first within the traced lengths;
+        ``inf`` (``null`` in JSON) when none was met.
+    length, exposure : float
+        Its route at the common length (exact, recomputed from the waypoints).
+    price : float
+        The length price μ of that route (negative: loitering).
+    waypoints : ndarray, shape (M, 2)
+    curve_length, curve_exposure, curve_price : ndarray
+        The traced curve J_i(L) with its multipliers (sorted by length).
+    """
+
+    id: str
+    optimal_length: float
+    optimal_exposure: float
+    length_range: tuple
+    length: float
+    exposure: float
+    price: float
+    waypoints: np.ndarray
+    curve_length: np.ndarray = field(repr=False)
+    curve_exposure: np.ndarray = field(repr=False)
+    curve_price: np.ndarray = field(repr=False)
+
+    def to_dict(self, curve=True):
+        """The JSON contract of ``routeplan rendezvous --json`` for one vehicle."""
+        out = {"id": self.id, "optimal_length": self.optimal_length, "optimal_exposure": self.optimal_exposure,
+               "length_range": _range(self.length_range), "length": self.length, "exposure": self.exposure,
+               "price": self.price, "waypoints": self.waypoints.tolist()}
+        if curve:
+            out["curve"] = {"length": self.curve_length.tolist(), "exposure": self.curve_exposure.tolist(),
+                            "price": self.curve_price.tolist()}
+        return out
+
+
+@dataclass(frozen=True)
+class RendezvousResult:
+    """The common length and every vehicle's route at it.
+
+    Attributes
+    ----------
+    name : str
+    common_length : float
+    total_exposure : float
+        Σ of the vehicles' exact exposures.
+    total_objective : float
+        Σ (exposure + λ · length).
+    common_range : (float, float)
+        Lengths every vehicle can fly.
+    vehicles : tuple of VehicleRoute
+    """
+
+    name: str
+    common_length: float
+    total_exposure: float
+    total_objective: float
+    common_range: tuple
+    vehicles: tuple
+
+    def composite(self, lengths):
+        """Σ_i J_i(L) on ``lengths`` (interpolated along the traced curves: cubic
+        Hermite with the exact slopes −μ), for Fig. 6.3."""
+        lengths = np.asarray(lengths, float)
+        return sum(_curve_spline(v)(lengths) for v in self.vehicles)
+
+    def to_dict(self, curve=True):
+        """``{"common_length", "total_exposure", "vehicles": [...]}`` and a few more fields."""
+        return {"scenario": self.name, "common_length": self.common_length, "total_exposure": self.total_exposure,
+                "total_objective": self.total_objective, "common_range": _range(self.common_range),
+                "vehicles": [v.to_dict(curve) for v in self.vehicles]}
+
+
+def _range(r):
+    """JSON form of a length range: an unbounded end is ``None``."""
+    return [float(v) if math.isfinite(v) else None for v in r]
+
+
+def _curve_spline(v):
+    return CubicHermiteSpline(v.curve_length, v.curve_exposure, -v.curve_price, extrapolate=False)
+
+
+class _Curve:
+    """One vehicle's least exposure against prescribed length (the lower level)."""
+
+    def __init__(self, scenario, route, points):
+        self.scn, self.points = scenario, points
+        self.obs = obstacles(scenario)
+        self.samples = {}  # length -> FixedLengthResult
+        first = fixed_length_route(scenario, route, polyline_length(route), points=points)
+        if not (first.converged and self.admissible(first.waypoints)):
+            raise NoRouteError(f"{scenario.name}: the vehicle's optimum touches the bounds or a no-fly zone; "
+                               "rendezvous routes keep clear of them but do not yet follow them")
+        self.optimum, self.l_star = first, first.length
+        self.samples[first.length] = first
+
+    def nearest(self, length):
+        return self.samples[min(self.samples, key=lambda v: abs(v - length))]
+
+    def solve(self, length):
+        """The route of exactly ``length`` (None when it is no minimum: Prop. 5.3.1)."""
+        if length in self.samples:
+            return self.samples[length]
+        base = self.nearest(length)
+        r = fixed_length_route(self.scn, base.waypoints, length, price=base.price)
+        if not (r.converged and r.minimum):
+            # a long step from the nearest route: approach in smaller steps
+            for frac in (0.5, 0.25):
+                mid = base.length + frac * (length - base.length)
+                m = fixed_length_route(self.scn, base.waypoints, mid, price=base.price)
+                if m.converged and m.minimum:
+                    self.samples[m.length] = m
+                    r = fixed_length_route(self.scn, m.waypoints, length, price=m.price)
+                    break
+        if not (r.converged and r.minimum) or not self.admissible(r.waypoints):
+            return None
+        self.samples[length] = r
+        return r
+
+    def admissible(self, w):
+        """Inside the bounds and out of every no-fly zone."""
+        return _inside(w, self.scn.bounds) and route_is_clear(w, self.obs)
+
+    def trace(self, lengths):
+        """Solve outward from l* through ``lengths``; returns the longest and shortest
+        length reached as a minimum (a sweep stops at the first failure)."""
+        reach = [self.l_star, self.l_star]
+        for side, seq in ((1, sorted(v for v in lengths if v > self.l_star)),
+                          (0, sorted((v for v in lengths if v < self.l_star), reverse=True))):
+            for v in seq:
+                if self.solve(v) is None:
+                    break
+                reach[side] = v
+        return reach
+
+    def price_at(self, length):
+        pts = sorted(self.samples.values(), key=lambda r: r.length)
+        return float(np.interp(length, [r.length for r in pts], [r.price for r in pts]))
+
+
+def rendezvous(problem, points=257, samples=15, tol=1e-6):
+    """Plan an isochronous rendezvous: one common length, least total exposure.
+
+    Parameters
+    ----------
+    problem : Rendezvous
+    points : int
+        Waypoints of every vehicle's routes.
+    samples : int
+        Lengths at which each vehicle's curve J_i(L) is traced (besides the common
+        length and l*_i), spread over the lengths between the vehicles' optima and
+        40 % beyond.
+    tol : float
+        Tolerance of the planner that finds each vehicle's own optimum (Eq. 5.2).
+
+    Returns
+    -------
+    RendezvousResult
+
+    Raises
+    ------
+    NoRouteError
+        When the vehicles' length ranges share no length (Prop. 6.2.1): the message
+        lists every range.
+
+    References
+    ----------
+    Hebert (2001), Sec. 6.2 (hierarchical algorithm, Prop. 6.2.1), Eqs. (5.11)-(5.15).
+
+    Examples
+    --------
+    >>> from routeplan.scenario_io import load_rendezvous
+    >>> res = rendezvous(load_rendezvous("scenarios/rendezvous_two_ships.yaml"), points=65, samples=5)
+    >>> [round(v.optimal_length, 3) for v in res.vehicles]
+    [1.323, 1.188]
+    """
+    from .baselines import straight_route
+    from .planner import plan
+
+    lam = problem.constraints.length_price
+    vehicles, curves, ranges, alone = problem.vehicles, [], [], []
+    for v in vehicles:
+        scn = problem.scenario(v).replace(constraints=Constraints(None, lam))
+        limit = problem.scenario(v).constraints.max_length
+        res = plan(scn, tol=min(tol, 1e-6))
+        shortest = polyline_length(straight_route(scn)[0])
+        curves.append(_Curve(scn, res.waypoints, points))
+        alone.append((curves[-1].l_star, curves[-1].optimum.exposure))
+        ranges.append([shortest, limit if limit is not None else math.inf])
+    opt = [c.l_star for c in curves]
+    lo_all, hi_all = min(opt), max(opt)
+    span = max(hi_all - lo_all, 0.02 * hi_all)
+    for c, r in zip(curves, ranges):
+        grid = np.linspace(max(lo_all - 0.4 * span, r[0] + 0.02 * (c.l_star - r[0])),
+                           min(hi_all + 0.4 * span, r[1]), samples)
+        reach = c.trace(list(grid))
+        if reach[1] < grid[-1]:  # a minimum stopped existing, or the route left the bounds
+            r[1] = _longest(c, reach[1], grid[-1])
+        if reach[0] > grid[0]:
+            r[0] = _shortest(c, reach[0], grid[0])
+    common = (max(r[0] for r in ranges), min(r[1] for r in ranges))
+    if common[0] > common[1]:
+        detail = "; ".join(f"{v.id}: [{r[0]:.6g}, {r[1]:.6g}]" for v, r in zip(vehicles, ranges))
+        raise NoRouteError(f"no common length (Prop. 6.2.1): the vehicles' length ranges do not overlap: {detail}")
+    lo = max(common[0], max(min(c.samples) for c in curves))
+    hi = min(common[1], min(max(c.samples) for c in curves))
+
+    def slope(length):  # d/dL of Σ (J_i + λ L) = Σ (λ − μ_i)
+        return sum(lam - c.price_at(length) for c in curves)
+
+    if slope(lo) >= 0:
+        L = lo
+    elif slope(hi) <= 0:
+        L = hi
+    else:
+        L = brentq(slope, lo, hi, xtol=1e-14)
+        for _ in range(3):  # exact routes near L make the interpolated slope exact there
+            for c in curves:
+                c.solve(L)
+            L_new = brentq(slope, lo, hi, xtol=1e-14)
+            if abs(L_new - L) <= 1e-12 * L:
+                break
+            L = L_new
+    out = []
+    for v, c, r, (l_star, j_star) in zip(vehicles, curves, ranges, alone):
+        route = c.solve(L)
+        if route is None:  # pragma: no cover - L lies inside every traced range
+            raise NoRouteError(f"vehicle {v.id!r}: no minimum of length {L:.10g}")
+        w = route.waypoints
+        pts = sorted(c.samples.values(), key=lambda s: s.length)
+        out.append(VehicleRoute(
+            v.id, l_star, j_star, (float(r[0]), float(r[1])), route.length, route.exposure, route.price,
+            np.asarray(w), np.array([s.length for s in pts]), np.array([s.exposure for s in pts]),
+            np.array([s.price for s in pts])))
+    total = sum(o.exposure for o in out)
+    return RendezvousResult(problem.name, float(L), float(total), float(total + lam * sum(o.length for o in out)),
+                            (float(common[0]), float(common[1])), tuple(out))
+
+
+def _longest(curve, reached, target):
+    """Bisect between the longest length solved and the first that failed (Prop. 5.3.1)."""
+    lo, hi = reached, target
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if curve.solve(mid) is None:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+def _shortest(curve, reached, target):
+    """Bisect between the shortest length solved and the first that failed."""
+    lo, hi = target, reached
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if curve.solve(mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _inside(w, bounds):
+    xmin, ymin, xmax, ymax = bounds
+    return bool(np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax)))
