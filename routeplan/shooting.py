@@ -43,7 +43,7 @@ from .analytic._checks import check_angle, check_positive
 from .analytic.single_radar import single_radar
 from .errors import NoOptimumError
 
-__all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length", "shoot_polar"]
+__all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length", "shoot_polar", "polar_with_length"]
 
 
 @dataclass(frozen=True)
@@ -143,8 +143,12 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     NoOptimumError
         When no extremal is found, or when λ < 0 violates Legendre's condition
         1 + λ R⁴ >= 0 at the end points (Proposition 5.3.1).
-    NotImplementedError
-        For other λ < 0 (loitering): not supported yet.
+
+    Notes
+    -----
+    For λ < 0 (loitering) give ``slope_guess``: the integration is singular where
+    1 + λR⁴ = 0, and the bracket search starts from the guess
+    (:func:`single_radar_with_length` takes it from the direct method).
 
     Examples
     --------
@@ -162,9 +166,6 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     if lam < 0 and 1.0 + lam * max(r0, rf) ** 4 < 0:
         raise NoOptimumError(f"lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
                              "points already (Proposition 5.3.1): no extremal is a minimum")
-    if lam < 0:
-        raise NotImplementedError("loitering extremals (lambda < 0) are not supported yet: the shooting "
-                                  "does not converge reliably there")
     if slope_guess is None:
         try:
             sol = single_radar(r0, rf, theta_f)
@@ -217,9 +218,14 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         For ``length`` below the straight distance |AB| (Remark 5.3.1).
     NoOptimumError
         When no extremal is found.
-    NotImplementedError
-        For θ_f < 60° and a length above the optimal l* (loitering, λ < 0): not
-        supported yet.
+
+    Notes
+    -----
+    Above the optimal length l* (θ_f < 60°) the multiplier is negative: the path
+    loiters. There the direct method with the length as an equality constraint
+    (:func:`routeplan.fixed_length.fixed_length_route`) gives the multiplier and the
+    initial heading, and the shooting polishes both; a length whose route violates
+    Legendre's condition (Prop. 5.3.1) raises :class:`NoOptimumError`.
 
     Examples
     --------
@@ -263,12 +269,45 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         u = brentq(lambda v: length_at(math.exp(v)).length - length, lo, hi, xtol=1e-13, rtol=1e-14)
         lam = math.exp(u)
     else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
-        raise NotImplementedError(f"length {length:g} is longer than the optimal length {l_star:.10g}: "
-                                  "loitering paths (lambda < 0) are not supported yet")
+        lam = _loitering_multiplier(r0, rf, theta_f, length, warm, length_at)
     sol = length_at(lam)
     if abs(sol.length - length) > 1e-8 * length:
         raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")
     return sol
+
+
+def _loitering_multiplier(r0, rf, theta_f, length, warm, length_at):
+    """λ < 0 of the extremal of prescribed ``length`` > l*: guess from the direct method,
+    then a root search on the shooting's length."""
+    from .fixed_length import fixed_length_route
+    from .model import Scenario, Threat
+
+    seed = single_radar(r0, rf, theta_f).points(257)
+    scn = Scenario([Threat("radar", (0.0, 0.0))], seed[0], seed[-1], bounds=(-1e9, -1e9, 1e9, 1e9))
+    l_star = single_radar(r0, rf, theta_f).length
+    steps = max(1, math.ceil((length - l_star) / (0.15 * l_star)))  # continuation from l*
+    direct = None
+    for v in np.linspace(l_star, length, steps + 1)[1:]:
+        direct = fixed_length_route(scn, seed if direct is None else direct.waypoints, float(v),
+                                    price=None if direct is None else direct.price)
+        if not direct.converged:
+            raise NoOptimumError(f"the direct method found no route of length {v:g} on the way to {length:g}")
+        if not direct.minimum:
+            raise NoOptimumError(f"no minimum of length {v:g}: the route violates Legendre's condition "
+                                 "1 + lambda R^4 > 0 or the second-order condition (Proposition 5.3.1)")
+    w = direct.waypoints
+    radius, angle = np.hypot(w[:2, 0], w[:2, 1]), np.arctan2(w[:2, 1], w[:2, 0])
+    warm["slope"] = float((radius[1] - radius[0]) / (angle[1] - angle[0]))
+    # Newton on (Ṙ(0), λ) for R(θ_f) = R_f and the length: λ(l) turns at λ_c, so no
+    # bracket in λ alone is safe near it, while this 2 x 2 system stays regular
+    frame = _PolarFrame([[0.0, 0.0]], [1.0], (r0, 0.0), (rf * math.cos(theta_f), rf * math.sin(theta_f)),
+                        None, None)
+    x = _newton_slope_price(frame, warm["slope"], direct.price, length)
+    if x is None:
+        raise NoOptimumError(f"the shooting found no loitering extremal of length {length:g} near the direct "
+                             f"method's (lambda {direct.price:.6g})")
+    warm["slope"] = float(x[0])
+    return float(x[1])
 
 
 def _field(sites, powers, laws, lam):
@@ -304,6 +343,86 @@ def _polar_rhs(field, origin):
         return np.array([rd, rdd, math.sqrt(ds2), math.sqrt(ds2)])
 
     return f
+
+
+class _PolarFrame:
+    """A two-point problem in polar form about ``origin``: start on +x, goal at +θ_f."""
+
+    def __init__(self, sites, powers, start, goal, origin, laws):
+        sites = np.asarray(sites, float).reshape(-1, 2)
+        self.powers = np.asarray(powers, float).reshape(-1)
+        self.laws = np.full(len(sites), 4.0) if laws is None else np.asarray(laws, float).reshape(-1)
+        self.origin = sites[0] if origin is None else np.asarray(origin, float)
+        a, b = np.asarray(start, float) - self.origin, np.asarray(goal, float) - self.origin
+        self.r0, self.rf = math.hypot(*a), math.hypot(*b)
+        self.a0 = math.atan2(a[1], a[0])
+        dth = math.remainder(math.atan2(b[1], b[0]) - self.a0, 2.0 * math.pi)
+        if not (self.r0 > 0 and self.rf > 0) or not 1e-12 < abs(dth) < math.pi - 1e-12:
+            raise ValueError("start and goal must be seen from the origin at an angle strictly between 0 and pi")
+        self.sgn = 1.0 if dth > 0 else -1.0
+        rot = np.array([[math.cos(self.a0), math.sin(self.a0)], [-math.sin(self.a0), math.cos(self.a0)]])
+        self.local = (sites - self.origin) @ rot.T
+        self.local[:, 1] *= self.sgn
+        self.theta_f = abs(dth)
+
+    def straight_slope(self):
+        """dR/dθ at the start of the straight segment."""
+        bx, by = self.rf * math.cos(self.theta_f), self.rf * math.sin(self.theta_f)
+        return self.r0 * (bx - self.r0) / by
+
+    def slope_of(self, points):
+        """dR/dθ at the start of a route given in the original coordinates (a cubic fit
+        of R(θ) through its first waypoints)."""
+        p = np.asarray(points, float)[:6] - self.origin
+        ang = np.unwrap(np.arctan2(p[:, 1], p[:, 0]) - self.a0) * self.sgn
+        ang -= ang[0]
+        coef = np.polyfit(ang, np.hypot(p[:, 0], p[:, 1]), min(3, len(p) - 2))
+        return float(np.polyval(np.polyder(coef), 0.0))
+
+    def to_points(self, theta, radius):
+        """Polar samples (θ from the start's direction, R) → points in the original frame."""
+        x, y = radius * np.cos(theta), self.sgn * radius * np.sin(theta)
+        c, s = math.cos(self.a0), math.sin(self.a0)
+        return np.column_stack([c * x - s * y, s * x + c * y]) + self.origin
+
+    def integrate(self, slope, lam, dense=False):
+        r0, local = self.r0, self.local
+        field = _field(local, self.powers, self.laws, float(lam))
+
+        def small(theta, y):
+            return y[0] - 1e-3 * r0
+
+        def large(theta, y):
+            return y[0] - 1e6 * r0
+
+        def steep(theta, y):  # dR/dtheta blowing up
+            return abs(y[1]) - 1e4 * max(r0, y[0])
+
+        def near(theta, y):  # the extremal dives into a threat
+            x = y[0] * np.array([math.cos(theta), math.sin(theta)])
+            return float(np.min(np.hypot(*(local - x).T))) - 1e-3 * r0
+
+        small.terminal = large.terminal = steep.terminal = near.terminal = True
+        return solve_ivp(_polar_rhs(field, np.zeros(2)), (0.0, self.theta_f), [r0, slope, 0.0, 0.0],
+                         method="DOP853", rtol=1e-12, atol=1e-14 * r0, events=(small, large, steep, near),
+                         dense_output=dense)
+
+    def solution(self, slope, lam):
+        """The ShootingSolution of one shot (exposure integrated without the λ term)."""
+        out = self.integrate(slope, lam, dense=True)
+        th = np.linspace(0.0, self.theta_f, 401)
+        y = out.sol(th)
+        field = _field(self.local, self.powers, self.laws, 0.0)
+
+        def exposure_rate(theta, _y):
+            yy = out.sol(theta)
+            x = yy[0] * np.array([math.cos(theta), math.sin(theta)])
+            return [field(x)[0] * math.sqrt(yy[0] ** 2 + yy[1] ** 2)]
+
+        cost = float(solve_ivp(exposure_rate, (0.0, self.theta_f), [0.0], method="DOP853", rtol=1e-12,
+                               atol=1e-16).y[0, -1])
+        return ShootingSolution(th, y[0], y[1], cost, float(out.y[3, -1]), float(lam), self.r0, self.rf,
+                                self.theta_f)
 
 
 def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slope_guess=None):
@@ -343,49 +462,13 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
     >>> round(twin.cost, 6)  # two radars at the origin: twice the single-radar 0.615920
     1.231839
     """
-    sites = np.asarray(sites, float).reshape(-1, 2)
-    powers = np.asarray(powers, float).reshape(-1)
-    laws = np.full(len(sites), 4.0) if laws is None else np.asarray(laws, float).reshape(-1)
-    origin = sites[0] if origin is None else np.asarray(origin, float)
-    a, b = np.asarray(start, float) - origin, np.asarray(goal, float) - origin
-    r0, rf = math.hypot(*a), math.hypot(*b)
-    a0 = math.atan2(a[1], a[0])
-    dth = math.remainder(math.atan2(b[1], b[0]) - a0, 2.0 * math.pi)
-    if not (r0 > 0 and rf > 0) or not 1e-12 < abs(dth) < math.pi - 1e-12:
-        raise ValueError("start and goal must be seen from the origin at an angle strictly between 0 and pi")
-    # work in a frame where the start is on +x and the goal at +|dth|
-    sgn = 1.0 if dth > 0 else -1.0
-    rot = np.array([[math.cos(a0), math.sin(a0)], [-math.sin(a0), math.cos(a0)]])
-    local = (sites - origin) @ rot.T
-    local[:, 1] *= sgn
-    theta_f = abs(dth)
-    field = _field(local, powers, laws, float(lam))
-    rhs = _polar_rhs(field, np.zeros(2))
-    if slope_guess is None:  # the straight segment's dR/dtheta at the start
-        bx, by = rf * math.cos(theta_f), rf * math.sin(theta_f)
-        ux, uy = bx - r0, by
-        slope_guess = r0 * ux / uy
-
-    def integrate(slope, dense=False):
-        def small(theta, y):
-            return y[0] - 1e-3 * r0
-
-        def large(theta, y):
-            return y[0] - 1e6 * r0
-
-        def steep(theta, y):  # dR/dtheta blowing up
-            return abs(y[1]) - 1e4 * max(r0, y[0])
-
-        def near(theta, y):  # the extremal dives into a threat
-            x = y[0] * np.array([math.cos(theta), math.sin(theta)])
-            return float(np.min(np.hypot(*(local - x).T))) - 1e-3 * r0
-
-        small.terminal = large.terminal = steep.terminal = near.terminal = True
-        return solve_ivp(rhs, (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
-                         atol=1e-14 * r0, events=(small, large, steep, near), dense_output=dense)
+    frame = _PolarFrame(sites, powers, start, goal, origin, laws)
+    r0, rf = frame.r0, frame.rf
+    if slope_guess is None:
+        slope_guess = frame.straight_slope()
 
     def miss(slope):
-        sol = integrate(slope)
+        sol = frame.integrate(slope, lam)
         if sol.status != 0:
             return 1e6 * r0 if sol.status == 1 and sol.t_events[1].size else -rf
         return sol.y[0, -1] - rf
@@ -401,19 +484,131 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
         step *= 1.5
     else:
         raise NoOptimumError("the polar shooting found no extremal (no sign change of the end-point miss)")
-    slope = lo if abs(f_lo) <= 1e-10 * rf else hi if f_hi == 0 else brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)),
-                                                             rtol=1e-15, maxiter=200)
-    out = integrate(slope, dense=True)
-    th = np.linspace(0.0, theta_f, 401)
-    y = out.sol(th)
-    # exposure without the length price: integrate G - lam along the dense path
-    length = float(out.y[3, -1])
+    if abs(f_lo) <= 1e-10 * rf:
+        slope = lo
+    elif f_hi == 0:
+        slope = hi
+    else:
+        slope = brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)), rtol=1e-15, maxiter=200)
+    return frame.solution(slope, lam)
 
-    def exposure_rate(theta, _y):
-        yy = out.sol(theta)
-        x = yy[0] * np.array([math.cos(theta), math.sin(theta)])
-        return [(field(x)[0] - lam) * math.sqrt(yy[0] ** 2 + yy[1] ** 2)]
 
-    cost = float(solve_ivp(exposure_rate, (0.0, theta_f), [0.0], method="DOP853", rtol=1e-12,
-                           atol=1e-16).y[0, -1])
-    return ShootingSolution(th, y[0], y[1], cost, length, float(lam), r0, rf, theta_f)
+def _newton_slope_price(frame, slope, lam, length, max_iter=30):
+    """Solve R(θ_f) = R_f and length = ``length`` for (Ṙ(0), λ) by Newton's method."""
+    x = np.array([slope, lam], float)
+    scale = np.array([frame.rf, length])
+
+    def residual(v):
+        sol = frame.integrate(v[0], v[1])
+        if sol.status != 0:
+            return None
+        return np.array([sol.y[0, -1] - frame.rf, sol.y[3, -1] - length])
+
+    f = residual(x)
+    for _ in range(max_iter):
+        if f is None:
+            return None
+        if np.abs(f / scale).max() <= 1e-13:
+            return x
+        jac = np.empty((2, 2))
+        for k, h in enumerate((1e-7 * (1.0 + abs(x[0])), 1e-7 * (abs(x[1]) + 1e-6))):
+            e = np.zeros(2)
+            e[k] = h
+            fp, fm = residual(x + e), residual(x - e)
+            if fp is None or fm is None:
+                return None
+            jac[:, k] = (fp - fm) / (2 * h)
+        try:
+            step = np.linalg.solve(jac, -f)
+        except np.linalg.LinAlgError:
+            return None
+        t = 1.0
+        while True:
+            f_new = residual(x + t * step)
+            if f_new is not None and np.abs(f_new / scale).max() < np.abs(f / scale).max():
+                break
+            t *= 0.5
+            if t < 1e-3:
+                return None
+        x, f = x + t * step, f_new
+    return None
+
+
+def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None, points=257):
+    """Least-exposure extremal of prescribed length for any threat field (Eqs. 5.12-5.13,
+    6.25): shooting in polar form on (Ṙ(0), λ), started from the direct method.
+
+    The direct method (:func:`routeplan.fixed_length.fixed_length_route`, continued
+    from the planner's unconstrained route) gives the multiplier and the initial
+    heading; Newton's method on the two end conditions R(θ_f) = R_f and L = ``length``
+    then polishes them. This covers shorter (λ > 0) and longer (loitering, λ < 0)
+    routes alike, and the two-radar problem with any power ratio α.
+
+    Parameters
+    ----------
+    sites, powers, start, goal, origin, laws
+        As for :func:`shoot_polar`.
+    length : float
+        Prescribed length, longer than |start − goal|.
+    points : int
+        Waypoints of the direct-method guess.
+
+    Returns
+    -------
+    ShootingSolution
+        With ``lam`` the multiplier that meets the length.
+
+    Raises
+    ------
+    ValueError
+        For a length not longer than the straight line (Remark 5.3.1).
+    NoOptimumError
+        When the direct method finds no minimum of that length (Prop. 5.3.1) or the
+        shooting does not converge from it.
+
+    References
+    ----------
+    Hebert (2001), Eqs. (5.10)-(5.13), (6.20), (6.25).
+
+    Examples
+    --------
+    >>> import math
+    >>> from routeplan.shooting import polar_with_length
+    >>> th = math.radians(45)
+    >>> s = polar_with_length([[0, 0]], [1], (1, 0), (math.cos(th), math.sin(th)), 1.0)
+    >>> round(s.cost, 6), round(s.lam, 4)   # as single_radar_with_length
+    (0.633895, 0.1722)
+    """
+    from .fixed_length import fixed_length_route
+    from .model import Constraints, Scenario, Threat
+    from .planner import plan
+
+    frame = _PolarFrame(sites, powers, start, goal, origin, laws)
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    chord = math.hypot(*(goal - start))
+    length = float(length)
+    if not (math.isfinite(length) and length > chord * (1 + 1e-12)):
+        raise ValueError(f"length {length:g} is not longer than the straight distance {chord:.10g} (Remark 5.3.1)")
+    kinds = ["radar" if k == 4 else "passive" for k in frame.laws]
+    threats = [Threat(f"T{i}", p, float(w), kind)
+               for i, (p, w, kind) in enumerate(zip(np.asarray(sites, float).reshape(-1, 2), frame.powers, kinds))]
+    span = max(frame.r0, frame.rf, length)
+    lo, hi = np.minimum(start, goal) - 4 * span, np.maximum(start, goal) + 4 * span
+    scn = Scenario(threats, start, goal, bounds=(lo[0], lo[1], hi[0], hi[1]))
+    # the planner's route within the length (the direct method with the length price):
+    # at the length when the limit binds, else the unconstrained optimum, continued from there
+    route = plan(scn.replace(constraints=Constraints(max_length=length)), tol=1e-7).waypoints
+    l0 = float(np.hypot(*np.diff(route, axis=0).T).sum())
+    steps = max(1, math.ceil(abs(length - l0) / (0.15 * l0)))
+    direct = None
+    for v in np.linspace(l0, length, steps + 1)[1:]:
+        direct = fixed_length_route(scn, route if direct is None else direct.waypoints, float(v), points=points,
+                                    price=None if direct is None else direct.price)
+        if not (direct.converged and direct.minimum):
+            raise NoOptimumError(f"the direct method found no minimum of length {v:g} (on the way to {length:g}): "
+                                 "Legendre's or the second-order condition fails (Proposition 5.3.1)")
+    x = _newton_slope_price(frame, frame.slope_of(direct.waypoints), direct.price, length)
+    if x is None:
+        raise NoOptimumError(f"the shooting did not converge to the extremal of length {length:g} "
+                             f"(direct method: lambda {direct.price:.6g})")
+    return frame.solution(x[0], x[1])
