@@ -99,8 +99,65 @@ def pareto_figure(path="docs/pareto_single_radar_45.png"):
     plt.close(fig)
 
 
+def fig_5_10(path="docs/fig_5_10_exposure_at_length.png"):
+    """The seed's Figs. 5.10-5.11: least exposure of a route of exactly length L past one
+    radar, R_o = R_f = 1, theta_f = 45..70 deg, with the straight line and the optima."""
+    import numpy as np
+
+    from routeplan.pareto import exposure_at_length
+
+    radar = [Threat("R", (0.0, 0.0))]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    cmap = plt.get_cmap("viridis")
+    straight, optima = [], []
+    for i, deg in enumerate(range(45, 75, 5)):
+        th = math.radians(deg)
+        a, b = (1.0, 0.0), (math.cos(th), math.sin(th))
+        scn = Scenario(radar, a, b, bounds=(-4.0, -4.0, 4.0, 4.0))
+        chord = 2 * math.sin(th / 2)
+        lengths = np.linspace(chord * 1.005, 3.5, 36)
+        pts = exposure_at_length(scn, lengths, points=257)
+        ok = [(p.length, p.exposure) for p in pts if p is not None]
+        ax.plot(*zip(*ok), color=cmap(i / 5), label=f"θf = {deg}°")
+        straight.append((chord, route_exposure([a, b], scn)))
+        if deg < 60:
+            sol = single_radar(1.0, 1.0, th)
+            optima.append((sol.length, sol.cost))
+    ax.plot(*zip(*straight), "k--", lw=1, label="straight line")
+    ax.plot(*zip(*optima), "r*", ms=10, label="unconstrained optimum (Thm 3.3.1)")
+    ax.set_xlabel("path length L")
+    ax.set_ylabel("least exposure of a route of length L")
+    ax.set_ylim(0.6, 1.0)
+    ax.set_title("Exposure of a route of prescribed length past one radar, R_o = R_f\n(the seed's Figs. 5.10-5.11)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def rendezvous_figure(path="docs/rendezvous_two_ships.png"):
+    """``routeplan rendezvous --plot`` on the seed's two-ship example (Figs. 6.3, 6.4)."""
+    from routeplan.plotting import plot_rendezvous_costs, plot_rendezvous_routes
+    from routeplan.rendezvous import rendezvous
+    from routeplan.scenario_io import load_rendezvous
+
+    problem = load_rendezvous("scenarios/rendezvous_two_ships.yaml")
+    res = rendezvous(problem)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    plot_rendezvous_costs(res, ax=axes[0])
+    plot_rendezvous_routes(res, problem, ax=axes[1])
+    axes[1].set_xlim(-0.5, 2.0)
+    axes[1].set_ylim(-0.5, 1.5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     single_radar_family()
     plan_figure("scenarios/random_field_20.yaml", "docs/plan_random_field_20.png")
     compare_figure("scenarios/no_fly_corridor.yaml", "docs/compare_no_fly_corridor.png")
     pareto_figure()
+    fig_5_10()
+    rendezvous_figure()

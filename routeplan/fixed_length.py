@@ -22,10 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_banded
 
-from .exposure import _route_exposure_and_grad_unchecked, exposure_density, route_exposure
-from .refine import _length_grad, polyline_length, resample
+from .errors import NoRouteError
+from .exposure import (
+    _route_exposure_and_grad_unchecked,
+    exposure_density,
+    route_exposure,
+)
+from .refine import _length_grad, polyline_length, resample, route_is_clear
+from .roadmap import obstacles
 
-__all__ = ["FixedLengthResult", "fixed_length_route"]
+__all__ = ["FixedLengthResult", "fixed_length_route", "LengthCurve"]
 
 
 @dataclass(frozen=True)
@@ -212,3 +218,84 @@ def _is_minimum(off, s, mu, h, w, threats):
     q, _ = np.linalg.qr(np.column_stack([gl, np.eye(n)[:, : n - 1]]))
     z = q[:, 1:]  # basis of the constraint's tangent space
     return bool(np.linalg.eigvalsh(z.T @ dense @ z).min() > 0)
+
+
+class LengthCurve:
+    """Least exposure against prescribed length near one route, by continuation.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    route : array_like, shape (K, 2)
+        A route of the scenario (e.g. the planner's); its length is the curve's first
+        point.
+    points : int
+        Waypoints of every route on the curve.
+
+    Raises
+    ------
+    NoRouteError
+        When the route cannot be re-solved clear of the bounds and no-fly zones (this
+        solver does not follow obstacles).
+    """
+
+    def __init__(self, scenario, route, points):
+        self.scn, self.points = scenario, points
+        self.obs = obstacles(scenario)
+        self.samples = {}  # length -> FixedLengthResult
+        first = fixed_length_route(scenario, route, polyline_length(route), points=points)
+        if not (first.converged and self.admissible(first.waypoints)):
+            raise NoRouteError(f"{scenario.name}: the route touches the bounds or a no-fly zone; routes of "
+                               "prescribed length keep clear of them but do not yet follow them")
+        self.optimum, self.l_star = first, first.length
+        self.samples[first.length] = first
+
+    def nearest(self, length):
+        """The solved route whose length is nearest ``length``."""
+        return self.samples[min(self.samples, key=lambda v: abs(v - length))]
+
+    def solve(self, length):
+        """The route of exactly ``length`` (None when it is no minimum: Prop. 5.3.1)."""
+        if length in self.samples:
+            return self.samples[length]
+        base = self.nearest(length)
+        r = fixed_length_route(self.scn, base.waypoints, length, price=base.price)
+        if not (r.converged and r.minimum):
+            # a long step from the nearest route: approach in smaller steps
+            for frac in (0.5, 0.25):
+                mid = base.length + frac * (length - base.length)
+                m = fixed_length_route(self.scn, base.waypoints, mid, price=base.price)
+                if m.converged and m.minimum:
+                    self.samples[m.length] = m
+                    r = fixed_length_route(self.scn, m.waypoints, length, price=m.price)
+                    break
+        if not (r.converged and r.minimum) or not self.admissible(r.waypoints):
+            return None
+        self.samples[length] = r
+        return r
+
+    def admissible(self, w):
+        """Inside the bounds and out of every no-fly zone."""
+        return _inside(w, self.scn.bounds) and route_is_clear(w, self.obs)
+
+    def trace(self, lengths):
+        """Solve outward from l* through ``lengths``; returns the longest and shortest
+        length reached as a minimum (a sweep stops at the first failure)."""
+        reach = [self.l_star, self.l_star]
+        for side, seq in ((1, sorted(v for v in lengths if v > self.l_star)),
+                          (0, sorted((v for v in lengths if v < self.l_star), reverse=True))):
+            for v in seq:
+                if self.solve(v) is None:
+                    break
+                reach[side] = v
+        return reach
+
+    def price_at(self, length):
+        """The multiplier μ at ``length``, interpolated between solved routes."""
+        pts = sorted(self.samples.values(), key=lambda r: r.length)
+        return float(np.interp(length, [r.length for r in pts], [r.price for r in pts]))
+
+
+def _inside(w, bounds):
+    xmin, ymin, xmax, ymax = bounds
+    return bool(np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax)))

@@ -1,5 +1,10 @@
 """Exposure against path length: the trade-off front of a scenario (Sec. 5.3.2, Fig. 5.10).
 
+Two views. :func:`exposure_vs_length`: the least exposure of a route *no longer* than
+each limit (flat past the optimal length l*). :func:`exposure_at_length`: the least
+exposure of a route of *exactly* each length, both sides of l* (the seed's Figs.
+5.10-5.11; past l* the route loiters), with the multiplier dJ/dL = −μ.
+
 For each length limit the least-exposed route no longer than it is planned with a hard
 ``max_length`` (the refiner meets it through the length price, Sec. 5.3.2). The sweep
 runs from the longest limit down, each route warm-started from the previous one, so the
@@ -21,7 +26,7 @@ from .model import Constraints
 from .refine import polyline_length, refine_route
 from .roadmap import obstacles
 
-__all__ = ["ParetoPoint", "exposure_vs_length"]
+__all__ = ["ParetoPoint", "exposure_vs_length", "exposure_at_length"]
 
 
 @dataclass(frozen=True)
@@ -106,3 +111,58 @@ def exposure_vs_length(scenario, lengths, tol=1e-5):
                              polyline_length(wp), np.asarray(wp), status, message)
         warm = wp
     return out
+
+
+def exposure_at_length(scenario, lengths, points=257):
+    """Least exposure of a route of exactly each length (Figs. 5.10-5.11).
+
+    The planner gives the route at the shortest length (a hard ``max_length``, or its
+    own optimum when that is shorter), then every longer length is solved from the
+    previous one by the direct method with an equality constraint
+    (:class:`routeplan.fixed_length.LengthCurve`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``max_length`` is ignored; obstacles are kept clear of, not followed.
+    lengths : sequence of float
+        Each longer than |start − goal| (Remark 5.3.1).
+    points : int
+        Waypoints of every route.
+
+    Returns
+    -------
+    list of FixedLengthResult or None
+        In the order of ``lengths``; ``None`` from the first length (going up) where no
+        minimum exists any more (Prop. 5.3.1) or the route would leave the bounds.
+
+    Examples
+    --------
+    >>> from routeplan import load_scenario
+    >>> from routeplan.pareto import exposure_at_length
+    >>> pts = exposure_at_length(load_scenario("scenarios/single_radar_45.yaml"), [1.2, 1.3229, 1.5], points=129)
+    >>> [round(p.exposure, 4) for p in pts]      # the minimum sits at l* = 1.3229
+    [0.6174, 0.6159, 0.6177]
+    """
+    from .fixed_length import LengthCurve
+    from .planner import plan
+
+    lengths = [float(v) for v in lengths]
+    if not lengths:
+        raise ValueError("give at least one length")
+    chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
+    bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
+    if bad:
+        raise ValueError(f"lengths must exceed the straight distance {chord:.10g} (Remark 5.3.1); "
+                         f"got {', '.join(f'{v:g}' for v in bad)}")
+    shortest = min(lengths)
+    seed = plan(dataclasses.replace(scenario, constraints=Constraints(
+        max_length=shortest, length_price=scenario.length_price)))
+    curve = LengthCurve(scenario, seed.waypoints, points)
+    found = {}
+    for v in sorted(lengths):
+        r = curve.solve(v)
+        if r is None:
+            break
+        found[v] = r
+    return [found.get(v) for v in lengths]

@@ -25,10 +25,9 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
 from .errors import NoRouteError
+from .fixed_length import LengthCurve
 from .model import Constraints
-from .fixed_length import fixed_length_route
-from .refine import polyline_length, route_is_clear
-from .roadmap import obstacles
+from .refine import polyline_length
 
 __all__ = ["rendezvous", "RendezvousResult", "VehicleRoute"]
 
@@ -126,64 +125,6 @@ def _curve_spline(v):
     return CubicHermiteSpline(v.curve_length, v.curve_exposure, -v.curve_price, extrapolate=False)
 
 
-class _Curve:
-    """One vehicle's least exposure against prescribed length (the lower level)."""
-
-    def __init__(self, scenario, route, points):
-        self.scn, self.points = scenario, points
-        self.obs = obstacles(scenario)
-        self.samples = {}  # length -> FixedLengthResult
-        first = fixed_length_route(scenario, route, polyline_length(route), points=points)
-        if not (first.converged and self.admissible(first.waypoints)):
-            raise NoRouteError(f"{scenario.name}: the vehicle's optimum touches the bounds or a no-fly zone; "
-                               "rendezvous routes keep clear of them but do not yet follow them")
-        self.optimum, self.l_star = first, first.length
-        self.samples[first.length] = first
-
-    def nearest(self, length):
-        return self.samples[min(self.samples, key=lambda v: abs(v - length))]
-
-    def solve(self, length):
-        """The route of exactly ``length`` (None when it is no minimum: Prop. 5.3.1)."""
-        if length in self.samples:
-            return self.samples[length]
-        base = self.nearest(length)
-        r = fixed_length_route(self.scn, base.waypoints, length, price=base.price)
-        if not (r.converged and r.minimum):
-            # a long step from the nearest route: approach in smaller steps
-            for frac in (0.5, 0.25):
-                mid = base.length + frac * (length - base.length)
-                m = fixed_length_route(self.scn, base.waypoints, mid, price=base.price)
-                if m.converged and m.minimum:
-                    self.samples[m.length] = m
-                    r = fixed_length_route(self.scn, m.waypoints, length, price=m.price)
-                    break
-        if not (r.converged and r.minimum) or not self.admissible(r.waypoints):
-            return None
-        self.samples[length] = r
-        return r
-
-    def admissible(self, w):
-        """Inside the bounds and out of every no-fly zone."""
-        return _inside(w, self.scn.bounds) and route_is_clear(w, self.obs)
-
-    def trace(self, lengths):
-        """Solve outward from l* through ``lengths``; returns the longest and shortest
-        length reached as a minimum (a sweep stops at the first failure)."""
-        reach = [self.l_star, self.l_star]
-        for side, seq in ((1, sorted(v for v in lengths if v > self.l_star)),
-                          (0, sorted((v for v in lengths if v < self.l_star), reverse=True))):
-            for v in seq:
-                if self.solve(v) is None:
-                    break
-                reach[side] = v
-        return reach
-
-    def price_at(self, length):
-        pts = sorted(self.samples.values(), key=lambda r: r.length)
-        return float(np.interp(length, [r.length for r in pts], [r.price for r in pts]))
-
-
 def rendezvous(problem, points=257, samples=15, tol=1e-6):
     """Plan an isochronous rendezvous: one common length, least total exposure.
 
@@ -230,7 +171,7 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
         limit = problem.scenario(v).constraints.max_length
         res = plan(scn, tol=min(tol, 1e-6))
         shortest = polyline_length(straight_route(scn)[0])
-        curves.append(_Curve(scn, res.waypoints, points))
+        curves.append(LengthCurve(scn, res.waypoints, points))
         alone.append((curves[-1].l_star, curves[-1].optimum.exposure))
         ranges.append([shortest, limit if limit is not None else math.inf])
     opt = [c.l_star for c in curves]
@@ -305,8 +246,3 @@ def _shortest(curve, reached, target):
         else:
             hi = mid
     return hi
-
-
-def _inside(w, bounds):
-    xmin, ymin, xmax, ymax = bounds
-    return bool(np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax)))

@@ -33,6 +33,7 @@ singularity :math:`1 + \lambda R^4 = 0` of the ODE.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -270,6 +271,15 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         lam = math.exp(u)
     else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
         lam = _loitering_multiplier(r0, rf, theta_f, length, warm, length_at)
+        # near lambda_c two extremals merge (the end-point miss has a double root in the
+        # slope), so the solution is the one Newton's method found, not a new bracket
+        out = _integrate(r0, warm["slope"], theta_f, lam, dense=True)
+        th = np.linspace(0.0, theta_f, 401)
+        y = out.sol(th)
+        if np.any(1.0 + lam * y[0] ** 4 <= 0):
+            raise NoOptimumError(f"the extremal of length {length:g} violates Legendre's condition "
+                                 "(Proposition 5.3.1)")
+        return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), lam, r0, rf, theta_f)
     sol = length_at(lam)
     if abs(sol.length - length) > 1e-8 * length:
         raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")
@@ -580,7 +590,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     (0.633895, 0.1722)
     """
     from .fixed_length import fixed_length_route
-    from .model import Constraints, Scenario, Threat
+    from .model import Constraints, RouteplanWarning, Scenario, Threat
     from .planner import plan
 
     frame = _PolarFrame(sites, powers, start, goal, origin, laws)
@@ -594,7 +604,9 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
                for i, (p, w, kind) in enumerate(zip(np.asarray(sites, float).reshape(-1, 2), frame.powers, kinds))]
     span = max(frame.r0, frame.rf, length)
     lo, hi = np.minimum(start, goal) - 4 * span, np.maximum(start, goal) + 4 * span
-    scn = Scenario(threats, start, goal, bounds=(lo[0], lo[1], hi[0], hi[1]))
+    with warnings.catch_warnings():  # coincident sites merge, as intended
+        warnings.simplefilter("ignore", RouteplanWarning)
+        scn = Scenario(threats, start, goal, bounds=(lo[0], lo[1], hi[0], hi[1]))
     # the planner's route within the length (the direct method with the length price):
     # at the length when the limit binds, else the unconstrained optimum, continued from there
     route = plan(scn.replace(constraints=Constraints(max_length=length)), tol=1e-7).waypoints

@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
+ALL_SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
+# single-vehicle scenarios; a rendezvous (Sec. 6.2) gives vehicles instead of a start
+RENDEZVOUS = [p for p in ALL_SCENARIOS if "\nvehicles:" in p.read_text()]
+SCENARIOS = [p for p in ALL_SCENARIOS if p not in RENDEZVOUS]
 
 
 def reference_segment_exposure(a, b, p, law, dps=40):

@@ -54,11 +54,6 @@ def test_existence_limits():
         shoot_single_radar(1.0, 1.0, th, lam=-2.0)
 
 
-def test_loitering_is_refused_not_guessed():
-    with pytest.raises(NotImplementedError, match="loitering"):
-        single_radar_with_length(1.0, 1.0, math.radians(45.0), 1.5)  # l* = 1.3229
-
-
 def test_polar_shooting_two_radars_at_one_site_is_twice_one_radar():
     th = math.radians(45.0)
     twin = shoot_polar([[0.0, 0.0], [0.0, 0.0]], [1.0, 1.0], (1.0, 0.0), (math.cos(th), math.sin(th)))
