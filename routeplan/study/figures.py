@@ -80,11 +80,25 @@ def ratio_vs_threats(df, methods):
 
 
 def runtime_vs_threats(df, methods, slopes):
-    """Run time against threat count, log-log, with the fitted power law per method."""
+    """Run time against threat count, log-log, with the fitted power law per method; a
+    box plot per method when every trial has the same count."""
     fig = _figure(figsize=(7.0, 4.2))
     ax = fig.add_subplot()
     colors = _colors(methods)
     ok = df[df["status"] == "ok"]
+    if ok["n_threats"].nunique() <= 1:
+        data = [ok.loc[ok["method"] == m, "time_s"].to_numpy(float) for m in methods]
+        keep = [i for i, d in enumerate(data) if len(d)]
+        box = ax.boxplot([data[i] for i in keep], tick_labels=[methods[i] for i in keep], patch_artist=True)
+        for patch, i in zip(box["boxes"], keep):
+            patch.set_facecolor(colors[methods[i]])
+            patch.set_alpha(0.6)
+        ax.set_yscale("log")
+        ax.set_ylabel("time per trial (s)")
+        n = int(ok["n_threats"].iloc[0]) if len(ok) else 0
+        ax.set_title(f"Run time per method ({n} threats per trial)")
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+        return fig
     for m in methods:
         d = ok[ok["method"] == m]
         x, t = d["n_threats"].to_numpy(float), d["time_s"].to_numpy(float)
