@@ -60,7 +60,7 @@ def _plan_roadmap(scenario, algorithm="astar"):
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
-                  coarse_points=17, finalists=1):
+                  coarse_points=17, finalists=1, prune_margin=0.2):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
@@ -75,8 +75,14 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     # The criterion weighs one pair of threats alone; the roadmap has already priced the
     # ways around that pair among all the threats. So the roadmap's best candidate is
     # never pruned (on random_field_20 it is the optimum, with D = 1.69 and 1.97).
+    # A monte-carlo study (scenarios/studies/pruning.yaml) found the optimum pruned on 3
+    # of 100 20-radar fields; each time its roadmap route was within 17 % of the best
+    # roadmap route. Candidates that close are kept whatever the criterion says.
     if records:
-        min(records, key=lambda r: r["candidate"].objective)["pruned"] = False
+        best_roadmap = min(r["candidate"].objective for r in records)
+        for r in records:
+            if r["candidate"].objective <= (1.0 + prune_margin) * best_roadmap:
+                r["pruned"] = False
     t3 = time.perf_counter()
     obs = obstacles(scenario)
     # coarse refinement of every kept candidate, then full resolution for the best few
@@ -181,7 +187,9 @@ def plan(scenario, method="refined", return_details=False, **options):
         ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
         (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
         ``max_points`` (largest refiner resolution), ``finalists`` (candidates refined
-        to full resolution, default 1), ``coarse_points``. ``minimax``: ``step`` (Δl,
+        to full resolution, default 1), ``coarse_points``, ``prune_margin`` (0.2:
+        candidates whose roadmap objective is within this share of the best are never
+        pruned). ``minimax``: ``step`` (Δl,
         default 1 % of |start − goal|), ``length_budget`` (1.1). ``grid``:
         ``resolution`` (151 nodes along the longer side), ``connectivity`` (8 or 16).
         ``fmm``: ``grid`` (401), ``polish`` (True), ``tol``.

@@ -330,4 +330,6 @@ def test_pruning_pairs_from_manifest():
         {"name": "refined", "label": "np_k3", "options": {"prune": False, "k": 3}},
     ]}}
     assert pruning_pairs(manifest) == [("refined", "np")]
+    manifest["config"]["methods"].append({"name": "refined", "label": "strict", "options": {"prune_margin": 0.0}})
+    assert pruning_pairs(manifest) == [("refined", "np"), ("strict", "np")]
     assert write_report is not None

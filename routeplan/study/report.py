@@ -84,8 +84,9 @@ def pruning_pairs(manifest):
         for j, b in enumerate(methods):
             if a["name"] == b["name"] == "refined" and a["options"].get("prune", True) \
                     and b["options"].get("prune", True) is False:
-                rest_a = {k: v for k, v in a["options"].items() if k != "prune"}
-                rest_b = {k: v for k, v in b["options"].items() if k != "prune"}
+                # the margin only matters when pruning: ignore it when pairing
+                rest_a = {k: v for k, v in a["options"].items() if k not in ("prune", "prune_margin")}
+                rest_b = {k: v for k, v in b["options"].items() if k not in ("prune", "prune_margin")}
                 if rest_a == rest_b:
                     pairs.append((label[i], label[j]))
     return pairs
