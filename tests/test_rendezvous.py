@@ -109,6 +109,18 @@ def test_exposure_at_length_curve_has_its_minimum_at_l_star(radar45):
     assert pts[-1].exposure == pytest.approx(shot.cost, rel=1e-4)
 
 
+def test_exposure_at_length_beyond_60_degrees_keeps_falling():
+    # Fig. 5.10, theta_f = 65 deg: no unconstrained optimum (Thm 3.3.1); every longer
+    # route of prescribed length is cheaper, always at a positive price of length
+    th = math.radians(65.0)
+    scn = Scenario([Threat("R", (0.0, 0.0))], (1.0, 0.0), (math.cos(th), math.sin(th)), bounds=(-4, -4, 4, 4))
+    pts = exposure_at_length(scn, [1.2, 1.6, 2.2], points=97)
+    cost = [p.exposure for p in pts]
+    assert np.all(np.diff(cost) < 0) and all(p.price > 0 for p in pts)
+    shot = single_radar_with_length(1.0, 1.0, th, 1.6)
+    assert pts[1].exposure == pytest.approx(shot.cost, rel=2e-4)
+
+
 # --- the two-ship rendezvous of Sec. 6.2 ------------------------------------------------
 
 def test_two_ship_rendezvous_reproduces_sec_6_2(ships):

@@ -205,6 +205,15 @@ def test_dask_local_cluster_gives_the_same_table(reference, small_study, tmp_pat
     pd.testing.assert_frame_equal(_table(out), _table(reference)[lambda d: d["trial"] < 8])
 
 
+def test_existing_dask_scheduler_gives_the_same_table(reference, small_study, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                                  silence_logs=40) as cluster:
+        out = tmp_path / "sched"
+        run_study(load_study(small_study), out, scheduler=cluster.scheduler_address, trials=4, progress=False)
+    pd.testing.assert_frame_equal(_table(out), _table(reference)[lambda d: d["trial"] < 4])
+
+
 def test_sigkill_midway_then_resume_gives_the_same_table(reference, small_study, tmp_path):
     out = tmp_path / "killed"
     parts = out / "results"
