@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 from plan_scaling import random_field
 
-from routeplan import load_scenario, plan
+from routeplan import Scenario, load_scenario, plan
+from routeplan.scenario_io import load_any
 from routeplan.errors import RouteplanError
 
 METHODS = ["refined", "roadmap", "straight", "minimax", "grid", "fmm"]
@@ -96,7 +97,8 @@ def main():
     plan(random_field(10, 99))  # warm-up
     fields = [run(random_field(20, seed)) for seed in range(args.fields)]
     table(fields, f"{args.fields} random fields of 20 radars (lambda = 1): objective / fmm objective")
-    bundled = [run(load_scenario(p)) for p in sorted((ROOT / "scenarios").glob("*.yaml"))]
+    scenarios = [load_any(p) for p in sorted((ROOT / "scenarios").glob("*.yaml"))]
+    bundled = [run(s) for s in scenarios if isinstance(s, Scenario)]  # not the rendezvous
     table(bundled, f"{len(bundled)} bundled scenarios")
     if not args.skip_convergence:
         convergence()

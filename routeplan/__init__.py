@@ -10,8 +10,15 @@ route_exposure, route_exposure_grad, segment_exposure
     Exact closed-form exposure kernels (:mod:`routeplan.exposure`).
 analytic
     The seed's closed-form solutions (:mod:`routeplan.analytic`).
-plan
-    Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`).
+plan, compare
+    Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`),
+    and the baselines side by side.
+load_rendezvous, Rendezvous, Vehicle
+    Isochronous rendezvous problems (Sec. 6.2; solved by :mod:`routeplan.rendezvous`).
+
+Also: :mod:`routeplan.shooting` (Sec. 5.3), :mod:`routeplan.fixed_length` (routes of
+prescribed length), :mod:`routeplan.pareto` (exposure against length) and
+:mod:`routeplan.study` (Monte Carlo studies; extra ``[study]``).
 """
 
 __version__ = "0.1.0"
@@ -30,10 +37,10 @@ from .exposure import (
     route_length,
     segment_exposure,
 )
-from .model import Constraints, NoFlyZone, Route, RouteplanWarning, Scenario, Threat
+from .model import Constraints, NoFlyZone, Rendezvous, Route, RouteplanWarning, Scenario, Threat, Vehicle
 from .planner import compare, plan
 from .result import PlanResult, Status
-from .scenario_io import load_scenario, loads_scenario, scenario_from_dict
+from .scenario_io import load_rendezvous, load_scenario, loads_scenario, scenario_from_dict
 
 __all__ = [
     "__version__",
@@ -42,7 +49,10 @@ __all__ = [
     "load_scenario",
     "loads_scenario",
     "scenario_from_dict",
+    "load_rendezvous",
     "Scenario",
+    "Rendezvous",
+    "Vehicle",
     "Threat",
     "NoFlyZone",
     "Constraints",

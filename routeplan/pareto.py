@@ -52,6 +52,19 @@ class ParetoPoint:
     message: str
 
 
+def _checked_lengths(scenario, lengths):
+    """Lengths as floats, each longer than |start − goal| (Remark 5.3.1)."""
+    lengths = [float(v) for v in lengths]
+    if not lengths:
+        raise ValueError("give at least one length")
+    chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
+    bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
+    if bad:
+        raise ValueError(f"lengths must exceed the straight distance {chord:.10g} (Remark 5.3.1); "
+                         f"got {', '.join(f'{v:g}' for v in bad)}")
+    return lengths
+
+
 def exposure_vs_length(scenario, lengths, tol=1e-5):
     """Least exposure for each length limit: the exposure-length front.
 
@@ -84,14 +97,7 @@ def exposure_vs_length(scenario, lengths, tol=1e-5):
     """
     from .planner import plan
 
-    lengths = [float(v) for v in lengths]
-    if not lengths:
-        raise ValueError("give at least one length")
-    chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
-    bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
-    if bad:
-        raise ValueError(f"length limits must exceed the straight distance {chord:.10g} "
-                         f"(Remark 5.3.1); got {', '.join(f'{v:g}' for v in bad)}")
+    lengths = _checked_lengths(scenario, lengths)
     obs = obstacles(scenario)
     order = sorted(range(len(lengths)), key=lambda i: -lengths[i])
     out = [None] * len(lengths)
@@ -147,14 +153,7 @@ def exposure_at_length(scenario, lengths, points=257):
     from .fixed_length import LengthCurve
     from .planner import plan
 
-    lengths = [float(v) for v in lengths]
-    if not lengths:
-        raise ValueError("give at least one length")
-    chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
-    bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
-    if bad:
-        raise ValueError(f"lengths must exceed the straight distance {chord:.10g} (Remark 5.3.1); "
-                         f"got {', '.join(f'{v:g}' for v in bad)}")
+    lengths = _checked_lengths(scenario, lengths)
     shortest = min(lengths)
     seed = plan(dataclasses.replace(scenario, constraints=Constraints(
         max_length=shortest, length_price=scenario.length_price)))

@@ -182,9 +182,9 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
                            min(hi_all + 0.4 * span, r[1]), samples)
         reach = c.trace(list(grid))
         if reach[1] < grid[-1]:  # a minimum stopped existing, or the route left the bounds
-            r[1] = _longest(c, reach[1], grid[-1])
+            r[1] = _limit(c, reach[1], grid[-1])
         if reach[0] > grid[0]:
-            r[0] = _shortest(c, reach[0], grid[0])
+            r[0] = _limit(c, reach[0], grid[0])
     common = (max(r[0] for r in ranges), min(r[1] for r in ranges))
     if common[0] > common[1]:
         detail = "; ".join(f"{v.id}: [{r[0]:.6g}, {r[1]:.6g}]" for v, r in zip(vehicles, ranges))
@@ -224,25 +224,14 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
                             (float(common[0]), float(common[1])), tuple(out))
 
 
-def _longest(curve, reached, target):
-    """Bisect between the longest length solved and the first that failed (Prop. 5.3.1)."""
-    lo, hi = reached, target
+def _limit(curve, reached, failed):
+    """Bisect between a length solved as a minimum and one that failed: the end of the
+    range reachable from ``reached`` (Prop. 5.3.1, or where the route leaves the bounds)."""
+    good, bad = reached, failed
     for _ in range(12):
-        mid = 0.5 * (lo + hi)
+        mid = 0.5 * (good + bad)
         if curve.solve(mid) is None:
-            hi = mid
+            bad = mid
         else:
-            lo = mid
-    return lo
-
-
-def _shortest(curve, reached, target):
-    """Bisect between the shortest length solved and the first that failed."""
-    lo, hi = target, reached
-    for _ in range(12):
-        mid = 0.5 * (lo + hi)
-        if curve.solve(mid) is None:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+            good = mid
+    return good

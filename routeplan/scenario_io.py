@@ -275,8 +275,14 @@ def _yaml():
     return yaml
 
 
-def _load_text(text, source):
-    """YAML text → validated Scenario or Rendezvous."""
+def parse_yaml(text, source):
+    """YAML text → a ruamel round-trip document (keeps positions).
+
+    Raises
+    ------
+    ScenarioError
+        For invalid YAML (with its line and column) or an empty document.
+    """
     try:
         doc = _yaml().load(text)
     except MarkedYAMLError as exc:
@@ -290,11 +296,18 @@ def _load_text(text, source):
         raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
     if doc is None:
         raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
+    return doc
+
+
+def _load_text(text, source):
+    """YAML text → validated Scenario or Rendezvous."""
+    doc = parse_yaml(text, source)
     name = Path(source).stem if source and not source.startswith("<") else "scenario"
     return _validate_document(doc, source, name)
 
 
-def _read(path):
+def read_text(path):
+    """``(text, source)`` of a file; a missing or unreadable file is a ScenarioError."""
     source = str(path)
     try:
         return Path(path).read_text(encoding="utf-8"), source
@@ -316,7 +329,7 @@ def _expect(obj, kind, source):
 
 def load_any(path):
     """Load a scenario file: a :class:`Scenario`, or a :class:`Rendezvous` when it has vehicles."""
-    return _load_text(*_read(path))
+    return _load_text(*read_text(path))
 
 
 def loads_rendezvous(text, source="<string>"):
@@ -343,7 +356,7 @@ def load_rendezvous(path):
     >>> [v.id for v in r.vehicles]
     ['ship1', 'ship2']
     """
-    text, source = _read(path)
+    text, source = read_text(path)
     return _expect(_load_text(text, source), Rendezvous, source)
 
 
@@ -392,7 +405,7 @@ def load_scenario(path):
     >>> len(s.threats), s.start.tolist()
     (1, [1.0, 0.0])
     """
-    text, source = _read(path)
+    text, source = read_text(path)
     return _expect(_load_text(text, source), Scenario, source)
 
 

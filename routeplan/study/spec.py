@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
-from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from ..errors import ScenarioError, ScenarioIssue
 from ..scenario_io import (
@@ -46,7 +45,8 @@ from ..scenario_io import (
     _path_str,
     _position,
     _pydantic_message,
-    _yaml,
+    parse_yaml,
+    read_text,
 )
 
 __all__ = ["StudySpec", "MethodSpec", "GeneratorSpec", "load_study", "loads_study", "study_from_dict"]
@@ -311,16 +311,7 @@ def loads_study(text, source="<string>"):
     ScenarioError
         Every problem, each with ``source:line:column``.
     """
-    try:
-        doc = _yaml().load(text)
-    except MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line, col = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc.problem or exc}", source, line, col)]) from None
-    except YAMLError as exc:
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
-    if doc is None:
-        raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
+    doc = parse_yaml(text, source)
     name = Path(source).stem if source and not source.startswith("<") else "study"
     return _validate(doc, source, name)
 
@@ -335,13 +326,7 @@ def load_study(path):
     >>> spec.labels
     ['refined', 'minimax', 'straight']
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([ScenarioIssue("", "no such file", source)]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([ScenarioIssue("", f"cannot read the file: {exc}", source)]) from None
+    text, source = read_text(path)
     return loads_study(text, source)
 
 
