@@ -271,6 +271,8 @@ def test_generator_failure_is_an_invalid_row(tmp_path):
     df = read_results(tmp_path / "g")
     assert list(df["status"]) == ["invalid", "invalid"]
     assert df["message"].str.contains("no-fly").all()
+    rep = write_report(tmp_path / "g")  # a report of nothing but failures still reads
+    assert "| straight | 0.0000 |" in Path(rep["report"]).read_text()
 
 
 def test_resume_refuses_another_study(small_study, reference, tmp_path, capsys):

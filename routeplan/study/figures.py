@@ -24,6 +24,11 @@ def close(fig):
     fig.clear()
 
 
+def _empty(ax):
+    ax.text(0.5, 0.5, "no successful runs to show", ha="center", va="center", transform=ax.transAxes)
+    ax.set_axis_off()
+
+
 def _colors(methods):
     from matplotlib import colormaps
 
@@ -43,6 +48,9 @@ def ratio_distribution(df, methods):
             continue
         y = np.arange(1, len(r) + 1) / n  # failed runs keep the curve below 1
         ax.step(np.maximum(r - 1.0, 1e-9), y, where="post", color=colors[m], label=f"{m} ({len(r)}/{n} ok)")
+    if not ax.lines:
+        _empty(ax)
+        return fig
     ax.set_xscale("log")
     ax.set_xlabel("objective ÷ best of the trial − 1  (1e-9 = the best)")
     ax.set_ylabel("share of trials")
@@ -86,6 +94,9 @@ def runtime_vs_threats(df, methods, slopes):
     ax = fig.add_subplot()
     colors = _colors(methods)
     ok = df[df["status"] == "ok"]
+    if ok.empty:
+        _empty(ax)
+        return fig
     if ok["n_threats"].nunique() <= 1:
         data = [ok.loc[ok["method"] == m, "time_s"].to_numpy(float) for m in methods]
         keep = [i for i, d in enumerate(data) if len(d)]
