@@ -138,14 +138,21 @@ def pruning_tradeoff(table, pruned, unpruned):
     fig = _figure(figsize=(7.0, 4.2))
     ax = fig.add_subplot()
     lost = table["optimum_lost"].to_numpy(float)
-    sc = ax.scatter(table["time_saved_s"], lost, c=table["n_threats"], s=12, cmap="viridis")
+    counts = table["n_threats"].to_numpy(float)
+    if np.unique(counts).size > 1:
+        sc = ax.scatter(table["time_saved_s"], lost, c=counts, s=12, cmap="viridis")
+        fig.colorbar(sc, ax=ax, label="threats")
+    else:
+        ax.scatter(table["time_saved_s"], lost, s=12, color="tab:blue")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_yscale("symlog", linthresh=1e-6)
-    ax.set_xlabel(f"time saved by pruning (s): t({unpruned}) − t({pruned})")
-    ax.set_ylabel(f"optimum lost: obj({pruned}) ÷ obj({unpruned}) − 1")
-    fig.colorbar(sc, ax=ax, label="threats")
+    low = float(lost.min()) if len(lost) else 0.0
+    ax.set_ylim(bottom=min(low * 2, -1e-7), top=max(float(lost.max()) * 2 if len(lost) else 0.0, 1e-3))
+    ax.set_xlabel(f"time saved (s): t({unpruned}) − t({pruned})")
+    ax.set_ylabel(f"objective lost\nobj({pruned}) ÷ obj({unpruned}) − 1")
     ax.grid(True, alpha=0.3)
     share = float((lost > 1e-6).mean()) if len(lost) else float("nan")
-    ax.set_title(f"Pruning: time saved vs optimum lost ({share:.0%} of {len(lost)} trials lose > 1e-6)")
+    ax.set_title(f"{pruned}: time saved against optimum lost ({share:.0%} of {len(lost)} trials lose > 1e-6)",
+                 fontsize=10)
     return fig
