@@ -230,11 +230,12 @@ def compare(
 def pareto(
     file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
     lengths: Annotated[str, typer.Option(help="Comma-separated length limits, e.g. 1.0,1.1,1.2.")],
+    exact: Annotated[bool, typer.Option(
+        "--exact", help="Routes of exactly each length (past the optimum they loiter; Figs. 5.10-5.11).")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the front as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of exposure against length.")] = None,
 ):
     """Least exposure for each length limit: the exposure-length trade-off (Sec. 5.3.2)."""
-    from .pareto import exposure_vs_length
     from .scenario_io import load_scenario
 
     try:
@@ -242,6 +243,11 @@ def pareto(
     except ValueError:
         raise ValueError(f"--lengths: expected comma-separated numbers, got {lengths!r}") from None
     scn = load_scenario(file)
+    if exact:
+        _pareto_exact(scn, values, as_json, plot)
+        return
+    from .pareto import exposure_vs_length
+
     front = exposure_vs_length(scn, values)
     if as_json:
         typer.echo(json.dumps({"scenario": scn.name, "front": [
@@ -256,6 +262,31 @@ def pareto(
         from .plotting import plot_front
 
         _write_figure(plot, lambda ax: plot_front(front, scn, ax=ax), figsize=(6, 4))
+
+
+def _pareto_exact(scn, values, as_json, plot):
+    """``routeplan pareto --exact``: least exposure of routes of exactly each length."""
+    from .pareto import exposure_at_length
+
+    pts = exposure_at_length(scn, values)
+    rows = [{"length": v, "status": "no_minimum"} if p is None else
+            {"length": p.length, "exposure": p.exposure, "price": p.price, "status": "ok",
+             "waypoints": p.waypoints.tolist()} for v, p in zip(values, pts)]
+    if as_json:
+        typer.echo(json.dumps({"scenario": scn.name, "exact": True, "points": rows}))
+    else:
+        typer.echo(f"{scn.name}: least exposure of a route of exactly each length (price = -dJ/dL)")
+        typer.echo(f"{'length':>12} {'exposure':>14} {'price':>12}")
+        for r in rows:
+            if r["status"] == "ok":
+                typer.echo(f"{r['length']:>12.8g} {r['exposure']:>14.10g} {r['price']:>12.4g}")
+            else:
+                typer.echo(f"{r['length']:>12.8g}  no minimum of this length (Prop. 5.3.1, or it would leave "
+                           "the bounds)")
+    if plot is not None:
+        from .plotting import plot_length_curve
+
+        _write_figure(plot, lambda ax: plot_length_curve(pts, scn, ax=ax), figsize=(6, 4))
 
 
 @app.command()

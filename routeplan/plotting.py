@@ -8,7 +8,7 @@ import numpy as np
 from .exposure import exposure_density, threat_arrays
 
 __all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan", "plot_compare", "plot_front",
-           "plot_rendezvous_costs", "plot_rendezvous_routes"]
+           "plot_length_curve", "plot_rendezvous_costs", "plot_rendezvous_routes"]
 
 
 def _axes(ax):
@@ -208,6 +208,28 @@ def plot_front(front, scenario, ax=None):
     ax.set_xlabel("route length")
     ax.set_ylabel("exposure")
     ax.set_title(f"{scenario.name}: exposure against length")
+    ax.grid(alpha=0.3)
+    return lines
+
+
+def plot_length_curve(points, scenario, ax=None):
+    """Exposure of routes of exactly each length (:func:`routeplan.pareto.exposure_at_length`).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+    """
+    ax = _axes(ax)
+    pts = sorted((p for p in points if p is not None), key=lambda p: p.length)
+    lines = ax.plot([p.length for p in pts], [p.exposure for p in pts], "o-")
+    loiter = [p for p in pts if p.price < 0]
+    if loiter:
+        lines += ax.plot([p.length for p in loiter], [p.exposure for p in loiter], "o", color="tab:orange",
+                         label="loitering (price < 0)")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("route length (prescribed)")
+    ax.set_ylabel("exposure")
+    ax.set_title(f"{scenario.name}: exposure of a route of exactly length L")
     ax.grid(alpha=0.3)
     return lines
 

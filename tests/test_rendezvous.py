@@ -121,6 +121,18 @@ def test_exposure_at_length_beyond_60_degrees_keeps_falling():
     assert pts[1].exposure == pytest.approx(shot.cost, rel=2e-4)
 
 
+def test_cli_pareto_exact(tmp_path, capsys):
+    png = tmp_path / "exact.png"
+    path = ROOT / "scenarios" / "single_radar_45.yaml"
+    assert main(["pareto", str(path), "--lengths", "1.2,1.5", "--exact", "--json", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["exact"] and [p["status"] for p in out["points"]] == ["ok", "ok"]
+    assert out["points"][0]["price"] > 0 > out["points"][1]["price"]  # 1.5 > l*: loitering
+    assert out["points"][1]["length"] == pytest.approx(1.5, rel=1e-12)
+    assert png.stat().st_size > 10_000
+    assert main(["pareto", str(path), "--lengths", "0.5", "--exact"]) == 2
+
+
 # --- the two-ship rendezvous of Sec. 6.2 ------------------------------------------------
 
 def test_two_ship_rendezvous_reproduces_sec_6_2(ships):
