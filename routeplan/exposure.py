@@ -545,9 +545,35 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
     return _segment_exposure_grad(a, b, sites, powers, laws)
 
 
+_compiled = None  # the numba kernel (extra [fast]), loaded on first use
+
+
+def _compiled_kernel():
+    """The compiled gradient kernel, or False without numba or with
+    ``ROUTEPLAN_KERNEL=numpy``."""
+    global _compiled
+    if _compiled is None:
+        _compiled = False
+        if os.environ.get("ROUTEPLAN_KERNEL", "").strip().lower() != "numpy":
+            try:
+                from ._kernel_numba import segment_exposure_grad_compiled
+            except ImportError:
+                pass
+            else:
+                _compiled = segment_exposure_grad_compiled
+    return _compiled
+
+
 def _segment_exposure_grad(a, b, sites, powers, laws):
-    """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path)."""
+    """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path).
+
+    Calls of up to one block of pairs go to the compiled kernel when numba is installed
+    (extra ``[fast]``): there the numpy kernel's time is the fixed cost of its array
+    operations. Larger calls stay blocked and threaded in numpy.
+    """
     n_seg, n_sites = a.shape[0], sites.shape[0]
+    if 0 < n_seg * n_sites <= _BLOCK_PAIRS and (fast := _compiled_kernel()):
+        return fast(a, b, sites, powers, laws)
     value = np.zeros(n_seg)
     grad_a = np.zeros((n_seg, 2))
     grad_b = np.zeros((n_seg, 2))
@@ -574,13 +600,14 @@ def _segment_exposure_grad(a, b, sites, powers, laws):
                 np.divide(1.0, f2, out=f2)
             safe_len = np.where(pr.seg_len == 0.0, 1.0, pr.seg_len)
             h_over_l = pr.hl / (safe_len * safe_len)
-            diff = f1 - f2
-            diff *= h_over_l
-            nxt *= h_over_l
-            nxt *= k
-            r1 = nxt * pr.t1
-            r2 = pr.t1 + pr.seg_len
-            r2 *= nxt
+            with np.errstate(invalid="ignore"):  # inf - inf at a hit: masked below
+                diff = f1 - f2
+                diff *= h_over_l
+                nxt *= h_over_l
+                nxt *= k
+                r1 = nxt * pr.t1
+                r2 = pr.t1 + pr.seg_len
+                r2 *= nxt
             bad = pr.hit
             if pr.zero.any():
                 bad = np.zeros(ik.shape, dtype=bool) if bad is None else bad.copy()
