@@ -6,11 +6,12 @@ worst objective ratio to ``fmm`` (grid 401, polished by the refiner), and the me
 time. A ratio below 1 means the method beat the reference. Routes that break the
 scenario's ``max_length`` are counted apart (grid and minimax ignore it).
 
-Then ``--convergence``: fast marching's own estimate of the optimum (the travel time at
-the start) and the polished objective against the grid size, with times, on
-``single_radar_45`` and ``random_field_20``.
+Then fast marching's own estimate of the optimum (the travel time at the start) and the
+polished objective against the grid size, with times (eikonal solve: best of 3;
+``refined``: best of 5; the whole fmm method: one run), on ``single_radar_45`` and
+``random_field_20`` (``--convergence-only`` runs just this part).
 
-Usage: python benchmarks/compare_methods.py [--fields 50] [--skip-convergence]
+Usage: python benchmarks/compare_methods.py [--fields 50] [--skip-convergence | --convergence-only]
 """
 
 from __future__ import annotations
@@ -65,6 +66,16 @@ def table(rows, title):
           f"(it cycled on {sum(r['minimax'][3] for r in rows)})")
 
 
+def _best_of(n, call):
+    """Least wall time of ``n`` calls (the machine's noise only ever adds time)."""
+    best = float("inf")
+    for _ in range(n):
+        t = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
 def convergence():
     print("fast-marching grid convergence (T = travel time at the start, fmm's own estimate)")
     print(f"{'scenario':<18} {'grid':>5} {'T':>12} {'polished':>12} {'fmm s':>8} {'total s':>8} {'refined':>12}"
@@ -73,13 +84,10 @@ def convergence():
 
     for name in ("single_radar_45", "random_field_20"):
         scn = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
-        t = time.perf_counter()
         ref = plan(scn)
-        t_ref = time.perf_counter() - t
+        t_ref = _best_of(5, lambda: plan(scn))
         for grid in (101, 201, 401, 801, 1601):
-            t = time.perf_counter()
-            travel_time_field(scn, grid)
-            t_fmm = time.perf_counter() - t
+            t_fmm = _best_of(3, lambda: travel_time_field(scn, grid))
             t = time.perf_counter()
             res = plan(scn, method="fmm", grid=grid)
             t_all = time.perf_counter() - t
@@ -91,10 +99,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fields", type=int, default=50)
     ap.add_argument("--skip-convergence", action="store_true")
+    ap.add_argument("--convergence-only", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores")
     plan(random_field(10, 99))  # warm-up
+    if args.convergence_only:
+        convergence()
+        return
     fields = [run(random_field(20, seed)) for seed in range(args.fields)]
     table(fields, f"{args.fields} random fields of 20 radars (lambda = 1): objective / fmm objective")
     scenarios = [load_any(p) for p in sorted((ROOT / "scenarios").glob("*.yaml"))]
