@@ -24,6 +24,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from exposure_kernel import best_time
 from plan_scaling import random_field
 
 from routeplan import Scenario, load_scenario, plan
@@ -66,16 +67,6 @@ def table(rows, title):
           f"(it cycled on {sum(r['minimax'][3] for r in rows)})")
 
 
-def _best_of(n, call):
-    """Least wall time of ``n`` calls (the machine's noise only ever adds time)."""
-    best = float("inf")
-    for _ in range(n):
-        t = time.perf_counter()
-        call()
-        best = min(best, time.perf_counter() - t)
-    return best
-
-
 def convergence():
     print("fast-marching grid convergence (T = travel time at the start, fmm's own estimate)")
     print(f"{'scenario':<18} {'grid':>5} {'T':>12} {'polished':>12} {'fmm s':>8} {'total s':>8} {'refined':>12}"
@@ -85,9 +76,9 @@ def convergence():
     for name in ("single_radar_45", "random_field_20"):
         scn = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
         ref = plan(scn)
-        t_ref = _best_of(5, lambda: plan(scn))
+        t_ref = best_time(lambda: plan(scn), 5)
         for grid in (101, 201, 401, 801, 1601):
-            t_fmm = _best_of(3, lambda: travel_time_field(scn, grid))
+            t_fmm = best_time(lambda: travel_time_field(scn, grid), 3)
             t = time.perf_counter()
             res = plan(scn, method="fmm", grid=grid)
             t_all = time.perf_counter() - t
