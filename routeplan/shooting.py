@@ -270,7 +270,7 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         u = brentq(lambda v: length_at(math.exp(v)).length - length, lo, hi, xtol=1e-13, rtol=1e-14)
         lam = math.exp(u)
     else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
-        lam = _loitering_multiplier(r0, rf, theta_f, length, warm, length_at)
+        lam = _loitering_multiplier(r0, rf, theta_f, length, warm)
         # near lambda_c two extremals merge (the end-point miss has a double root in the
         # slope), so the solution is the one Newton's method found, not a new bracket
         out = _integrate(r0, warm["slope"], theta_f, lam, dense=True)
@@ -286,32 +286,20 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     return sol
 
 
-def _loitering_multiplier(r0, rf, theta_f, length, warm, length_at):
+def _loitering_multiplier(r0, rf, theta_f, length, warm):
     """λ < 0 of the extremal of prescribed ``length`` > l*: guess from the direct method,
-    then a root search on the shooting's length."""
-    from .fixed_length import fixed_length_route
+    then Newton on (Ṙ(0), λ) for the shooting's end point and length."""
     from .model import Scenario, Threat
 
     seed = single_radar(r0, rf, theta_f).points(257)
     scn = Scenario([Threat("radar", (0.0, 0.0))], seed[0], seed[-1], bounds=(-1e9, -1e9, 1e9, 1e9))
     l_star = single_radar(r0, rf, theta_f).length
-    steps = max(1, math.ceil((length - l_star) / (0.15 * l_star)))  # continuation from l*
-    direct = None
-    for v in np.linspace(l_star, length, steps + 1)[1:]:
-        direct = fixed_length_route(scn, seed if direct is None else direct.waypoints, float(v),
-                                    price=None if direct is None else direct.price)
-        if not direct.converged:
-            raise NoOptimumError(f"the direct method found no route of length {v:g} on the way to {length:g}")
-        if not direct.minimum:
-            raise NoOptimumError(f"no minimum of length {v:g}: the route violates Legendre's condition "
-                                 "1 + lambda R^4 > 0 or the second-order condition (Proposition 5.3.1)")
-    w = direct.waypoints
-    radius, angle = np.hypot(w[:2, 0], w[:2, 1]), np.arctan2(w[:2, 1], w[:2, 0])
-    warm["slope"] = float((radius[1] - radius[0]) / (angle[1] - angle[0]))
-    # Newton on (Ṙ(0), λ) for R(θ_f) = R_f and the length: λ(l) turns at λ_c, so no
-    # bracket in λ alone is safe near it, while this 2 x 2 system stays regular
+    direct = _direct_guess(scn, seed, l_star, length)
     frame = _PolarFrame([[0.0, 0.0]], [1.0], (r0, 0.0), (rf * math.cos(theta_f), rf * math.sin(theta_f)),
                         None, None)
+    warm["slope"] = frame.slope_of(direct.waypoints)
+    # Newton on (Ṙ(0), λ) for R(θ_f) = R_f and the length: λ(l) turns at λ_c, so no
+    # bracket in λ alone is safe near it, while this 2 x 2 system stays regular
     x = _newton_slope_price(frame, warm["slope"], direct.price, length)
     if x is None:
         raise NoOptimumError(f"the shooting found no loitering extremal of length {length:g} near the direct "
@@ -503,6 +491,22 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
     return frame.solution(slope, lam)
 
 
+def _direct_guess(scn, route, l0, length, points=None):
+    """The direct method's route of ``length``, continued from ``route`` (length ``l0``)
+    in steps of at most 15 % (:func:`routeplan.fixed_length.fixed_length_route`)."""
+    from .fixed_length import fixed_length_route
+
+    steps = max(1, math.ceil(abs(length - l0) / (0.15 * l0)))
+    direct = None
+    for v in np.linspace(l0, length, steps + 1)[1:]:
+        direct = fixed_length_route(scn, route if direct is None else direct.waypoints, float(v), points=points,
+                                    price=None if direct is None else direct.price)
+        if not (direct.converged and direct.minimum):
+            raise NoOptimumError(f"the direct method found no minimum of length {v:g} (on the way to {length:g}): "
+                                 "Legendre's or the second-order condition fails (Proposition 5.3.1)")
+    return direct
+
+
 def _newton_slope_price(frame, slope, lam, length, max_iter=30):
     """Solve R(θ_f) = R_f and length = ``length`` for (Ṙ(0), λ) by Newton's method."""
     x = np.array([slope, lam], float)
@@ -589,7 +593,6 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     >>> round(s.cost, 6), round(s.lam, 4)   # as single_radar_with_length
     (0.633895, 0.1722)
     """
-    from .fixed_length import fixed_length_route
     from .model import Constraints, RouteplanWarning, Scenario, Threat
     from .planner import plan
 
@@ -611,14 +614,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     # at the length when the limit binds, else the unconstrained optimum, continued from there
     route = plan(scn.replace(constraints=Constraints(max_length=length)), tol=1e-7).waypoints
     l0 = float(np.hypot(*np.diff(route, axis=0).T).sum())
-    steps = max(1, math.ceil(abs(length - l0) / (0.15 * l0)))
-    direct = None
-    for v in np.linspace(l0, length, steps + 1)[1:]:
-        direct = fixed_length_route(scn, route if direct is None else direct.waypoints, float(v), points=points,
-                                    price=None if direct is None else direct.price)
-        if not (direct.converged and direct.minimum):
-            raise NoOptimumError(f"the direct method found no minimum of length {v:g} (on the way to {length:g}): "
-                                 "Legendre's or the second-order condition fails (Proposition 5.3.1)")
+    direct = _direct_guess(scn, route, l0, length, points)
     x = _newton_slope_price(frame, frame.slope_of(direct.waypoints), direct.price, length)
     if x is None:
         raise NoOptimumError(f"the shooting did not converge to the extremal of length {length:g} "
