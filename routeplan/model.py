@@ -219,6 +219,21 @@ class Scenario:
             a.setflags(write=False)
         return sites, powers, laws
 
+    @cached_property
+    def field_frame(self):
+        """Centre (2,) and extent (float) of the threat field, the start and the goal.
+
+        The box around every site, the start, the goal and the no-fly vertices: its
+        centre and its larger side. Planners take their length scales (node merging,
+        margins, finite-difference steps) from it, never from the bounds, so that a
+        larger operating area cannot change the answer where it does not matter.
+        """
+        pts = self._all_points()
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        centre.setflags(write=False)
+        return centre, float(max(hi - lo))
+
     @property
     def length_price(self) -> float:
         """λ of the objective ``exposure + λ · length``."""

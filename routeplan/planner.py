@@ -59,13 +59,39 @@ def _plan_roadmap(scenario, algorithm="astar"):
     return res, rm, []
 
 
+def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
+    """The k best distinct topologies of the roadmap, and tighter seeds of them.
+
+    The least-weight roadmap route of a topology can be a far detour that the roadmap
+    prices cheaply (with λ = 0 a detour to the edge of a large operating area costs
+    about the go-around exposure) but from which no local refinement comes back. So
+    the roadmap is searched a second time with every edge's length priced higher, by
+    κ = (best roadmap objective) / |goal − start|, the objective per unit of straight
+    distance; a route found that way joins the candidates when its topology is new,
+    or when it is shorter than ``tighter`` times every candidate of its topology.
+    """
+    cands = distinct_routes(rm, sites, k=k, algorithm=algorithm)
+    kappa = cands[0].objective / max(float(np.hypot(*(scenario.goal - scenario.start))), 1e-300)
+    if not (kappa > 0 and math.isfinite(kappa)):
+        return cands
+    by_sig = {}
+    for c in cands:
+        by_sig.setdefault(c.signature, []).append(c)
+    for t in distinct_routes(rm, sites, k=k, algorithm=algorithm, extra_price=kappa):
+        same = by_sig.setdefault(t.signature, [])
+        if all(t.length < tighter * c.length for c in same):
+            same.append(t)
+            cands.append(t)
+    return sorted(cands, key=lambda c: c.objective)
+
+
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
                   coarse_points=17, finalists=1, prune_margin=0.2):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
     sites = scenario.threat_arrays()[0]
-    cands = distinct_routes(rm, sites, k=k, algorithm=algorithm)
+    cands = _candidates(rm, scenario, sites, k, algorithm)
     t2 = time.perf_counter()
     records = []
     for c in cands:
@@ -98,7 +124,7 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     coarse.sort(key=lambda t: t[0])
     best, best_rec = None, None
     for _, r in coarse[:finalists]:
-        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points, resume=True)
+        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points)
         if res.objective > r["coarse"].objective:
             res = r["coarse"]
         r["refined"] = res

@@ -6,7 +6,9 @@ The route is a polyline with free interior waypoints (x, y). Its objective
 resolution stage is solved by damped Newton steps on the block-tridiagonal Hessian
 (finite differences of the exact per-segment gradients, 4 evaluations), projected onto
 the bounds, with the model stiffened along the route and Levenberg-Marquardt damping
-when a step has to be shortened; the first stage starts with a short L-BFGS-B run.
+when a step has to be shortened (no quasi-Newton start: its first steps can throw a
+route that passes close to a radar far beyond the optimum, onto the go-around plateau
+from which no local method returns).
 The resolution is adaptive (Eq. 5.2): the polyline is resampled evenly by arc length
 with twice the segments and re-optimised until the objective changes by less than a
 tolerance. A hard
@@ -22,7 +24,6 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .exposure import (
     _assemble,
@@ -33,7 +34,7 @@ from .exposure import (
 )
 from .result import Status
 
-__all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length"]
+__all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length", "resolution_error"]
 
 
 @dataclass
@@ -49,6 +50,46 @@ class RefineResult:
     nit: int = 0
     nfev: int = 0
     stages: list = field(default_factory=list)
+    error_estimate: float = math.nan
+    """Estimated relative distance of ``objective`` from the limit of ever finer
+    polylines in this topology (:func:`resolution_error`); NaN when unknown."""
+
+
+def resolution_error(objectives):
+    """Estimated error of the last of a sequence of doubling-resolution objectives.
+
+    The optimal polyline's objective converges to the smooth optimum as the square of
+    the segment length (Eq. 5.2 doubles the segments at each stage): successive
+    differences shrink by a factor of about 4. With differences ``d_prev`` and ``d``,
+    the rest of the geometric tail is ``d · r / (1 − r)`` with ``r = d / d_prev``, taken
+    no smaller than 1/4 (no faster than second order is trusted); with only two stages
+    the tail is bounded by ``d`` itself (first order, r = 1/2), and when the
+    differences do not shrink (r >= 0.9) it is unknown.
+
+    Parameters
+    ----------
+    objectives : sequence of float
+        Exact objectives of successive stages, each with twice the segments of the last.
+
+    Returns
+    -------
+    float
+        Estimated relative error of the last objective; ``inf`` when unknown.
+
+    Examples
+    --------
+    >>> round(resolution_error([1.0048, 1.0012, 1.0003]), 6)   # second order: d / 3
+    0.0003
+    """
+    f = [float(v) for v in objectives]
+    if len(f) < 2:
+        return math.inf
+    d = abs(f[-2] - f[-1])
+    r = 0.5 if len(f) == 2 else (d / abs(f[-3] - f[-2]) if f[-3] != f[-2] else (0.25 if d == 0 else 1.0))
+    if r >= 0.9:
+        return math.inf
+    r = max(r, 0.25)
+    return d * r / (1.0 - r) / max(abs(f[-1]), 1e-300)
 
 
 def polyline_length(w):
@@ -285,6 +326,7 @@ def _tangent_shift(ab, w, gamma):
 
 _NEWTON_LIMIT = "Newton: iteration limit"
 _NEWTON_SOFT = "Newton: stage gain below the stage tolerance"
+_NEWTON_STUCK = "Newton: no descent step"
 
 
 def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):
@@ -307,7 +349,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
     hi = np.array([xmax, ymax])
     x = w0[1:-1].copy()
     f, g = obj(x.ravel())
-    step = 1e-7 * max(xmax - xmin, ymax - ymin)
+    step = 1e-7 * scenario.field_frame[1]
     mu, nit, message = 0.0, 0, _NEWTON_LIMIT
     ab0, age, small = None, 0, 0
     for nit in range(1, maxiter + 1):
@@ -353,7 +395,7 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
                 continue
             mu = max(10.0 * mu, 1e-6 * diag_scale)
             if mu > 1e12 * diag_scale:
-                message = "Newton: no descent step"
+                message = _NEWTON_STUCK
                 break
             continue
         if t == 1.0:
@@ -391,8 +433,7 @@ def _repair(w, obstacles, scenario):
 
     from .roadmap import _segments_clear, shortest_clear_path
 
-    xmin, ymin, xmax, ymax = scenario.bounds
-    margin = 1e-4 * max(xmax - xmin, ymax - ymin)
+    margin = 1e-4 * scenario.field_frame[1]
     w = np.array(w, float)
     for poly in obstacles:
         inside = shapely.contains_xy(poly, w[1:-1, 0], w[1:-1, 1])
@@ -414,29 +455,8 @@ def _repair(w, obstacles, scenario):
     return out if route_is_clear(out, obstacles) else None
 
 
-def _stage(obj, w0, scenario, maxiter, soft_iters, soft_ftol, gtol, ftol, first, lbfgs_iters=20):
-    """One resolution stage: every interior waypoint moves freely in (x, y) within bounds.
-
-    Damped Newton on the banded Hessian; the first stage starts with a short L-BFGS-B
-    run, which is robust far from the optimum (e.g. from a roadmap route that detours to
-    a corner of the bounds), where Newton's local model is poor.
-    """
-    w = w0
-    lbfgs_it = 0
-    if first:
-        xmin, ymin, xmax, ymax = scenario.bounds
-        res = minimize(obj, w0[1:-1].ravel(), jac=True, method="L-BFGS-B",
-                       bounds=[(xmin, xmax), (ymin, ymax)] * (len(w0) - 2),
-                       options={"maxiter": lbfgs_iters, "ftol": soft_ftol, "gtol": gtol, "maxcor": 10})
-        w, lbfgs_it = obj.full(res.x), int(res.nit)
-    w, res = _newton_stage(obj, w, scenario, maxiter=maxiter, ftol=ftol, soft_iters=soft_iters, soft_ftol=soft_ftol)
-    res.nit += lbfgs_it
-    return w, res
-
-
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-            maxiter=100, stage_iterations=6, gtol=1e-8, penalty_weight=None, far_field_share=1e-3,
-            resume=False):
+            maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3):
     """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
     lam = price
@@ -451,19 +471,18 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     seed_obj, seed_e, seed_len = exact(seed)
     best = (seed_obj, seed, seed_e, seed_len)
     if penalty_weight is None:
-        xmin, ymin, xmax, ymax = scenario.bounds
-        scale = max(xmax - xmin, ymax - ymin)
-        penalty_weight = 100.0 * max(seed_obj, 1e-12) / scale**2
+        penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
     obj = _Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price)
     n = max(9, start_points or 2 * len(seed) - 1)
     w = resample(seed, n)
     stages, nit, status, message = [], 0, Status.ITERATION_LIMIT, ""
     prev = None  # stages are compared within this run only, never with the seed
+    history, err = [], math.inf  # objectives of this run's valid stages, estimated error of the last
     while True:
         obj.split_far_field(w, far_field_share)
         # intermediate stages only warm-start the next one: a few Newton steps each
-        w_opt, res = _stage(obj, w, scenario, maxiter, stage_iterations, tol, gtol, newton_ftol,
-                            first=not stages and not resume)
+        w_opt, res = _newton_stage(obj, w, scenario, maxiter=maxiter, ftol=newton_ftol,
+                                   soft_iters=stage_iterations, soft_ftol=tol)
         nit += int(res.nit)
         f, e, ln = exact(w_opt)
         converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
@@ -483,13 +502,22 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
             break
         if f < best[0]:
             best = (f, w_opt, e, ln)
+        history.append(f)
+        err = resolution_error(history)
+        stage_ok = res.message not in (_NEWTON_LIMIT, _NEWTON_STUCK)
         if converged:
             status, message = Status.CONVERGED, f"objective changed by < {tol:g} (relative) at {len(w_opt)} points"
             break
         prev = f
         n = 2 * len(w_opt) - 1
         if n > max_points:
-            message = f"reached {len(w_opt)} points without meeting tolerance {tol:g}"
+            if err <= tol and stage_ok:
+                status = Status.CONVERGED
+                message = (f"estimated resolution error {err:.1e} <= {tol:g} (relative) at {len(w_opt)} points, "
+                           f"the largest resolution allowed")
+            else:
+                message = (f"reached {len(w_opt)} points without meeting tolerance {tol:g} "
+                           f"(estimated resolution error {err:.1e})")
             break
         w = resample(w_opt, n)
     f, wb, e, ln = best
@@ -499,7 +527,8 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         else:
             status = Status.UNREFINED
             message = message or "refinement did not improve the seed route"
-    return RefineResult(wb, f, e, ln, status, message, nit, obj.nfev, stages)
+    return RefineResult(wb, f, e, ln, status, message, nit, obj.nfev, stages,
+                        error_estimate=err if wb is not seed and history else math.nan)
 
 
 def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_points=513, **options):
@@ -523,15 +552,11 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         least ``stage_iterations`` and at most ``maxiter`` Newton steps; it ends when a
         full step gains less than ``1e-3 · tol`` (relative), or, after
         ``stage_iterations``, when steps gain less than ``tol``: a stage only has to be
-        accurate to the tolerance that compares it with the next. ``gtol`` (1e-8):
-        projected-gradient tolerance of the short L-BFGS-B start of the first stage.
+        accurate to the tolerance that compares it with the next.
         ``penalty_weight`` (None): weight of the obstacle penalty (default: 100 × the
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
         stage are linearised during that stage (0 disables; needs >= 50 threats).
-        ``resume`` (False): the seed is already refined (a coarse refinement, or a
-        warm start at another length price), so the first stage skips the L-BFGS-B
-        start; stages are still compared only with each other.
 
     Returns
     -------
@@ -552,10 +577,8 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     """
     scenario_lam = scenario.length_price
     max_length = scenario.constraints.max_length
-    resume = options.pop("resume", False)
     kw = dict(obstacles=obstacles, tol=tol, **options)
-    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, resume=resume,
-                  **kw)
+    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, **kw)
     if max_length is None:
         return res
     # below, every refinement prices length differently from its warm start: no resuming
@@ -605,7 +628,7 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
             if mu_hi <= mu_lo * (1 + 1e-5) or final.length >= max_length * (1 - 1e-6):
                 break
             mid = math.sqrt(mu_lo * mu_hi) if mu_lo > 0 else 0.25 * mu_hi
-            r = _refine(final.waypoints, scenario, mid, start_points=m, max_points=m, resume=True, **kw)
+            r = _refine(final.waypoints, scenario, mid, start_points=m, max_points=m, **kw)
             if r.length <= max_length:
                 if r.exposure < final.exposure:
                     final = replace(r, status=final.status, message=final.message, stages=final.stages + r.stages)

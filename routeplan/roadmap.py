@@ -193,22 +193,74 @@ def _clip_segment(p, q, box):
     return (x0 + t0 * dx, y0 + t0 * dy), (x0 + t1 * dx, y0 + t1 * dy)
 
 
-def _perimeter_points(box, m):
-    """``m`` points evenly spaced along the perimeter of ``box`` (corners included)."""
-    x0, y0, x1, y1 = box
-    w, h = x1 - x0, y1 - y0
-    t = np.linspace(0.0, 2.0 * (w + h), m, endpoint=False)
-    pts = np.empty((m, 2))
-    for k, s in enumerate(t):
-        if s < w:
-            pts[k] = (x0 + s, y0)
-        elif s < w + h:
-            pts[k] = (x1, y0 + s - w)
-        elif s < 2 * w + h:
-            pts[k] = (x1 - (s - w - h), y1)
-        else:
-            pts[k] = (x0, y1 - (s - 2 * w - h))
-    return pts
+def field_spacing(points):
+    """Median nearest-neighbour distance among ``points`` (K, 2), K >= 2.
+
+    The length scale of a threat field: the corridors around it are laid out in
+    multiples of it (:func:`sentinel_rings`).
+    """
+    pts = np.asarray(points, float)
+    d = cKDTree(pts).query(pts, k=2)[0][:, 1]
+    d = d[d > 0]
+    return float(np.median(d)) if len(d) else 0.0
+
+
+def sentinel_rings(points, spacing, reach, max_per_ring):
+    """Sentinel sites on the convex hull of ``points`` grown by spacing · 3^k, k = 0, 1, …
+
+    Their Voronoi ridges with the outer threats (and with each other) are the corridors
+    that go around the field at every scale: half a spacing beyond the outermost
+    threats, then 3, 9, … times farther. Rings are added until one lies beyond
+    ``reach`` (the farthest corner of the operating area), at most ten of them, so the
+    corridors follow the threats and only their number depends on the bounds.
+
+    Parameters
+    ----------
+    points : ndarray, shape (K, 2)
+        Sites, start, goal and obstacle vertices (re-centred coordinates).
+    spacing : float
+        Field spacing (:func:`field_spacing`), > 0.
+    reach : float
+        Distance from the origin to the farthest corner of the bounds.
+    max_per_ring : int
+        Upper bound on the sentinels of one ring.
+
+    Returns
+    -------
+    ndarray, shape (S, 2)
+    """
+    import shapely
+
+    hull = shapely.MultiPoint(points).convex_hull
+    out = []
+    for k in range(10):
+        grow = spacing * 3.0**k
+        ring = hull.buffer(grow, quad_segs=8).exterior
+        n = int(np.clip(math.ceil(ring.length / grow), 12, max_per_ring))
+        pts = shapely.get_coordinates(ring.interpolate(np.linspace(0.0, ring.length, n, endpoint=False)))
+        out.append(pts)
+        if grow >= reach:
+            break
+    return np.vstack(out)
+
+
+def _voronoi_sites(scenario, centre, extent):
+    """Real sites and sentinels (re-centred), the number of real sites, the node tolerance."""
+    sites = scenario.threat_arrays()[0] - centre
+    pts = scenario._all_points() - centre
+    xmin, ymin, xmax, ymax = scenario.bounds
+    corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]) - centre
+    reach = float(np.hypot(*corners.T).max())
+    base = np.vstack([sites, scenario.start - centre, scenario.goal - centre])
+    spacing = max(field_spacing(base), 1e-3 * extent)
+    cap = 64 + 8 * math.ceil(math.sqrt(max(len(sites), 1)))
+    rings = sentinel_rings(pts, spacing, reach, cap)
+    far_r = 2.0 * float(np.hypot(*rings.T).max()) + extent
+    ang = np.linspace(0, 2 * np.pi, _RING_SITES, endpoint=False)
+    sentinels = np.vstack([rings, far_r * np.column_stack([np.cos(ang), np.sin(ang)])])
+    if len(sites):  # a sentinel on a site would be a duplicate generator
+        sentinels = sentinels[cKDTree(sites).query(sentinels)[0] > 1e-6 * spacing]
+    return sites, sentinels, spacing
 
 
 def build_roadmap(scenario, visibility_neighbours=8):
@@ -232,17 +284,15 @@ def build_roadmap(scenario, visibility_neighbours=8):
     """
     from shapely.geometry import Polygon
 
+    centre, extent = scenario.field_frame
     xmin, ymin, xmax, ymax = scenario.bounds
-    center = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
-    half = np.array([(xmax - xmin) / 2, (ymax - ymin) / 2])
-    box = (-half[0], -half[1], half[0], half[1])  # re-centred bounds
-    scale = float(np.hypot(*half))
-    tol = 1e-9 * scale
-    sites_abs, powers, laws = scenario.threat_arrays()
-    sites = sites_abs - center
-    start, goal = scenario.start - center, scenario.goal - center
-
-    obs = [Polygon(np.asarray(o.exterior.coords) - center) for o in obstacles(scenario)]
+    box = (xmin - centre[0], ymin - centre[1], xmax - centre[0], ymax - centre[1])  # re-centred bounds
+    tol = 1e-9 * extent
+    sites, sentinels, spacing = _voronoi_sites(scenario, centre, extent)
+    powers, laws = scenario.threat_arrays()[1:]
+    start, goal = scenario.start - centre, scenario.goal - centre
+    obs = [Polygon(np.asarray(o.exterior.coords) - centre) for o in obstacles(scenario)]
+    box_poly = Polygon([(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])])
 
     nodes = _NodeIndex(tol)
     edges = {}  # (u, v) -> site pair or None
@@ -254,22 +304,37 @@ def build_roadmap(scenario, visibility_neighbours=8):
             if key not in edges or edges[key] is None:
                 edges[key] = pair
 
-    # 1-2: Voronoi of the real sites plus a sentinel ring.
-    ring_r = 3.0 * scale + (float(np.abs(sites).max()) if len(sites) else 0.0)
-    ang = np.linspace(0, 2 * np.pi, _RING_SITES, endpoint=False)
-    ring = ring_r * np.column_stack([np.cos(ang), np.sin(ang)])
-    # Sentinels on the bounds' perimeter: their ridges with the real sites run halfway
-    # between the outer threats and the bounds, the corridors that go around the field.
-    fence = _perimeter_points(box, max(16, 8 * math.ceil(math.sqrt(max(len(sites), 1)))))
-    if len(sites):
-        fence = fence[cKDTree(sites).query(fence)[0] > 1e-6 * scale]
-    ring = np.vstack([ring, fence])
-    all_sites = np.vstack([sites, ring]) if len(sites) else ring
     n_real = len(sites)
+    all_sites = np.vstack([sites, sentinels])
     try:
         vor = Voronoi(all_sites)
-    except QhullError as exc:  # pragma: no cover - the ring makes input full-dimensional
+    except QhullError as exc:  # pragma: no cover - the sentinels make the input full-dimensional
         raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
+    on_boundary = _add_ridges(vor, n_real, box, tol, add_edge)
+    _add_boundary(box, on_boundary, tol, nodes, add_edge)
+    obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
+    s_id, g_id = nodes.add(start), nodes.add(goal)
+    owners = cKDTree(all_sites)
+    for pt in (start, goal):
+        for cell in _cells_of(vor, owners, pt, n_real, box_poly):
+            for q in cell:
+                add_edge(pt, q, None)
+    add_edge(start, goal, None)
+    pos = np.array(nodes.points)
+    if obs:
+        _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, visibility_neighbours, add_edge)
+    absolute = pos + centre
+    absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
+    graph = _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, scenario.length_price)
+    if not nx.has_path(graph, s_id, g_id):
+        raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
+    return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
+                   info={"voronoi_vertices": len(vor.vertices), "sentinels": len(sentinels),
+                         "spacing": spacing, "nodes": graph.number_of_nodes(), "edges": graph.number_of_edges()})
+
+
+def _add_ridges(vor, n_real, box, tol, add_edge):
+    """Finite Voronoi ridges clipped to ``box`` as edges; returns their ends on the box."""
     on_boundary = []
     for (i, j), (va, vb) in zip(vor.ridge_points, vor.ridge_vertices):
         if va < 0 or vb < 0:
@@ -280,93 +345,106 @@ def build_roadmap(scenario, visibility_neighbours=8):
         p, q = seg
         pair = (int(i), int(j)) if i < n_real and j < n_real else None
         if pair is None and (i < n_real or j < n_real):
-            pair = (int(min(i, j)), -1)  # between a real site and the outside ring
+            pair = (int(min(i, j)), -1)  # between a real site and a sentinel
         add_edge(p, q, pair)
-        for pt in (p, q):
-            if abs(abs(pt[0]) - half[0]) <= tol or abs(abs(pt[1]) - half[1]) <= tol:
-                on_boundary.append(pt)
-    # 3: the boundary of the bounds, split at every clipped ridge end and corner.
+        on_boundary += [pt for pt in (p, q) if _on_box(pt, box, tol)]
+    return on_boundary
+
+
+def _on_box(pt, box, tol):
+    x, y = pt
+    return min(abs(x - box[0]), abs(x - box[2]), abs(y - box[1]), abs(y - box[3])) <= tol
+
+
+def _add_boundary(box, on_boundary, tol, nodes, add_edge):
+    """The boundary of the bounds as edges, split at every clipped ridge end and corner."""
     corners = [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]
-    perimeter = 2 * (box[2] - box[0]) + 2 * (box[3] - box[1])
+    w, h = box[2] - box[0], box[3] - box[1]
 
     def along(pt):
         x, y = pt
         if abs(y - box[1]) <= tol:
             return x - box[0]
         if abs(x - box[2]) <= tol:
-            return (box[2] - box[0]) + (y - box[1])
+            return w + (y - box[1])
         if abs(y - box[3]) <= tol:
-            return (box[2] - box[0]) + (box[3] - box[1]) + (box[2] - x)
-        return perimeter - (y - box[1])
+            return w + h + (box[2] - x)
+        return 2 * (w + h) - (y - box[1])
 
     bpts = sorted({nodes.add(p) for p in on_boundary + corners}, key=lambda k: along(nodes.points[k]))
     for u, v in zip(bpts, bpts[1:] + bpts[:1]):
         add_edge(nodes.points[u], nodes.points[v], None)
 
-    # 4: obstacle vertices pushed out by a margin, with visibility links.
-    margin = 1e-3 * scale
+
+def _add_obstacles(obs, box, margin, nodes, add_edge):
+    """Obstacle vertices pushed out by ``margin``, linked around each obstacle; their node ids."""
     obstacle_nodes = []
     for poly in obs:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ring_pts = np.asarray(grown.exterior.coords)[:-1]
-        ids = []
-        for p in ring_pts:
-            if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]:
-                ids.append(nodes.add(p))
+        ids = [nodes.add(p) for p in np.asarray(grown.exterior.coords)[:-1]
+               if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
         for u, v in zip(ids, ids[1:] + ids[:1]):
             add_edge(nodes.points[u], nodes.points[v], None)
         obstacle_nodes += ids
+    return obstacle_nodes
 
-    s_id, g_id = nodes.add(start), nodes.add(goal)
-    # 5: start / goal to the vertices of their Voronoi cells, and to each other.
-    for pt in (start, goal):
-        if n_real:
-            owner = int(np.argmin(np.hypot(*(sites - pt).T)))
-            region = vor.regions[vor.point_region[owner]]
-            cell = Polygon(vor.vertices[region]).intersection(Polygon(
-                [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]))
-            cell_pts = np.asarray(cell.exterior.coords)[:-1] if not cell.is_empty else np.empty((0, 2))
-        else:
-            cell_pts = np.array(corners)
-        for q in cell_pts:
-            add_edge(pt, q, None)
-    add_edge(start, goal, None)
 
-    pos = np.array(nodes.points)
-    if obs:
-        tree = cKDTree(pos)
-        extra = obstacle_nodes + [s_id, g_id]
-        k = min(len(pos), visibility_neighbours + 1)
-        for u in extra:
-            _, near = tree.query(pos[u], k=k)
-            for v in np.atleast_1d(near):
-                if v != u:
-                    add_edge(pos[u], pos[v], None)
-        for i, u in enumerate(obstacle_nodes):  # obstacle vertex to obstacle vertex
-            for v in obstacle_nodes[i + 1:]:
+def _cells_of(vor, owners, pt, n_real, box_poly):
+    """Vertices (clipped to the bounds) of the Voronoi cells around ``pt``.
+
+    The cell that contains it (of a threat or a sentinel) and the cell of the nearest
+    threat: both are convex, so links to their vertices cross no other generator.
+    """
+    from shapely.geometry import Polygon
+
+    gens = {int(owners.query(pt)[1])}
+    if n_real:
+        gens.add(int(owners.query(pt, k=min(len(owners.data), 1 + n_real))[1][0]) if False else
+                 int(np.argmin(np.hypot(*(vor.points[:n_real] - pt).T))))
+    out = []
+    for g in gens:
+        region = vor.regions[vor.point_region[g]]
+        if not region or -1 in region:
+            continue
+        cell = Polygon(vor.vertices[region]).intersection(box_poly)
+        if not cell.is_empty and cell.geom_type == "Polygon":
+            out.append(np.asarray(cell.exterior.coords)[:-1])
+    if not out:
+        out.append(np.asarray(box_poly.exterior.coords)[:-1])
+    return out
+
+
+def _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, k_near, add_edge):
+    """Straight links from obstacle vertices, start and goal to nearby nodes and to each other."""
+    tree = cKDTree(pos)
+    k = min(len(pos), k_near + 1)
+    for u in obstacle_nodes + [s_id, g_id]:
+        _, near = tree.query(pos[u], k=k)
+        for v in np.atleast_1d(near):
+            if v != u:
                 add_edge(pos[u], pos[v], None)
-        for u in obstacle_nodes:
-            add_edge(pos[u], start, None)
-            add_edge(pos[u], goal, None)
+    for i, u in enumerate(obstacle_nodes):
+        for v in obstacle_nodes[i + 1:]:
+            add_edge(pos[u], pos[v], None)
+        add_edge(pos[u], start, None)
+        add_edge(pos[u], goal, None)
 
+
+def _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, lam):
+    """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length."""
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
     keep = _segments_clear(a, b, obs)
     keys, a, b = keys[keep], a[keep], b[keep]
     pairs = [edges[tuple(k)] for k in keys]
-    # exact weights, in absolute coordinates' re-centred frame (translation invariant)
-    exposure = segment_exposure(a, b, sites, powers, laws) if n_real else np.zeros(len(a))
+    # exact weights in the re-centred frame (the kernel is translation invariant)
+    exposure = segment_exposure(a, b, sites, powers, laws) if len(sites) else np.zeros(len(a))
     length = np.hypot(*(b - a).T)
-    lam = scenario.length_price
     graph = nx.Graph()
-    for idx, pt in enumerate(pos):
-        graph.add_node(idx, pos=pt + center)
+    for idx, pt in enumerate(absolute):
+        graph.add_node(idx, pos=pt)
     for (u, v), e, ln, pr in zip(keys, exposure, length, pairs):
-        if not np.isfinite(e):
-            continue
-        graph.add_edge(int(u), int(v), weight=float(e + lam * ln), exposure=float(e), length=float(ln), sites=pr)
-    if not nx.has_path(graph, s_id, g_id):
-        raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
-    return Roadmap(graph, pos + center, s_id, g_id, lam,
-                   info={"voronoi_vertices": len(vor.vertices), "nodes": graph.number_of_nodes(),
-                         "edges": graph.number_of_edges()})
+        if np.isfinite(e):
+            graph.add_edge(int(u), int(v), weight=float(e + lam * ln), exposure=float(e), length=float(ln),
+                           sites=pr)
+    return graph

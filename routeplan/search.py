@@ -37,8 +37,8 @@ class Candidate:
     length: float
 
 
-def _heuristic(roadmap):
-    lam = roadmap.length_price
+def _heuristic(roadmap, extra_price=0.0):
+    lam = roadmap.length_price + extra_price
     goal = roadmap.positions[roadmap.goal]
     pos = roadmap.positions
     if lam == 0:
@@ -46,7 +46,7 @@ def _heuristic(roadmap):
     return lambda u, _v: lam * math.hypot(pos[u][0] - goal[0], pos[u][1] - goal[1])
 
 
-def shortest_route(roadmap, algorithm="astar", weight="weight"):
+def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0):
     """Node path of least weight from start to goal.
 
     Parameters
@@ -55,6 +55,9 @@ def shortest_route(roadmap, algorithm="astar", weight="weight"):
     algorithm : {"astar", "dijkstra"}
     weight : str
         Edge attribute to minimise.
+    extra_price : float
+        Length price already in ``weight`` beyond the roadmap's λ (keeps A*'s
+        heuristic as tight as it is admissible).
 
     Returns
     -------
@@ -65,7 +68,7 @@ def shortest_route(roadmap, algorithm="astar", weight="weight"):
         if algorithm == "dijkstra":
             return nx.dijkstra_path(g, s, t, weight=weight)
         if algorithm == "astar":
-            return nx.astar_path(g, s, t, heuristic=_heuristic(roadmap), weight=weight)
+            return nx.astar_path(g, s, t, heuristic=_heuristic(roadmap, extra_price), weight=weight)
     except nx.NetworkXNoPath:
         raise NoRouteError("no roadmap route from start to goal") from None
     raise ValueError(f"algorithm must be 'astar' or 'dijkstra', got {algorithm!r}")
@@ -80,7 +83,7 @@ def _candidate(roadmap, nodes, sites):
                      exposure, length)
 
 
-def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorithm="astar"):
+def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorithm="astar", extra_price=0.0):
     """Up to ``k`` roadmap routes with pairwise distinct topology signatures.
 
     Parameters
@@ -95,18 +98,25 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
     max_searches : int or None
         Limit on graph searches (default ``6 k``).
     algorithm : {"astar", "dijkstra"}
+    extra_price : float
+        Searched with every edge's weight raised by ``extra_price`` · its length: routes
+        tighter than the least-weight ones (a far detour that the roadmap prices
+        cheaply is often a poor seed for the refiner). The candidates' objectives stay
+        the true ones.
 
     Returns
     -------
     list of Candidate
-        Sorted by true objective; the first is the least-weight roadmap route.
+        Sorted by true objective; without ``extra_price`` the first is the
+        least-weight roadmap route.
     """
     if k < 1:
         raise ValueError("k must be >= 1")
     g = roadmap.graph
-    nx.set_edge_attributes(g, {e: d["weight"] for e, d in g.edges.items()}, "search_weight")
+    nx.set_edge_attributes(g, {e: d["weight"] + extra_price * d["length"] for e, d in g.edges.items()},
+                           "search_weight")
     found = {}
-    first = shortest_route(roadmap, algorithm)
+    first = shortest_route(roadmap, algorithm, weight="search_weight", extra_price=extra_price)
     best = _candidate(roadmap, first, sites)
     found[best.signature] = best
     nodes = first
@@ -115,10 +125,10 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
             break
         for u, v in zip(nodes, nodes[1:]):
             g.edges[u, v]["search_weight"] *= penalty
-        nodes = shortest_route(roadmap, algorithm, weight="search_weight")
+        nodes = shortest_route(roadmap, algorithm, weight="search_weight", extra_price=extra_price)
         cand = _candidate(roadmap, nodes, sites)
         old = found.get(cand.signature)
-        if old is None or cand.objective < old.objective:
+        if old is None or (cand.objective + extra_price * cand.length < old.objective + extra_price * old.length):
             found[cand.signature] = cand
     for _, _, d in g.edges(data=True):
         d.pop("search_weight", None)

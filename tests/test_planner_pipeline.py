@@ -1,4 +1,4 @@
-"""Roadmap, search and refiner building blocks (the planner issue is in progress)."""
+"""Roadmap, search and refiner building blocks."""
 
 import math
 
@@ -30,7 +30,11 @@ def _check_roadmap(scn, rtol=1e-9):
     if len(scn.threats):
         exact = segment_exposure(pos[uv[:, 0]], pos[uv[:, 1]], *scn.threat_arrays())
         got = np.array([g.edges[u, v]["exposure"] for u, v in uv])
-        np.testing.assert_allclose(got, exact, rtol=rtol)
+        # the roadmap prices each edge in re-centred coordinates: an edge differs from
+        # its stored absolute ends by their rounding, which matters for short edges
+        ulp = 4e-16 * float(np.abs(pos).max())
+        length = np.hypot(*(pos[uv[:, 1]] - pos[uv[:, 0]]).T)
+        assert np.all(np.abs(got - exact) <= (rtol + 10 * ulp / length) * exact)
     return rm
 
 
