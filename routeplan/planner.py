@@ -77,7 +77,7 @@ def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
     by_sig = {}
     for c in cands:
         by_sig.setdefault(c.signature, []).append(c)
-    for t in distinct_routes(rm, sites, k=k, algorithm=algorithm, extra_price=kappa):
+    for t in distinct_routes(rm, sites, k=k, algorithm=algorithm, extra_price=kappa, max_searches=2 * k):
         same = by_sig.setdefault(t.signature, [])
         if all(t.length < tighter * c.length for c in same):
             same.append(t)
@@ -86,7 +86,7 @@ def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
-                  coarse_points=17, finalists=1, prune_margin=0.2):
+                  coarse_points=17, finalists=3, prune_margin=0.2, finalist_margin=0.03):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
@@ -122,6 +122,13 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
         r["coarse"] = res
         coarse.append((res.objective, r))
     coarse.sort(key=lambda t: t[0])
+    # A coarse route's objective can be a few per cent above its topology's optimum,
+    # more for routes that turn around many threats: close coarse rivals all go on to
+    # full resolution (a 20-radar field had its optimum 0.06 % behind at 17 points and
+    # 1.3 % ahead at full resolution).
+    if coarse:
+        bar = coarse[0][0] * (1.0 + finalist_margin)
+        coarse = [c for i, c in enumerate(coarse) if i == 0 or c[0] <= bar]
     best, best_rec = None, None
     for _, r in coarse[:finalists]:
         res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points)
@@ -212,10 +219,12 @@ def plan(scenario, method="refined", return_details=False, **options):
     **options
         ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
         (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
-        ``max_points`` (largest refiner resolution), ``finalists`` (candidates refined
-        to full resolution, default 1), ``coarse_points``, ``prune_margin`` (0.2:
-        candidates whose roadmap objective is within this share of the best are never
-        pruned). ``minimax``: ``step`` (Δl,
+        ``max_points`` (largest refiner resolution), ``coarse_points`` (17: resolution
+        at which every kept candidate is first refined), ``finalists`` (3) and
+        ``finalist_margin`` (0.03: the best coarse candidate and, up to ``finalists``
+        in all, those within this share of it are refined to full resolution),
+        ``prune_margin`` (0.2: candidates whose roadmap objective is within this share
+        of the best are never pruned). ``minimax``: ``step`` (Δl,
         default 1 % of |start − goal|), ``length_budget`` (1.1). ``grid``:
         ``resolution`` (151 nodes along the longer side), ``connectivity`` (8 or 16).
         ``fmm``: ``grid`` (401), ``polish`` (True), ``tol``.

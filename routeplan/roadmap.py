@@ -236,7 +236,9 @@ def sentinel_rings(points, spacing, reach, max_per_ring):
     for k in range(10):
         grow = spacing * 3.0**k
         ring = hull.buffer(grow, quad_segs=8).exterior
-        n = int(np.clip(math.ceil(ring.length / grow), 12, max_per_ring))
+        # sentinels a third of the ring's growth apart (at least the field spacing): the
+        # corridor between two rings then runs nearly straight, not in zigzags
+        n = int(np.clip(math.ceil(ring.length / max(spacing, grow / 3.0)), 12, max_per_ring))
         pts = shapely.get_coordinates(ring.interpolate(np.linspace(0.0, ring.length, n, endpoint=False)))
         out.append(pts)
         if grow >= reach:
