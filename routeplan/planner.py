@@ -65,14 +65,15 @@ def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
     The least-weight roadmap route of a topology can be a far detour that the roadmap
     prices cheaply (with λ = 0 a detour to the edge of a large operating area costs
     about the go-around exposure) but from which no local refinement comes back. So
-    the roadmap is searched a second time with every edge's length priced higher, by
+    when some candidate leaves the field's box by more than a quarter of the field's
+    extent, the roadmap is searched a second time with every edge's length priced higher, by
     κ = (best roadmap objective) / |goal − start|, the objective per unit of straight
     distance; a route found that way joins the candidates when its topology is new,
     or when it is shorter than ``tighter`` times every candidate of its topology.
     """
     cands = distinct_routes(rm, sites, k=k, algorithm=algorithm)
     kappa = cands[0].objective / max(float(np.hypot(*(scenario.goal - scenario.start))), 1e-300)
-    if not (kappa > 0 and math.isfinite(kappa)):
+    if not (kappa > 0 and math.isfinite(kappa)) or not _any_far(cands, scenario):
         return cands
     by_sig = {}
     for c in cands:
@@ -83,6 +84,49 @@ def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
             same.append(t)
             cands.append(t)
     return sorted(cands, key=lambda c: c.objective)
+
+
+def _any_far(cands, scenario, share=0.25):
+    """Does some candidate leave the field's box by more than ``share`` of its extent?"""
+    centre, extent = scenario.field_frame
+    pts = scenario._all_points()
+    half = 0.5 * (pts.max(axis=0) - pts.min(axis=0))
+    out = max(float(np.max(np.abs(c.waypoints - centre) - half)) for c in cands)
+    return out > share * extent
+
+
+def _finals(coarse, scenario, obs, tol, max_points, finalists, margin, mid_points=65):
+    """Refine the best coarse candidates to full resolution; the best result and its record.
+
+    A coarse route's objective can be a few per cent above its topology's optimum, more
+    for routes that turn around many threats (a 20-radar field had its optimum 0.06 %
+    behind at 17 points and 1.3 % ahead at full resolution). So the coarse candidates
+    within ``margin`` of the best (at most ``finalists``) are first refined to
+    ``mid_points``; those within a quarter of the margin of the best there go on to
+    full resolution. A lone coarse winner goes straight to full resolution.
+    """
+    coarse = sorted(coarse, key=lambda t: t[0])
+    if not coarse:
+        return None, None
+    bar = coarse[0][0] * (1.0 + margin)
+    rivals = [r for i, (f, r) in enumerate(coarse[:finalists]) if i == 0 or f <= bar]
+    if len(rivals) > 1 and mid_points < max_points:
+        for r in rivals:
+            r["mid"] = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=mid_points)
+        rivals.sort(key=lambda r: r["mid"].objective)
+        bar = rivals[0]["mid"].objective * (1.0 + 0.25 * margin)
+        rivals = [r for i, r in enumerate(rivals) if i == 0 or r["mid"].objective <= bar]
+    best, best_rec = None, None
+    for r in rivals:
+        warm = r.get("mid") or r["coarse"]
+        res = refine_route(warm.waypoints, scenario, obs, tol=tol, max_points=max_points,
+                           prior=[st["objective"] for st in warm.stages if st["valid"]])
+        if res.objective > warm.objective:
+            res = warm
+        r["refined"] = res
+        if best is None or res.objective < best.objective:
+            best, best_rec = res, r
+    return best, best_rec
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
@@ -121,22 +165,7 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
                            start_points=min(2 * len(wp) - 1, 4 * coarse_points - 3))
         r["coarse"] = res
         coarse.append((res.objective, r))
-    coarse.sort(key=lambda t: t[0])
-    # A coarse route's objective can be a few per cent above its topology's optimum,
-    # more for routes that turn around many threats: close coarse rivals all go on to
-    # full resolution (a 20-radar field had its optimum 0.06 % behind at 17 points and
-    # 1.3 % ahead at full resolution).
-    if coarse:
-        bar = coarse[0][0] * (1.0 + finalist_margin)
-        coarse = [c for i, c in enumerate(coarse) if i == 0 or c[0] <= bar]
-    best, best_rec = None, None
-    for _, r in coarse[:finalists]:
-        res = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=max_points)
-        if res.objective > r["coarse"].objective:
-            res = r["coarse"]
-        r["refined"] = res
-        if best is None or res.objective < best.objective:
-            best, best_rec = res, r
+    best, best_rec = _finals(coarse, scenario, obs, tol, max_points, finalists, finalist_margin)
     t4 = time.perf_counter()
     if best is None or not math.isfinite(best.objective):
         raise NoRouteError("no feasible route: every candidate violates the length limit or the no-fly zones")
@@ -149,7 +178,7 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
                 "roadmap_objective": r["candidate"].objective,
                 "criterion": [p.to_dict() for p in r["passages"] if p.ratio is not None],
                 "pruned": r["pruned"],
-                "refined_objective": (r.get("refined") or r.get("coarse")).objective
+                "refined_objective": (r.get("refined") or r.get("mid") or r.get("coarse")).objective
                 if (r.get("refined") or r.get("coarse")) else None,
                 "chosen": r is best_rec,
             }
@@ -160,8 +189,8 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
     }
     timings = {"roadmap_s": t1 - t0, "search_s": t2 - t1, "topology_s": t3 - t2, "refine_s": t4 - t3,
                "total_s": time.perf_counter() - t0}
-    nit = sum(r[key].nit for r in records for key in ("coarse", "refined") if key in r)
-    nfev = sum(r[key].nfev for r in records for key in ("coarse", "refined") if key in r)
+    nit = sum(r[key].nit for r in records for key in ("coarse", "mid", "refined") if key in r)
+    nfev = sum(r[key].nfev for r in records for key in ("coarse", "mid", "refined") if key in r)
     res = result_from_waypoints(scenario, "refined", best.waypoints, best.status, best.message, topo, timings,
                                 nit, nfev)
     return res, rm, records

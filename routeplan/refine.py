@@ -456,7 +456,7 @@ def _repair(w, obstacles, scenario):
 
 
 def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-            maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3):
+            maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=()):
     """refine_route for objective exposure + ``price`` · length, without a hard limit."""
     seed = np.asarray(seed, float)
     lam = price
@@ -477,7 +477,9 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
     w = resample(seed, n)
     stages, nit, status, message = [], 0, Status.ITERATION_LIMIT, ""
     prev = None  # stages are compared within this run only, never with the seed
-    history, err = [], math.inf  # objectives of this run's valid stages, estimated error of the last
+    # objectives of the valid stages (after those of the warm start's own run, which
+    # continue the same doubling), for the estimated error of the last
+    history, err = [float(v) for v in prior], math.inf
     while True:
         obj.split_far_field(w, far_field_share)
         # intermediate stages only warm-start the next one: a few Newton steps each
@@ -553,6 +555,9 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         full step gains less than ``1e-3 · tol`` (relative), or, after
         ``stage_iterations``, when steps gain less than ``tol``: a stage only has to be
         accurate to the tolerance that compares it with the next.
+        ``prior`` (()): objectives of the stages that produced ``seed`` (its
+        ``stages``), when this run continues their doubling; they enter only the
+        estimate of the resolution error (:func:`resolution_error`).
         ``penalty_weight`` (None): weight of the obstacle penalty (default: 100 × the
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
@@ -577,11 +582,13 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     """
     scenario_lam = scenario.length_price
     max_length = scenario.constraints.max_length
+    prior = options.pop("prior", ())
     kw = dict(obstacles=obstacles, tol=tol, **options)
-    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, **kw)
+    res = _refine(seed, scenario, scenario_lam, start_points=start_points, max_points=max_points, prior=prior,
+                  **kw)
     if max_length is None:
         return res
-    # below, every refinement prices length differently from its warm start: no resuming
+    # below, every refinement prices length differently from its warm start
     seed = np.asarray(seed, float)
     seed_len = polyline_length(seed)
     seed_ok = seed_len <= max_length
