@@ -12,6 +12,7 @@ import math
 import os
 import sys
 import traceback
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -20,6 +21,7 @@ import typer
 
 from . import __version__
 from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from .model import RouteplanWarning
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
 
@@ -127,6 +129,9 @@ def plan(
     export: Annotated[Path | None, typer.Option(help="Write the route as .geojson or .csv.")] = None,
     k: Annotated[int, typer.Option(help="Distinct topologies to consider.")] = 8,
     prune: Annotated[bool, typer.Option("--prune/--no-prune", help="Go-around/go-between pruning.")] = True,
+    verify: Annotated[bool, typer.Option(
+        "--verify", help="Check the plan globally with fast marching (extra [fmm]); a better route found replaces "
+                         "it, with a warning.")] = False,
 ):
     """Plan the least-exposure route of a scenario."""
     from .export import to_json, write_export
@@ -142,7 +147,11 @@ def plan(
         raise ValueError("--k must be >= 1")
     scn = load_scenario(file)
     options = {"k": k, "prune": prune} if method == "refined" else {}
-    res, roadmap, records = plan_route(scn, method=method, return_details=True, **options)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RouteplanWarning)
+        res, roadmap, records = plan_route(scn, method=method, return_details=True, verify=verify, **options)
+    for w in caught:
+        _err(f"warning: {w.message}")
     if as_json:
         typer.echo(to_json(res))
     else:
@@ -152,6 +161,10 @@ def plan(
         if scn.length_price:
             typer.echo(f"  objective {res.objective:.10g}  (exposure + {scn.length_price:g} x length)")
         typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
+        if res.verification is not None:
+            v = res.verification
+            typer.echo(f"  verified  by {v.method} on a {v.grid[0]} x {v.grid[1]} grid: objective {v.objective:.10g}, "
+                       f"plan / check {v.ratio:.8f}{' (replaced)' if v.replaced else ''}")
     if export is not None:
         write_export(res, scn, export)
         _err(f"wrote {export}")

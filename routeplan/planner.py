@@ -10,6 +10,7 @@ Every result's exposure is recomputed exactly from its waypoints.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import time
@@ -231,7 +232,7 @@ METHODS = {"refined": _plan_refined, "roadmap": _plan_roadmap, "straight": _plan
            "minimax": _plan_minimax, "grid": _plan_grid, "fmm": _plan_fmm}
 
 
-def plan(scenario, method="refined", return_details=False, **options):
+def plan(scenario, method="refined", return_details=False, verify=False, **options):
     """Plan a least-exposure route.
 
     Parameters
@@ -245,6 +246,11 @@ def plan(scenario, method="refined", return_details=False, **options):
         polished by the refiner; extra ``[fmm]``).
     return_details : bool
         Also return ``(roadmap, candidate records)`` for plotting and studies.
+    verify : bool
+        Check the plan globally (:func:`routeplan.verify.verify_plan`): fast
+        marching on a lattice sized to the scenario, polished by the refiner. The
+        result's ``verification`` holds the check; when the check's route is better,
+        it is returned instead, with a :class:`RouteplanWarning`. Needs ``[fmm]``.
     **options
         ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
         (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
@@ -290,6 +296,14 @@ def plan(scenario, method="refined", return_details=False, **options):
     if "k" in options and (int(options["k"]) != options["k"] or options["k"] < 1):
         raise ValueError(f"k must be a positive integer, got {options['k']!r}")
     res, rm, records = fn(scenario, **options)
+    if verify:
+        from .verify import verify_plan
+
+        t0 = time.perf_counter()
+        res = verify_plan(scenario, res, tol=options.get("tol", 1e-5))
+        spent = time.perf_counter() - t0
+        timings = dict(res.timings, verify_s=spent, total_s=res.timings.get("total_s", 0.0) + spent)
+        res = dataclasses.replace(res, timings=timings)
     if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return (res, rm, records) if return_details else res

@@ -53,6 +53,8 @@ class PlanResult:
         Seconds per stage (``roadmap_s``, ``search_s``, ``refine_s``, ``total_s``).
     nit, nfev : int
         Iterations and objective evaluations of the refiner (0 if none).
+    verification : Verification or None
+        The global check of ``plan(..., verify=True)`` (:mod:`routeplan.verify`).
     """
 
     scenario: str
@@ -68,6 +70,7 @@ class PlanResult:
     timings: dict = field(default_factory=dict)
     nit: int = 0
     nfev: int = 0
+    verification: object = None
 
     def __post_init__(self):
         wp = np.array(self.waypoints, dtype=float)
@@ -76,7 +79,11 @@ class PlanResult:
 
     @property
     def success(self) -> bool:
-        """True when the route is valid and the method converged."""
+        """True when the route is valid and the method met its tolerance.
+
+        For ``refined``: the estimated distance of the objective from the limit of
+        ever finer routes in its topology is within ``tol`` (relative).
+        """
         return self.status == Status.CONVERGED
 
     def to_dict(self) -> dict:
@@ -94,4 +101,5 @@ class PlanResult:
             "per_threat_exposure": dict(self.per_threat_exposure),
             "topology": self.topology,
             "timings": dict(self.timings),
+            **({"verification": self.verification.to_dict()} if self.verification is not None else {}),
         }

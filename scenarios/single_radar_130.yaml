@@ -7,6 +7,6 @@ threats:
   - {id: R1, position: [0.0, 0.0]}
 start: [1.0, 0.0]
 goal: [-0.6427876096865393, 0.766044443118978]
-bounds: [-4.0, -4.0, 4.0, 4.0]
+bounds: [-6.0, -6.0, 6.0, 6.0]  # the optimum at this length reaches range 4.56
 constraints:
   max_length: 12.667841

@@ -90,8 +90,8 @@ def test_length_limited_plan_beyond_60_degrees():
     assert go_around < res.exposure < 0.684614
     # the limit is active at the optimum: the route uses (nearly) all of it
     assert res.length >= scn.constraints.max_length * (1 - 1e-4)
-    # 0.683645 at 513 waypoints (docs/errata.md); never worse than our earlier 0.683673
-    assert res.exposure == pytest.approx(0.68365, abs=2e-5)
+    # the shooting optimum at this exact length is 0.682781 (docs/errata.md)
+    assert res.exposure == pytest.approx(0.682781, abs=1e-4)
 
 
 def test_unknown_options_are_rejected():

@@ -251,7 +251,7 @@ def _method_issues(doc, spec_methods, source):
         if m.name not in METHODS:
             issues.append((f"methods[{i}].name", f"unknown method {m.name!r}; choose from {', '.join(sorted(METHODS))}"))
             continue
-        allowed = [p for p in inspect.signature(METHODS[m.name]).parameters if p != "scenario"]
+        allowed = [p for p in inspect.signature(METHODS[m.name]).parameters if p != "scenario"] + ["verify"]
         for opt in m.options:
             if opt not in allowed:
                 issues.append((f"methods[{i}].options.{opt}",
