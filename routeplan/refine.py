@@ -644,9 +644,42 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
                 mu_lo = mid
     out = _as_result(final.waypoints, scenario, final.status, final.message + f" (length price {mu_hi:.6g} "
                      f"meets max_length {max_length:g})", final.nit, final.nfev, final.stages)
+    out = _polish_at_limit(out, scenario, obstacles, max_length)
     if seed_ok and _true_objective(seed, scenario) < out.objective:
         return _as_result(seed, scenario)
     return out
+
+
+def _polish_at_limit(res, scenario, obstacles, max_length):
+    """The route of exactly ``max_length`` near ``res``, when it is better (Eq. 5.10).
+
+    The price bisection meets the limit through the Lagrangian, which for a non-convex
+    J(ℓ) can leave part of the length unused: two routes of different lengths can be
+    optimal for one price, and lengths between them are optimal for none. When the
+    limit is active, the direct method with the length as an equality constraint
+    (:func:`routeplan.fixed_length.fixed_length_route`) polishes the route to the
+    limit; its result is kept only if it converged to a local minimum (Prop. 5.3.1)
+    inside the bounds and clear of the obstacles, with a lower exact objective.
+    """
+    from .errors import NoRouteError
+    from .fixed_length import fixed_length_route
+
+    if res.length >= max_length * (1 - 1e-9) or len(res.waypoints) < 3:
+        return res
+    try:
+        fl = fixed_length_route(scenario, res.waypoints, max_length)
+    except (NoRouteError, ValueError, np.linalg.LinAlgError):
+        return res
+    w = fl.waypoints
+    xmin, ymin, xmax, ymax = scenario.bounds
+    inside = np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax))
+    if not (fl.converged and fl.minimum and inside and route_is_clear(w, obstacles)
+            and polyline_length(w) <= max_length):
+        return res
+    polished = _as_result(w, scenario, res.status, res.message + "; polished to the limit by the "
+                          f"fixed-length direct method (price {fl.price:.6g})", res.nit + fl.nit, res.nfev,
+                          res.stages)
+    return polished if polished.objective < res.objective else res
 
 
 def _true_objective(w, scenario):

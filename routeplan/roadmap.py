@@ -2,20 +2,25 @@
 
 Each Voronoi edge is the locus of points equally far from two sites (for equal powers,
 the equal-exposure locus of the pair); routes along it keep as far from both as any
-route between them can. The roadmap is built as follows:
+route between them can. The roadmap is built as follows, every length scale taken from
+the threat field (its spacing and extent), never from the size of the operating area:
 
-1. Coordinates are re-centred on the operating area before calling Qhull (it loses
-   vertices for points far from the origin).
-2. Sentinel sites on a ring well outside the bounds make every real cell bounded and
-   create the outer edges a route uses to go around the whole field.
-3. Voronoi edges are clipped to the bounds (shapely), and the bounds' boundary is added
-   as edges so a route can run along it.
+1. Coordinates are re-centred on the field before calling Qhull (it loses vertices for
+   points far from the origin).
+2. Sentinel sites on the field's convex hull (threats, start, goal, no-fly vertices)
+   grown by its spacing times 1, 3, 9, … (:func:`sentinel_rings`) give the corridors
+   that go around the field, half a spacing beyond the outer threats and farther out;
+   a last ring well beyond makes every cell bounded. The bounds decide only how many
+   rings there are.
+3. Voronoi edges are clipped to the bounds, and the bounds' boundary is added as edges
+   so a route can run along it where the bounds cut the corridors.
 4. Edges that enter a no-fly polygon (or a threat's keep-out disc) are dropped; the
    polygons' vertices, pushed out by a small margin, are added with straight visibility
    links.
-5. Start and goal are linked to every vertex of the Voronoi cell that contains them (the
-   cell is convex, so those links cross no other cell's site) and to each other, and to
-   further visible nodes when no-fly zones intervene.
+5. Start and goal are linked to every vertex of the Voronoi cell that contains them and
+   of their nearest threat's cell (both convex, so those links cross no other cell's
+   generator) and to each other, and to further visible nodes when no-fly zones
+   intervene.
 
 Every edge weight is the exact exposure of the edge from all threats
 (:func:`routeplan.exposure.segment_exposure`) plus λ·length: never sampled.
@@ -33,7 +38,7 @@ from scipy.spatial import QhullError, Voronoi, cKDTree
 from .errors import NoRouteError
 from .exposure import segment_exposure
 
-__all__ = ["Roadmap", "build_roadmap", "obstacles"]
+__all__ = ["Roadmap", "build_roadmap", "obstacles", "field_spacing", "sentinel_rings"]
 
 _RING_SITES = 24
 _KEEP_OUT_SIDES = 24
@@ -401,8 +406,7 @@ def _cells_of(vor, owners, pt, n_real, box_poly):
 
     gens = {int(owners.query(pt)[1])}
     if n_real:
-        gens.add(int(owners.query(pt, k=min(len(owners.data), 1 + n_real))[1][0]) if False else
-                 int(np.argmin(np.hypot(*(vor.points[:n_real] - pt).T))))
+        gens.add(int(np.argmin(np.hypot(*(vor.points[:n_real] - pt).T))))
     out = []
     for g in gens:
         region = vor.regions[vor.point_region[g]]
