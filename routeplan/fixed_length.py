@@ -163,7 +163,11 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     off = _Offsets(ref, threats)
     s = np.zeros(n - 2)
     e, ln, gj, gl = off.grads(s)
-    mu = -float(gj @ gl / (gl @ gl)) if price is None else float(price)
+    glgl = float(gl @ gl)
+    if price is not None:
+        mu = float(price)
+    else:  # least squares; a straight seed has no length gradient across it
+        mu = -float(gj @ gl) / glgl if glgl > 0 else 0.0
     h = 1e-6 * ln / n
     converged, nit = False, 0
 
