@@ -9,7 +9,10 @@ marching on a converged grid over the scale-1 bounds, polished by the refiner (t
 optimum of a larger area can only be lower, so a ratio below 1 is allowed).
 
 Printed per bounds scale: the median and worst ratio refined / reference, the share
-of plans reporting ``CONVERGED``, and the median planning time.
+of plans reporting ``CONVERGED``, the median planning time, and how many plans were
+not offered the reference's topology among their candidates (the reference may still
+be matched by a neighbouring topology of equal cost, e.g. one that winds around a
+threat the route passes far from).
 
 Usage: python benchmarks/robustness.py [--fields 30] [--sizes 12 20 30 50 100]
        [--scales 1 3 10] [--grid 801] [--workers 2]
@@ -62,13 +65,18 @@ def scenario(n, seed, scale, reverse=False):
 
 def one(job):
     n, seed, scales, grid = job
-    ref = plan(scenario(n, seed, 1), method="fmm", grid=grid).objective
+    ref_res = plan(scenario(n, seed, 1), method="fmm", grid=grid)
+    ref, ref_sig = ref_res.objective, ref_res.topology["signature"]
     rows = []
     for scale in scales:
         for rev in (False, True):
             t = time.perf_counter()
             res = plan(scenario(n, seed, scale, rev))
-            rows.append((n, seed, scale, rev, res.objective / ref, res.status.name, time.perf_counter() - t))
+            elapsed = time.perf_counter() - t
+            # is the reference's topology among the candidates? (reversed routes wind the other way)
+            want = [[i, -w] for i, w in ref_sig] if rev else ref_sig
+            offered = any(c["signature"] == want for c in res.topology["candidates"])
+            rows.append((n, seed, scale, rev, res.objective / ref, res.status.name, elapsed, offered))
     return rows
 
 
@@ -88,13 +96,15 @@ def main():
     with ProcessPoolExecutor(args.workers) as pool:
         rows = [r for rs in pool.map(one, jobs) for r in rs]
     print(f"{len(rows)} plans in {time.perf_counter() - t0:.1f} s")
-    print(f"{'scale':>6} {'plans':>6} {'median ratio':>13} {'worst ratio':>12} {'converged':>10} {'median s':>9}")
+    print(f"{'scale':>6} {'plans':>6} {'median ratio':>13} {'worst ratio':>12} {'converged':>10} {'median s':>9}"
+          f" {'ref class absent':>17}")
     for scale in args.scales:
         sel = [r for r in rows if r[2] == scale]
         ratio = np.array([r[4] for r in sel])
         conv = np.mean([r[5] == "CONVERGED" for r in sel])
+        absent = sum(not r[7] for r in sel)
         print(f"{scale:>6g} {len(sel):>6} {np.median(ratio):>13.7f} {ratio.max():>12.7f} {conv:>10.1%} "
-              f"{np.median([r[6] for r in sel]):>9.3f}")
+              f"{np.median([r[6] for r in sel]):>9.3f} {absent:>17}")
     rev = {}
     for r in rows:
         rev.setdefault((r[0], r[1], r[2]), []).append(r[4])

@@ -344,3 +344,19 @@ def test_pruning_pairs_from_manifest():
     manifest["config"]["methods"].append({"name": "refined", "label": "strict", "options": {"prune_margin": 0.0}})
     assert pruning_pairs(manifest) == [("refined", "np"), ("strict", "np")]
     assert write_report is not None
+
+
+def test_methods_can_turn_the_global_check_on(tmp_path):
+    pytest.importorskip("skfmm", reason="the global check needs scikit-fmm (extra [fmm])")
+    spec = loads_study("trials: 2\nseed: 3\nmethods: [{name: refined, label: checked, options: {verify: true}}, "
+                       "{name: straight, options: {verify: true}}]\ngenerator: {threats: 5}\n")
+    run_study(spec, tmp_path / "v", backend="serial", progress=False)
+    df = read_results(tmp_path / "v")
+    assert list(df["status"]) == ["ok"] * 4
+    checked = df[df["method"] == "checked"]["objective"].to_numpy()
+    # the check replaces the straight line by the (polished) fast-marching route
+    straight = df[df["method"] == "straight"]["objective"].to_numpy()
+    np.testing.assert_allclose(straight, checked, rtol=1e-4)
+    assert df[df["method"] == "straight"]["message"].str.contains("global check").all()
+    with pytest.raises(ScenarioError, match="verfy"):
+        loads_study("trials: 1\nmethods: [{name: refined, options: {verfy: true}}]\ngenerator: {threats: 3}\n")

@@ -21,11 +21,13 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from contextlib import contextmanager
 
 import numpy as np
 
 from ..errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from ..model import RouteplanWarning
 from .generate import GenerationError, generate_scenario, scenario_digest
 from .spec import StudySpec
 from .storage import ResultsDir
@@ -75,7 +77,9 @@ def _method_row(scn, method, timeout):
     t0 = time.perf_counter()
     row = {"status": "ok", "message": ""}
     try:
-        with _alarm(timeout):
+        with _alarm(timeout), warnings.catch_warnings():
+            # a replaced route says so in its row's message; no warning per trial
+            warnings.simplefilter("ignore", RouteplanWarning)
             res = plan(scn, method=method.name, **method.options)
     except TrialTimeout:
         row.update(status="timeout", message=f"ran past the study's timeout of {timeout:g} s")
