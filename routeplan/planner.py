@@ -20,7 +20,7 @@ import numpy as np
 from .baselines import fmm_route, grid_route, minimax_route, straight_route
 from .errors import NoRouteError, RouteplanError
 from .exposure import route_exposure
-from .refine import polyline_length, refine_route, route_is_clear
+from .refine import polyline_length, refine_route, resolution_error, route_is_clear
 from .result import PlanResult, Status
 from .roadmap import build_roadmap, obstacles
 from .search import distinct_routes, shortest_route
@@ -96,32 +96,49 @@ def _any_far(cands, scenario, share=0.25):
     return out > share * extent
 
 
-def _finals(coarse, scenario, obs, tol, max_points, finalists, margin, mid_points=65):
+def _finals(coarse, scenario, obs, tol, max_points, finalists, margin):
     """Refine the best coarse candidates to full resolution; the best result and its record.
 
     A coarse route's objective can be a few per cent above its topology's optimum, more
     for routes that turn around many threats (a 20-radar field had its optimum 0.06 %
     behind at 17 points and 1.3 % ahead at full resolution). So the coarse candidates
-    within ``margin`` of the best (at most ``finalists``) are first refined to
-    ``mid_points``; those within a quarter of the margin of the best there go on to
-    full resolution. A lone coarse winner goes straight to full resolution.
+    within ``margin`` of the best (at most ``finalists``) race by successive halving:
+    each round doubles every rival's waypoints by one refiner stage, and a rival stays
+    only while its estimated limit (its objective less twice its estimated resolution
+    error, :func:`routeplan.refine.resolution_error`) could still beat the best
+    objective reached, which refinement never raises. The last rival standing goes on
+    to full resolution; a lone coarse winner goes there at once.
     """
     coarse = sorted(coarse, key=lambda t: t[0])
     if not coarse:
         return None, None
     bar = coarse[0][0] * (1.0 + margin)
-    rivals = [r for i, (f, r) in enumerate(coarse[:finalists]) if i == 0 or f <= bar]
-    if len(rivals) > 1 and mid_points < max_points:
-        for r in rivals:
-            r["mid"] = refine_route(r["coarse"].waypoints, scenario, obs, tol=tol, max_points=mid_points)
-        rivals.sort(key=lambda r: r["mid"].objective)
-        bar = rivals[0]["mid"].objective * (1.0 + 0.25 * margin)
-        rivals = [r for i, r in enumerate(rivals) if i == 0 or r["mid"].objective <= bar]
+    alive = [r for i, (f, r) in enumerate(coarse[:finalists]) if i == 0 or f <= bar]
+    current = {id(r): r["coarse"] for r in alive}
+    history = {id(r): [st["objective"] for st in r["coarse"].stages if st["valid"]] for r in alive}
+    n_next = max(len(current[id(r)].waypoints) for r in alive)
+    while len(alive) > 1:
+        n_next = 2 * n_next - 1  # a fixed schedule: the race ends whatever the stages return
+        if n_next > max_points:
+            break
+        for r in alive:
+            step = refine_route(current[id(r)].waypoints, scenario, obs, tol=tol, start_points=n_next,
+                                max_points=n_next)
+            if step.objective <= current[id(r)].objective:
+                current[id(r)] = step
+                history[id(r)] += [st["objective"] for st in step.stages if st["valid"]]
+            r["mid"] = current[id(r)]
+        best_f = min(current[id(r)].objective for r in alive)
+
+        def limit(r):
+            err = resolution_error(history[id(r)])
+            return current[id(r)].objective * (1.0 - 2.0 * min(err, 0.5))
+
+        alive = [r for r in alive if current[id(r)].objective == best_f or limit(r) < best_f]
     best, best_rec = None, None
-    for r in rivals:
-        warm = r.get("mid") or r["coarse"]
-        res = refine_route(warm.waypoints, scenario, obs, tol=tol, max_points=max_points,
-                           prior=[st["objective"] for st in warm.stages if st["valid"]])
+    for r in alive:
+        warm = current[id(r)]
+        res = refine_route(warm.waypoints, scenario, obs, tol=tol, max_points=max_points, prior=history[id(r)])
         if res.objective > warm.objective:
             res = warm
         r["refined"] = res
@@ -131,7 +148,7 @@ def _finals(coarse, scenario, obs, tol, max_points, finalists, margin, mid_point
 
 
 def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_points=513,
-                  coarse_points=17, finalists=3, prune_margin=0.2, finalist_margin=0.03):
+                  coarse_points=33, finalists=3, prune_margin=0.2, finalist_margin=0.03):
     t0 = time.perf_counter()
     rm = build_roadmap(scenario)
     t1 = time.perf_counter()
@@ -162,8 +179,8 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
         if r["pruned"]:
             continue
         wp = r["candidate"].waypoints
-        res = refine_route(wp, scenario, obs, tol=tol, max_points=coarse_points,
-                           start_points=min(2 * len(wp) - 1, 4 * coarse_points - 3))
+        # one stage, at one resolution for every candidate, so that they compare alike
+        res = refine_route(wp, scenario, obs, tol=tol, max_points=coarse_points, start_points=coarse_points)
         r["coarse"] = res
         coarse.append((res.objective, r))
     best, best_rec = _finals(coarse, scenario, obs, tol, max_points, finalists, finalist_margin)

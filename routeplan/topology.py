@@ -25,7 +25,7 @@ import numpy as np
 
 from .analytic import two_radar
 
-__all__ = ["topology_signature", "Passage", "passages", "evaluate_passages"]
+__all__ = ["topology_signature", "winding_numbers", "Passage", "passages", "evaluate_passages"]
 
 
 def topology_signature(waypoints, sites):
@@ -47,13 +47,41 @@ def topology_signature(waypoints, sites):
     if len(sites) == 0:
         return ()
     loop = np.vstack([pts, pts[:1]])
-    rel = loop[None, :, :] - sites[:, None, :]
-    ang = np.arctan2(rel[..., 1], rel[..., 0])
-    d = np.diff(ang, axis=1)
-    d = (d + np.pi) % (2 * np.pi) - np.pi
-    wind = np.rint(d.sum(axis=1) / (2 * np.pi)).astype(int)
+    wind = winding_numbers(loop, sites)
     idx = np.flatnonzero(wind)
     return tuple((int(i), int(wind[i])) for i in idx)
+
+
+def winding_numbers(loop, points):
+    """Winding number of the closed polyline ``loop`` (K, 2; last = first) about each point.
+
+    Signed crossings of the horizontal ray to the right of each point: an edge going up
+    across the ray with the point on its left counts +1, one going down with the point
+    on its right −1 (the crossing-number form of the winding number; a few comparisons
+    per edge and point, no trigonometry). Only points inside the loop's bounding box
+    can have a non-zero winding.
+
+    Returns
+    -------
+    ndarray of int, shape (N,)
+    """
+    loop = np.asarray(loop, float)
+    points = np.asarray(points, float).reshape(-1, 2)
+    wind = np.zeros(len(points), dtype=int)
+    lo, hi = loop.min(axis=0), loop.max(axis=0)
+    inside = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+    if len(inside) == 0 or len(loop) < 3:
+        return wind
+    p = points[inside]
+    a, b = loop[:-1], loop[1:]
+    ax, ay = a[:, :1], a[:, 1:]
+    bx, by = b[:, :1], b[:, 1:]
+    px, py = p[None, :, 0], p[None, :, 1]
+    cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)  # > 0: point left of edge a -> b
+    up = (ay <= py) & (by > py) & (cross > 0)
+    down = (by <= py) & (ay > py) & (cross < 0)
+    wind[inside] = up.sum(axis=0) - down.sum(axis=0)
+    return wind
 
 
 @dataclass
