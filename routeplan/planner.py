@@ -119,7 +119,7 @@ def _finals(coarse, scenario, obs, tol, max_points, finalists, margin):
     n_next = max(len(current[id(r)].waypoints) for r in alive)
     while len(alive) > 1:
         n_next = 2 * n_next - 1  # a fixed schedule: the race ends whatever the stages return
-        if n_next > max_points:
+        if n_next > max(max_points // 4, 65):  # the full resolution is for the survivors only
             break
         for r in alive:
             step = refine_route(current[id(r)].waypoints, scenario, obs, tol=tol, start_points=n_next,
