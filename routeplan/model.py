@@ -481,6 +481,48 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
                                f"from start to goal ({direct:.6g}): no route can meet it"))
         if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
             issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
+    issues += _scale_issues(endpoints, threats, no_fly, bounds)
+    return issues
+
+
+COORDINATE_LIMIT = 1e50
+"""Largest coordinate magnitude accepted: the exposure kernel is exact to rounding for
+fields from 1e-60 to 1e76 in size; beyond 1e77 its fourth powers overflow."""
+RELATIVE_EXTENT_LIMIT = 1e-8
+"""Smallest field extent accepted, relative to the largest coordinate: positions carry
+rounding of 1e-16 of their magnitude, which must stay far below the field's size."""
+
+
+def _scale_issues(endpoints, threats, no_fly, bounds):
+    """Coordinates outside the range the planner computes exactly, with the field to fix."""
+    named = list(endpoints)
+    named += [(f"threats[{i}].position", _finite_point(t[1])) for i, t in enumerate(threats) if t is not None]
+    for i, z in enumerate(no_fly):
+        if z is not None and polygon_problem(z[1]) is None:
+            named += [(f"no_fly[{i}].polygon", p) for p in np.asarray(z[1], float)]
+    named = [(n, p) for n, p in named if p is not None]
+    issues = []
+    for name, p in named:
+        if float(np.abs(p).max()) > COORDINATE_LIMIT:
+            issues.append((name, f"coordinate {float(np.abs(p).max()):g} is beyond +-{COORDINATE_LIMIT:g}, the range "
+                                 "routeplan computes exactly: express the scenario in larger units"))
+            return issues
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=float)
+        if b.shape == (4,) and np.all(np.isfinite(b)) and float(np.abs(b).max()) > COORDINATE_LIMIT:
+            issues.append(("bounds", f"bounds reach {float(np.abs(b).max()):g}, beyond +-{COORDINATE_LIMIT:g}, the "
+                                     "range routeplan computes exactly"))
+    if len(named) >= 2:
+        pts = np.array([p for _, p in named])
+        extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
+        far = float(np.abs(pts).max())
+        if extent < 1.0 / COORDINATE_LIMIT:
+            issues.append((named[0][0], f"the scenario spans only {extent:g}, below {1 / COORDINATE_LIMIT:g}, the "
+                                        "range routeplan computes exactly: express it in smaller units"))
+        elif extent < RELATIVE_EXTENT_LIMIT * far:
+            issues.append((named[0][0], f"the scenario spans {extent:g} at {far:g} from the origin: its coordinates' "
+                                        f"rounding exceeds {RELATIVE_EXTENT_LIMIT:g} of its size; move the origin "
+                                        "near the field"))
     return issues
 
 

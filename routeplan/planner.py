@@ -312,7 +312,7 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
                          f"it takes {', '.join(allowed) or 'no options'}")
     if "k" in options and (int(options["k"]) != options["k"] or options["k"] < 1):
         raise ValueError(f"k must be a positive integer, got {options['k']!r}")
-    res, rm, records = fn(scenario, **options)
+    res, rm, records = _run_normalised(fn, scenario, options)
     if verify:
         from .verify import verify_plan
 
@@ -324,6 +324,36 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
     if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return (res, rm, records) if return_details else res
+
+
+_POWER_RANGE = (1e-50, 1e50)
+
+
+def _run_normalised(fn, scenario, options):
+    """Run a method, on powers rescaled to at most 1 when they are extreme.
+
+    Dividing every power and the length price by the largest power P leaves the
+    optimal route unchanged (the objective is divided by P) and keeps the refiner's
+    Hessians, which grow like the powers, far from overflow. The result's numbers are
+    recomputed exactly on the original scenario; a route whose exposure overflows
+    double precision is refused.
+    """
+    powers = scenario.threat_arrays()[1]
+    top = float(powers.max()) if len(powers) else 1.0
+    if _POWER_RANGE[0] <= top <= _POWER_RANGE[1]:
+        res, rm, records = fn(scenario, **options)
+    else:
+        cons = dataclasses.replace(scenario.constraints, length_price=scenario.length_price / top)
+        threats = [dataclasses.replace(t, power=t.power / top) for t in scenario.threats]
+        scaled = scenario.replace(threats=threats, constraints=cons)
+        res, rm, records = fn(scaled, **options)
+        res = dataclasses.replace(
+            result_from_waypoints(scenario, res.method, res.waypoints, res.status, res.message, res.topology,
+                                  res.timings, res.nit, res.nfev))
+    if not math.isfinite(res.objective) and math.isfinite(top) and top > _POWER_RANGE[1]:
+        raise RouteplanError(f"{scenario.name}: the route's exposure overflows double precision (largest power "
+                             f"{top:g}); rescale the powers")
+    return res, rm, records
 
 
 def compare(scenario, methods=None, options=None):

@@ -265,7 +265,7 @@ class _Objective:
                 if not inside.any():
                     continue
                 q = pts[inside]
-                near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.exterior))[1::2]
+                near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.boundary))[1::2]
                 v = q - near
                 pen += self.mu * float((v * v).sum())
                 idx = np.flatnonzero(inside)
@@ -371,14 +371,19 @@ def _newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0
                     ab[-1 - k, v + k] = 0.0
             ab[-1, v] = diag_scale
         gv[active] = 0.0
-        while True:
-            try:
-                damped = ab.copy()
-                damped[-1] += mu
-                p = solveh_banded(damped, -gv, lower=False, check_finite=False)
-                break
-            except (LinAlgError, ValueError):
-                mu = max(4.0 * mu, 1e-10 * diag_scale)
+        p = None
+        if np.all(np.isfinite(ab)) and np.isfinite(diag_scale):
+            for _ in range(80):  # each failure damps 4x harder: 80 tries span 48 decades
+                try:
+                    damped = ab.copy()
+                    damped[-1] += mu
+                    p = solveh_banded(damped, -gv, lower=False, check_finite=False)
+                    break
+                except (LinAlgError, ValueError):
+                    mu = max(4.0 * mu, 1e-10 * diag_scale)
+        if p is None or not np.all(np.isfinite(p)):
+            message = _NEWTON_STUCK  # the Hessian overflowed or cannot be damped into shape
+            break
         p = p.reshape(-1, 2)
         t, accepted = 1.0, False
         slope = float(gv @ p.ravel())
@@ -438,7 +443,7 @@ def _repair(w, obstacles, scenario):
     for poly in obstacles:
         inside = shapely.contains_xy(poly, w[1:-1, 0], w[1:-1, 1])
         if inside.any():
-            grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0).exterior
+            grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0).boundary
             for i in np.flatnonzero(inside) + 1:
                 w[i] = shapely.get_coordinates(shapely.shortest_line(shapely.Point(w[i]), grown))[1]
     clear = _segments_clear(w[:-1], w[1:], obstacles)

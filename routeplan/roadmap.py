@@ -80,12 +80,20 @@ class Roadmap:
 
 
 def obstacles(scenario):
-    """No-fly polygons and keep-out discs (as circumscribed polygons) as shapely geometry.
+    """No-fly polygons and keep-out discs as disjoint shapely polygons: their union.
+
+    Zones that share an edge form one solid wall: a route along the shared edge stays
+    out of each zone's interior but not out of the union's, so every feasibility test
+    and every planner works on the union. Zones that touch only at points are joined
+    there too (a gap of zero width is no passage). Keep-out discs enter as
+    circumscribed polygons (they contain the disc).
 
     Returns
     -------
     list of shapely.Polygon
+        Possibly with holes (a ring of zones around a free area).
     """
+    import shapely
     from shapely.geometry import Polygon
 
     polys = [z.shape for z in scenario.no_fly]
@@ -96,7 +104,30 @@ def obstacles(scenario):
             ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
             ring = t.position + t.keep_out * grow * np.column_stack([np.cos(ang), np.sin(ang)])
             polys.append(Polygon(ring))
-    return polys
+    if len(polys) < 2:
+        return polys
+    parts = _parts(shapely.unary_union(polys))
+    touching = [shapely.intersection(a, b) for i, a in enumerate(parts) for b in parts[i + 1:]
+                if shapely.intersects(a, b)]
+    if touching:  # fill each point contact with a speck the size of rounding
+        eps = 1e-9 * scenario.field_frame[1]
+        specks = [shapely.buffer(t, eps, quad_segs=1) for t in touching]
+        parts = _parts(shapely.unary_union(parts + specks))
+    return parts
+
+
+def _parts(geom):
+    """The polygons of a (multi)polygon or collection."""
+    if geom.is_empty:
+        return []
+    if geom.geom_type == "Polygon":
+        return [geom]
+    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon" and not g.is_empty]
+
+
+def _rings(poly):
+    """Vertices of every ring of a polygon (exterior and holes), each (K, 2) without the repeat."""
+    return [np.asarray(r.coords)[:-1] for r in [poly.exterior, *poly.interiors]]
 
 
 def _segments_clear(a, b, polygons):
@@ -120,7 +151,7 @@ def grown_vertices(polys, margin, bounds=None):
     pts = []
     for poly in polys:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ring = np.asarray(grown.exterior.coords)[:-1]
+        ring = np.vstack([r for g in _parts(grown) for r in _rings(g)])
         if bounds is not None:
             ring = ring[(ring[:, 0] >= bounds[0]) & (ring[:, 0] <= bounds[2])
                         & (ring[:, 1] >= bounds[1]) & (ring[:, 1] <= bounds[3])]
@@ -298,7 +329,8 @@ def build_roadmap(scenario, visibility_neighbours=8):
     sites, sentinels, spacing = _voronoi_sites(scenario, centre, extent)
     powers, laws = scenario.threat_arrays()[1:]
     start, goal = scenario.start - centre, scenario.goal - centre
-    obs = [Polygon(np.asarray(o.exterior.coords) - centre) for o in obstacles(scenario)]
+    obs = [Polygon(np.asarray(o.exterior.coords) - centre, [np.asarray(h.coords) - centre for h in o.interiors])
+           for o in obstacles(scenario)]
     box_poly = Polygon([(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])])
 
     nodes = _NodeIndex(tol)
@@ -388,11 +420,11 @@ def _add_obstacles(obs, box, margin, nodes, add_edge):
     obstacle_nodes = []
     for poly in obs:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ids = [nodes.add(p) for p in np.asarray(grown.exterior.coords)[:-1]
-               if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
-        for u, v in zip(ids, ids[1:] + ids[:1]):
-            add_edge(nodes.points[u], nodes.points[v], None)
-        obstacle_nodes += ids
+        for ring in (r for g in _parts(grown) for r in _rings(g)):
+            ids = [nodes.add(p) for p in ring if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
+            for u, v in zip(ids, ids[1:] + ids[:1]):
+                add_edge(nodes.points[u], nodes.points[v], None)
+            obstacle_nodes += ids
     return obstacle_nodes
 
 
