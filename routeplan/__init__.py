@@ -25,6 +25,7 @@ __version__ = "0.1.0"
 
 from . import analytic, exposure
 from .errors import (
+    InputError,
     NoOptimumError,
     NoRouteError,
     RouteplanError,
@@ -70,5 +71,6 @@ __all__ = [
     "ScenarioIssue",
     "NoRouteError",
     "NoOptimumError",
+    "InputError",
     "RouteplanWarning",
 ]

@@ -20,7 +20,7 @@ import numpy as np
 import typer
 
 from . import __version__
-from .errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from .errors import InputError, NoOptimumError, NoRouteError, RouteplanError, ScenarioError
 from .model import RouteplanWarning
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
@@ -37,6 +37,47 @@ analytic_app = typer.Typer(help="Closed-form solutions of the seed (Hebert 2001)
 app.add_typer(analytic_app, name="analytic")
 study_app = typer.Typer(help="Monte Carlo studies: seeded random threat fields x methods.", no_args_is_help=True)
 app.add_typer(study_app, name="study")
+
+
+def _dumps(obj, **kwargs):
+    """Strict JSON: numpy values as Python numbers, non-finite numbers as null."""
+    from .export import jsonable
+
+    return json.dumps(jsonable(obj), allow_nan=False, **kwargs)
+
+
+def _check_file_output(path, option):
+    """Refuse, before any work, an output file that cannot be written (InputError)."""
+    if path is None:
+        return None
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{option} {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{option} {path}: not writable")
+    return path
+
+
+def _check_dir_output(path, option):
+    """Refuse an output directory that is a file or cannot be created (InputError)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{option} {path}: is a file, not a directory")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise InputError(f"{option} {path}: cannot create it under {parent} (not a writable directory)")
+    return path
+
+
+def _figure_path(path):
+    """The file a figure is written to: a name without extension gets .png."""
+    path = Path(path)
+    return path if path.suffix else path.with_suffix(".png")
 
 
 def _err(msg):
@@ -105,6 +146,10 @@ def validate(
             for issue in exc.issues:
                 _err(str(issue))
             continue
+        except (RouteplanError, ValueError) as exc:  # every file is checked, whatever the last one did
+            failed = True
+            _err(f"{path}: error: {exc}")
+            continue
         for note in notes:
             _err(f"{path}: warning: {note}")
         if not quiet:
@@ -145,6 +190,8 @@ def plan(
         raise ValueError(f"--export {export}: use a .geojson or .csv file name")
     if k < 1:
         raise ValueError("--k must be >= 1")
+    _check_file_output(export, "--export")
+    plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
     options = {"k": k, "prune": prune} if method == "refined" else {}
     with warnings.catch_warnings(record=True) as caught:
@@ -214,12 +261,13 @@ def compare(
         bad = [m for m in chosen if m not in METHODS]
         if bad or not chosen:
             raise ValueError(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {sorted(METHODS)}")
+    _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
     results = compare_methods(scn, chosen)
     names = chosen or [m for m in METHODS if m != "fmm" or _has_fmm()]
     rows = compare_rows(scn, names, results)
     if as_json:
-        typer.echo(json.dumps({"scenario": scn.name, "methods": rows}, indent=1))
+        typer.echo(_dumps({"scenario": scn.name, "methods": rows}, indent=1))
     else:
         typer.echo(f"{scn.name}" + (f" (objective = exposure + {scn.length_price:g} x length)"
                                     if scn.length_price else ""))
@@ -236,6 +284,9 @@ def compare(
 
         found = [r for r in results if not isinstance(r, Exception)]
         _write_figure(plot, lambda ax: plot_compare(found, scn, ax=ax))
+    if results and all(isinstance(r, Exception) for r in results):
+        _err("no route: no method found one")
+        raise typer.Exit(EXIT_NO_ROUTE)
 
 
 @app.command()
@@ -255,6 +306,7 @@ def pareto(
         values = [float(v) for v in lengths.split(",") if v.strip()]
     except ValueError:
         raise ValueError(f"--lengths: expected comma-separated numbers, got {lengths!r}") from None
+    _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
     if exact:
         _pareto_exact(scn, values, as_json, plot)
@@ -263,7 +315,7 @@ def pareto(
 
     front = exposure_vs_length(scn, values)
     if as_json:
-        typer.echo(json.dumps({"scenario": scn.name, "front": [
+        typer.echo(_dumps({"scenario": scn.name, "front": [
             {"max_length": p.max_length, "exposure": p.exposure, "length": p.length, "status": p.status.lower(),
              "waypoints": p.waypoints.tolist()} for p in front]}))
     else:
@@ -286,7 +338,7 @@ def _pareto_exact(scn, values, as_json, plot):
             {"length": p.length, "exposure": p.exposure, "price": p.price, "status": "ok",
              "waypoints": p.waypoints.tolist()} for v, p in zip(values, pts)]
     if as_json:
-        typer.echo(json.dumps({"scenario": scn.name, "exact": True, "points": rows}))
+        typer.echo(_dumps({"scenario": scn.name, "exact": True, "points": rows}))
     else:
         typer.echo(f"{scn.name}: least exposure of a route of exactly each length (price = -dJ/dL)")
         typer.echo(f"{'length':>12} {'exposure':>14} {'price':>12}")
@@ -315,12 +367,13 @@ def rendezvous(
     from .rendezvous import rendezvous as plan_rendezvous
     from .scenario_io import load_rendezvous
 
-    if points < 9:
-        raise ValueError(f"--points must be at least 9, got {points}")
+    if not 9 <= points <= 4097:
+        raise ValueError(f"--points must be from 9 to 4097, got {points}")
+    _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     problem = load_rendezvous(file)
     res = plan_rendezvous(problem, points=points)
     if as_json:
-        typer.echo(json.dumps(res.to_dict()))
+        typer.echo(_dumps(res.to_dict()))
     else:
         typer.echo(f"{problem.name}: common length {res.common_length:.10g}, total exposure "
                    f"{res.total_exposure:.10g}" + (f", objective {res.total_objective:.10g}"
@@ -349,6 +402,7 @@ def _write_figures(path, draws, size=(6.0, 5.0)):
     for ax, draw in zip(np.atleast_1d(axes), draws):
         draw(ax)
     fig.tight_layout()
+    path = _figure_path(path)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     _err(f"wrote {path}")
@@ -387,6 +441,7 @@ def study_run(
         raise ValueError(f"--workers must be at least 1, got {workers}")
     if trials is not None and trials < 1:
         raise ValueError(f"--trials must be at least 1, got {trials}")
+    _check_dir_output(out, "--out")
     spec = study.load_study(file)
     backend = "dask" if (scheduler or dask_local) else "processes"
     info = study.run_study(spec, out, workers=workers, resume=resume, backend=backend, scheduler=scheduler,
@@ -411,6 +466,8 @@ def study_report(
     _study_modules()
     from .study.report import write_report
 
+    if out is not None:
+        _check_dir_output(out, "--out")
     rep = write_report(results, out)
     typer.echo(Path(rep["report"]).read_text())
     _err(f"wrote {rep['report']} and {len(rep['figures'])} figure(s)")
@@ -426,6 +483,7 @@ def _write_figure(path, draw, figsize=(8, 6.5)):
     fig, ax = plt.subplots(figsize=figsize)
     draw(ax)
     fig.tight_layout()
+    path = _figure_path(path)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     _err(f"wrote {path}")
@@ -456,12 +514,14 @@ def analytic_single_radar(
     """Theorem 3.3.1: optimal cost, length, φ, maximum range (JSON on stdout)."""
     from .analytic import single_radar
 
+    if not 0 <= points <= 1_000_000:
+        raise ValueError(f"--points must be from 0 to 1000000, got {points}")
     sol = single_radar(r0, rf, math.radians(theta_f))
     out = _solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max", "go_around_cost",
                                "arrival_angle"])
     if points:
         out["points"] = sol.points(points).tolist()
-    typer.echo(json.dumps(out, indent=2))
+    typer.echo(_dumps(out, indent=2))
 
 
 @analytic_app.command("passive")
@@ -475,7 +535,7 @@ def analytic_passive(
     from .analytic import passive_sensor
 
     sol = passive_sensor(r0, rf, math.radians(theta_f))
-    typer.echo(json.dumps(_solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max",
+    typer.echo(_dumps(_solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max",
                                                "center", "circle_radius", "go_around_cost"]), indent=2))
 
 

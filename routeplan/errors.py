@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = [
+    "InputError",
     "RouteplanError",
     "ScenarioError",
     "ScenarioIssue",
@@ -21,6 +22,13 @@ __all__ = [
 
 class RouteplanError(Exception):
     """Base class of every error raised on purpose by routeplan."""
+
+
+class InputError(RouteplanError, ValueError):
+    """An argument of the Python API or the command line is out of its domain.
+
+    A ``ValueError`` too, so ``except ValueError`` keeps working.
+    """
 
 
 @dataclass(frozen=True)

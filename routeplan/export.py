@@ -17,17 +17,17 @@ import numpy as np
 
 from .exposure import segment_exposure
 
-__all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile"]
+__all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable"]
 
 
-def _clean(obj):
+def jsonable(obj):
     """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
     if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         x = float(obj)
         return x if math.isfinite(x) else None
@@ -41,11 +41,11 @@ def to_json(result, indent=2):
 
     Indented, with one ``[x, y]`` waypoint per line.
     """
-    data = _clean(result.to_dict())
+    data = jsonable(result.to_dict())
     points = data["waypoints"]
     marker = "__WAYPOINTS__"
     data["waypoints"] = marker
-    text = json.dumps(data, indent=indent)
+    text = json.dumps(data, indent=indent, allow_nan=False)
     pad = " " * (2 * indent)
     rows = (",\n" + pad).join(json.dumps(p) for p in points)
     return text.replace(json.dumps(marker), "[\n" + pad + rows + "\n" + " " * indent + "]", 1)
@@ -76,7 +76,7 @@ def to_geojson(result, scenario=None):
              "exposure": result.exposure, "length": result.length, "objective": result.objective}
     feature = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": result.waypoints.tolist()},
                "properties": props}
-    return json.dumps(_clean({"type": "FeatureCollection", "features": [feature]}), indent=2)
+    return json.dumps(jsonable({"type": "FeatureCollection", "features": [feature]}), indent=2)
 
 
 def to_csv(result, scenario):

@@ -69,6 +69,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = [
     "RADAR",
     "PASSIVE",
@@ -340,9 +342,9 @@ def _as_points(x, name):
     if arr.ndim == 1 and arr.shape[0] == 2:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (n, 2), got {np.shape(x)}")
+        raise InputError(f"{name} must have shape (n, 2), got {np.shape(x)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
+        raise InputError(f"{name} must be finite")
     return arr
 
 
@@ -352,9 +354,9 @@ def _as_site_params(sites, powers, law):
     powers = np.broadcast_to(np.asarray(powers, dtype=float), (n,))
     laws = np.broadcast_to(np.asarray(law), (n,))
     if not ((laws == RADAR) | (laws == PASSIVE)).all():
-        raise ValueError("law must be 4 (radar) or 2 (passive) for every site")
+        raise InputError("law must be 4 (radar) or 2 (passive) for every site")
     if not np.all(np.isfinite(powers)) or np.any(powers < 0):
-        raise ValueError("powers must be finite and non-negative")
+        raise InputError("powers must be finite and non-negative")
     return sites, powers, laws.astype(int)
 
 
@@ -378,7 +380,7 @@ def set_num_threads(n=None):
     """
     global _num_threads
     if n is not None and (int(n) != n or n < 1):
-        raise ValueError(f"number of threads must be a positive integer, got {n!r}")
+        raise InputError(f"number of threads must be a positive integer, got {n!r}")
     _num_threads = None if n is None else int(n)
 
 
@@ -469,7 +471,7 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
     a = _as_points(a, "a")
     b = _as_points(b, "b")
     if a.shape != b.shape:
-        raise ValueError(f"a and b must have the same shape, got {a.shape} and {b.shape}")
+        raise InputError(f"a and b must have the same shape, got {a.shape} and {b.shape}")
     sites, powers, laws = _as_site_params(sites, powers, law)
     n_seg, n_sites = a.shape[0], sites.shape[0]
     out = np.zeros((n_seg, n_sites)) if per_site else np.zeros(n_seg)
@@ -667,7 +669,7 @@ def threat_arrays(threats):
 def _route_points(waypoints):
     pts = _as_points(waypoints, "waypoints")
     if pts.shape[0] < 2:
-        raise ValueError("a route needs at least 2 waypoints")
+        raise InputError("a route needs at least 2 waypoints")
     return pts
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_banded
 
-from .errors import NoRouteError
+from .errors import InputError, NoRouteError
 from .exposure import (
     _route_exposure_and_grad_unchecked,
     exposure_density,
@@ -156,7 +156,7 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     seed = np.asarray(seed, float)
     chord = math.hypot(*(seed[-1] - seed[0]))
     if not (math.isfinite(length) and length > chord):
-        raise ValueError(f"length must exceed the straight distance {chord:.10g} (Remark 5.3.1), got {length!r}")
+        raise InputError(f"length must exceed the straight distance {chord:.10g} (Remark 5.3.1), got {length!r}")
     n = points or len(seed)
     ref = resample(seed, n)
     threats = tuple(np.asarray(a) for a in scenario.threat_arrays())

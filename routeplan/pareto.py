@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import NoRouteError
+from .errors import InputError, NoRouteError
 from .exposure import route_exposure
 from .model import Constraints
 from .refine import polyline_length, refine_route
@@ -56,11 +56,11 @@ def _checked_lengths(scenario, lengths):
     """Lengths as floats, each longer than |start − goal| (Remark 5.3.1)."""
     lengths = [float(v) for v in lengths]
     if not lengths:
-        raise ValueError("give at least one length")
+        raise InputError("give at least one length")
     chord = math.hypot(*np.subtract(scenario.goal, scenario.start))
     bad = [v for v in lengths if not (math.isfinite(v) and v > chord)]
     if bad:
-        raise ValueError(f"lengths must exceed the straight distance {chord:.10g} (Remark 5.3.1); "
+        raise InputError(f"lengths must exceed the straight distance {chord:.10g} (Remark 5.3.1); "
                          f"got {', '.join(f'{v:g}' for v in bad)}")
     return lengths
 

@@ -13,12 +13,13 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import os
 import time
 
 import numpy as np
 
 from .baselines import fmm_route, grid_route, minimax_route, straight_route
-from .errors import NoRouteError, RouteplanError
+from .errors import InputError, NoRouteError, RouteplanError
 from .exposure import route_exposure
 from .refine import polyline_length, refine_route, resolution_error, route_is_clear
 from .result import PlanResult, Status
@@ -26,7 +27,7 @@ from .roadmap import build_roadmap, obstacles
 from .search import distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
-__all__ = ["plan", "compare", "METHODS", "result_from_waypoints"]
+__all__ = ["plan", "compare", "METHODS", "result_from_waypoints", "check_option"]
 
 
 def result_from_waypoints(scenario, method, waypoints, status, message, topology=None, timings=None,
@@ -304,14 +305,15 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
     try:
         fn = METHODS[method]
     except KeyError:
-        raise ValueError(f"unknown method {method!r}; choose from {sorted(METHODS)}") from None
+        raise InputError(f"unknown method {method!r}; choose from {sorted(METHODS)}") from None
     allowed = [p for p in inspect.signature(fn).parameters if p != "scenario"]
     unknown = sorted(set(options) - set(allowed))
     if unknown:
-        raise ValueError(f"unknown option(s) {', '.join(unknown)} for method {method!r}; "
+        raise InputError(f"unknown option(s) {', '.join(unknown)} for method {method!r}; "
                          f"it takes {', '.join(allowed) or 'no options'}")
-    if "k" in options and (int(options["k"]) != options["k"] or options["k"] < 1):
-        raise ValueError(f"k must be a positive integer, got {options['k']!r}")
+    for name, value in options.items():
+        check_option(name, value)
+    scenario = _as_scenario(scenario)
     res, rm, records = _run_normalised(fn, scenario, options)
     if verify:
         from .verify import verify_plan
@@ -324,6 +326,56 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
     if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return (res, rm, records) if return_details else res
+
+
+def _is_int(v):
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def _is_real(v):
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# option -> (check, what it must be); one table for every method's options
+_OPTION_RULES = {
+    "k": (lambda v: _is_int(v) and v >= 1, "a positive integer"),
+    "prune": (lambda v: isinstance(v, (bool, np.bool_)), "True or False"),
+    "polish": (lambda v: isinstance(v, (bool, np.bool_)), "True or False"),
+    "verify": (lambda v: isinstance(v, (bool, np.bool_)), "True or False"),
+    "algorithm": (lambda v: v in ("astar", "dijkstra"), "'astar' or 'dijkstra'"),
+    "tol": (lambda v: _is_real(v) and 0 < v < 1, "a number in (0, 1)"),
+    "max_points": (lambda v: _is_int(v) and 9 <= v <= 65537, "an integer from 9 to 65537"),
+    "coarse_points": (lambda v: _is_int(v) and 5 <= v <= 65537, "an integer from 5 to 65537"),
+    "finalists": (lambda v: _is_int(v) and v >= 1, "a positive integer"),
+    "prune_margin": (lambda v: _is_real(v) and v >= 0, "a finite number >= 0"),
+    "finalist_margin": (lambda v: _is_real(v) and v >= 0, "a finite number >= 0"),
+    "step": (lambda v: v is None or (_is_real(v) and v > 0), "None or a number > 0"),
+    "length_budget": (lambda v: _is_real(v) and v >= 1, "a finite number >= 1"),
+    "resolution": (lambda v: _is_int(v) and 3 <= v <= 4001, "an integer from 3 to 4001"),
+    "connectivity": (lambda v: v in (8, 16), "8 or 16"),
+    "grid": (lambda v: _is_int(v) and 11 <= v <= 4001, "an integer from 11 to 4001"),
+}
+
+
+def check_option(name, value):
+    """InputError unless ``value`` is in the domain of option ``name``."""
+    rule = _OPTION_RULES.get(name)
+    if rule is not None and not rule[0](value):
+        raise InputError(f"option {name} must be {rule[1]}, got {value!r}")
+
+
+def _as_scenario(obj):
+    """A Scenario, or a scenario file's path loaded; TypeError for anything else."""
+    from .model import Scenario
+
+    if isinstance(obj, Scenario):
+        return obj
+    if isinstance(obj, (str, os.PathLike)):
+        from .scenario_io import load_scenario
+
+        return load_scenario(obj)
+    raise TypeError(f"plan() takes a Scenario or the path of a scenario file, got {type(obj).__name__}; "
+                    "build one with routeplan.Scenario(...) or routeplan.scenario_io.scenario_from_dict(...)")
 
 
 _POWER_RANGE = (1e-50, 1e50)
@@ -386,7 +438,7 @@ def compare(scenario, methods=None, options=None):
     options = options or {}
     unknown = sorted(set(methods) - set(METHODS)) + sorted(set(options) - set(methods))
     if unknown:
-        raise ValueError(f"unknown or unused method(s) {', '.join(unknown)}; choose from {sorted(METHODS)}")
+        raise InputError(f"unknown or unused method(s) {', '.join(unknown)}; choose from {sorted(METHODS)}")
     out = []
     for m in methods:
         try:

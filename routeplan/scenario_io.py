@@ -174,6 +174,9 @@ def _schema_issues(doc, source):
     elif "start" not in doc and "vehicles" not in doc:
         issues.append(ScenarioIssue("start", "required field is missing (or give vehicles for a rendezvous)",
                                     source, 1, 1))
+    elif "start" in doc and doc["start"] is None:
+        line, col = _position(doc, ("start",))
+        issues.append(ScenarioIssue("start", "start must be [x, y] of finite numbers, got null", source, line, col))
     try:
         ScenarioSpec.model_validate(doc)
     except ValidationError as exc:
@@ -285,6 +288,9 @@ def parse_yaml(text, source):
     """
     try:
         doc = _yaml().load(text)
+    except RecursionError:
+        raise ScenarioError([ScenarioIssue("", f"invalid YAML: nested deeper than the parser can follow "
+                                               f"(at most {MAX_DEPTH} levels are meaningful)", source, 1, 1)]) from None
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
@@ -294,9 +300,66 @@ def parse_yaml(text, source):
         raise ScenarioError([ScenarioIssue("", f"invalid YAML: {problem}", source, line, col)]) from None
     except YAMLError as exc:
         raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
+    except (ValueError, TypeError, ArithmeticError) as exc:  # a tagged value its constructor refuses
+        line, col, what = _bad_tagged_value(text)
+        raise ScenarioError([ScenarioIssue("", f"invalid YAML value{what}: {exc}", source, line, col)]) from None
     if doc is None:
         raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
+    deep = _too_deep(doc)
+    if deep is not None:
+        line, col = deep
+        raise ScenarioError([ScenarioIssue("", f"nested deeper than {MAX_DEPTH} levels: no scenario or study field "
+                                               "is", source, line, col)])
     return doc
+
+
+def _bad_tagged_value(text):
+    """(line, column, description) of the first explicitly tagged scalar that fails to load.
+
+    The document is composed (nodes with positions, nothing constructed) and each
+    scalar whose explicit tag differs from what its text resolves to on its own (say
+    ``!!int 2.5``) is constructed alone; the first that fails is the culprit.
+    """
+    yaml = _yaml()
+    try:
+        root = yaml.compose(text)
+    except (YAMLError, RecursionError):
+        return None, None, ""
+    stack = [root] if root is not None else []
+    while stack:
+        node = stack.pop(0)
+        value = node.value
+        if isinstance(value, list):
+            stack[:0] = [c for item in value for c in (item if isinstance(item, tuple) else (item,))]
+            continue
+        implicit = yaml.resolver.resolve(type(node), value, (True, False))
+        if node.tag == implicit:
+            continue
+        try:
+            yaml.constructor.construct_object(node, deep=True)
+        except Exception:  # noqa: BLE001 - any failure of this node's constructor locates the error
+            mark = node.start_mark
+            return mark.line + 1, mark.column + 1, f" {value!r} tagged {node.tag.split(':')[-1]}"
+    return None, None, ""
+
+
+MAX_DEPTH = 32
+"""Deepest nesting of mappings and lists accepted in a YAML document (a scenario needs 4)."""
+
+
+def _too_deep(doc):
+    """(line, column) of a node nested deeper than MAX_DEPTH, else None (iterative walk)."""
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if not isinstance(node, (dict, list)):
+            continue
+        if depth > MAX_DEPTH:
+            lc = getattr(node, "lc", None)
+            return (lc.line + 1, lc.col + 1) if lc is not None else (None, None)
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((c, depth + 1) for c in children)
+    return None
 
 
 def _load_text(text, source):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from .errors import NoRouteError
+from .errors import InputError, NoRouteError
 from .topology import topology_signature
 
 __all__ = ["Candidate", "shortest_route", "distinct_routes"]
@@ -71,7 +71,7 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
             return nx.astar_path(g, s, t, heuristic=_heuristic(roadmap, extra_price), weight=weight)
     except nx.NetworkXNoPath:
         raise NoRouteError("no roadmap route from start to goal") from None
-    raise ValueError(f"algorithm must be 'astar' or 'dijkstra', got {algorithm!r}")
+    raise InputError(f"algorithm must be 'astar' or 'dijkstra', got {algorithm!r}")
 
 
 def _candidate(roadmap, nodes, sites):
@@ -111,7 +111,7 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
         least-weight roadmap route.
     """
     if k < 1:
-        raise ValueError("k must be >= 1")
+        raise InputError("k must be >= 1")
     g = roadmap.graph
     nx.set_edge_attributes(g, {e: d["weight"] + extra_price * d["length"] for e, d in g.edges.items()},
                            "search_weight")

@@ -42,7 +42,7 @@ from scipy.optimize import brentq
 
 from .analytic._checks import check_angle, check_positive
 from .analytic.single_radar import single_radar
-from .errors import NoOptimumError
+from .errors import InputError, NoOptimumError
 
 __all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length", "shoot_polar", "polar_with_length"]
 
@@ -162,7 +162,7 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     rf = check_positive(rf, "rf")
     theta_f = check_angle(theta_f, "theta_f", 0.0, math.pi)
     if theta_f == 0.0 or theta_f == math.pi:
-        raise ValueError("theta_f must be strictly between 0 and pi for the polar form R(theta)")
+        raise InputError("theta_f must be strictly between 0 and pi for the polar form R(theta)")
     lam = float(lam)
     if lam < 0 and 1.0 + lam * max(r0, rf) ** 4 < 0:
         raise NoOptimumError(f"lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
@@ -242,7 +242,7 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     length = check_positive(length, "length")
     chord = math.sqrt(r0 * r0 + rf * rf - 2 * r0 * rf * math.cos(theta_f))
     if length <= chord * (1 + 1e-12):
-        raise ValueError(f"length {length:g} is not longer than the straight distance |AB| = {chord:.10g}: "
+        raise InputError(f"length {length:g} is not longer than the straight distance |AB| = {chord:.10g}: "
                          "no path of that length exists (Remark 5.3.1)")
     warm = {"slope": None}
 
@@ -356,7 +356,7 @@ class _PolarFrame:
         self.a0 = math.atan2(a[1], a[0])
         dth = math.remainder(math.atan2(b[1], b[0]) - self.a0, 2.0 * math.pi)
         if not (self.r0 > 0 and self.rf > 0) or not 1e-12 < abs(dth) < math.pi - 1e-12:
-            raise ValueError("start and goal must be seen from the origin at an angle strictly between 0 and pi")
+            raise InputError("start and goal must be seen from the origin at an angle strictly between 0 and pi")
         self.sgn = 1.0 if dth > 0 else -1.0
         rot = np.array([[math.cos(self.a0), math.sin(self.a0)], [-math.sin(self.a0), math.cos(self.a0)]])
         self.local = (sites - self.origin) @ rot.T
@@ -601,7 +601,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     chord = math.hypot(*(goal - start))
     length = float(length)
     if not (math.isfinite(length) and length > chord * (1 + 1e-12)):
-        raise ValueError(f"length {length:g} is not longer than the straight distance {chord:.10g} (Remark 5.3.1)")
+        raise InputError(f"length {length:g} is not longer than the straight distance {chord:.10g} (Remark 5.3.1)")
     kinds = ["radar" if k == 4 else "passive" for k in frame.laws]
     threats = [Threat(f"T{i}", p, float(w), kind)
                for i, (p, w, kind) in enumerate(zip(np.asarray(sites, float).reshape(-1, 2), frame.powers, kinds))]

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ._checks import check_angle, check_positive
 
 __all__ = ["PassiveSolution", "passive_sensor"]
@@ -73,7 +74,7 @@ class PassiveSolution:
     def points(self, n=201):
         """Cartesian points along the arc, shape (n, 2); sensor at the origin, start on +x."""
         if n < 2:
-            raise ValueError("n must be >= 2")
+            raise InputError("n must be >= 2")
         theta = np.linspace(0.0, self.theta_f, n)
         r = self.radius(theta)
         pts = np.column_stack([r * np.cos(theta), r * np.sin(theta)])

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipkinc
 
-from ..errors import NoOptimumError
+from ..errors import InputError, NoOptimumError
 from ._checks import check_angle, check_positive
 
 __all__ = ["SingleRadarSolution", "single_radar", "go_around_cost", "straight_radial_cost"]
@@ -102,7 +102,7 @@ class SingleRadarSolution:
         """R*(θ) (Eq. 3.4); valid for 0 <= θ <= θ_f."""
         theta = np.asarray(theta, dtype=float)
         if self.theta_f == 0.0:
-            raise ValueError("theta_f = 0: the optimal path is the radial segment, R is not a function of theta")
+            raise InputError("theta_f = 0: the optimal path is the radial segment, R is not a function of theta")
         return self.r0 * np.cbrt(np.sin(3.0 * theta + self.phi) / math.sin(self.phi))
 
     def heading(self, theta):
@@ -115,7 +115,7 @@ class SingleRadarSolution:
         The radar is at the origin and the start on the +x axis.
         """
         if n < 2:
-            raise ValueError("n must be >= 2")
+            raise InputError("n must be >= 2")
         if self.theta_f == 0.0:
             r = np.linspace(self.r0, self.rf, n)
             return np.column_stack([r, np.zeros(n)])
@@ -176,7 +176,7 @@ def single_radar(r0, rf, theta_f):
         )
     if theta_f == 0.0:
         if r0 == rf:
-            raise ValueError("start and goal coincide (r0 == rf and theta_f == 0)")
+            raise InputError("start and goal coincide (r0 == rf and theta_f == 0)")
         heading = 0.0 if rf > r0 else math.pi  # along the radial, outwards or inwards
         return SingleRadarSolution(r0, rf, 0.0, heading, straight_radial_cost(r0, rf), abs(rf - r0),
                                    max(r0, rf), around, heading)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from ..errors import InputError
 from ._checks import check_positive, check_real
 
 __all__ = [
@@ -181,10 +182,10 @@ def apollonius_circle(p1, p2, alpha, p2_power=1.0):
     p2 = np.asarray(p2, float)
     alpha = check_positive(alpha, "alpha")
     if alpha == 1.0:
-        raise ValueError("equal powers: the equal-exposure locus is the perpendicular bisector, not a circle")
+        raise InputError("equal powers: the equal-exposure locus is the perpendicular bisector, not a circle")
     d = float(np.hypot(*(p2 - p1)))
     if d == 0.0:
-        raise ValueError("the two radars coincide")
+        raise InputError("the two radars coincide")
     if alpha < 1.0:  # put the stronger radar first
         circ = apollonius_circle(p2, p1, 1.0 / alpha, alpha * p2_power)
         return circ
@@ -273,7 +274,7 @@ def apollonius_decision(p1, p2, alpha, a, b, p2_power=1.0, tol=1e-6):
         p = np.asarray(p, float)
         dist = float(np.hypot(*(p - circ.center)))
         if abs(dist - circ.radius) > tol * circ.radius:
-            raise ValueError(f"{name} is not on the Apollonius circle (distance {dist:.6g} from its centre, "
+            raise InputError(f"{name} is not on the Apollonius circle (distance {dist:.6g} from its centre, "
                              f"radius {circ.radius:.6g})")
         angles.append(circ.angle_of(p))
     ccw = apollonius_arc_cost(circ, angles[0], angles[1])

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ..errors import NoRouteError, RouteplanError
+from ..errors import InputError, NoRouteError, RouteplanError
 from ..exposure import exposure_density
 from ..refine import polyline_length, refine_route, resample, route_is_clear
 from ..roadmap import obstacles
@@ -53,7 +53,7 @@ def travel_time_field(scenario, grid=401):
     """
     skfmm = _skfmm()
     if int(grid) != grid or grid < 11:
-        raise ValueError(f"grid must be an integer >= 11, got {grid!r}")
+        raise InputError(f"grid must be an integer >= 11, got {grid!r}")
     xs, ys, h = lattice(scenario.bounds, int(grid))
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     pts = np.stack([gx, gy], axis=-1)

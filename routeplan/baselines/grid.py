@@ -15,7 +15,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..errors import NoRouteError
+from ..errors import InputError, NoRouteError
 from ..exposure import segment_exposure
 from ..roadmap import _segments_clear, obstacles
 
@@ -43,9 +43,9 @@ def lattice(bounds, resolution):
 
 def _check(resolution, connectivity):
     if int(resolution) != resolution or resolution < 3:
-        raise ValueError(f"resolution must be an integer >= 3, got {resolution!r}")
+        raise InputError(f"resolution must be an integer >= 3, got {resolution!r}")
     if connectivity not in _MOVES:
-        raise ValueError(f"connectivity must be 8 or 16, got {connectivity!r}")
+        raise InputError(f"connectivity must be 8 or 16, got {connectivity!r}")
 
 
 def grid_route(scenario, resolution=151, connectivity=16):

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..analytic import passive_sensor, single_radar
-from ..errors import NoRouteError
+from ..errors import InputError, NoRouteError
 from ..exposure import RADAR, route_exposure
 from ..model import Constraints, Scenario
 from ..refine import refine_route, route_is_clear
@@ -216,9 +216,9 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     dist = math.hypot(*(goal - start))
     dl = 0.01 * dist if step is None else float(step)
     if not dl > 0 or not math.isfinite(dl):
-        raise ValueError(f"step must be a positive length, got {step!r}")
+        raise InputError(f"step must be a positive length, got {step!r}")
     if not length_budget >= 1.0:
-        raise ValueError(f"length_budget must be >= 1, got {length_budget!r}")
+        raise InputError(f"length_budget must be >= 1, got {length_budget!r}")
     if not scenario.threats:
         wp, _ = straight_route(scenario)
         return wp, {"step": dl, "steps": 0, "replans": 0, "dominant": []}

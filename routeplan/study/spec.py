@@ -54,7 +54,9 @@ __all__ = ["StudySpec", "MethodSpec", "GeneratorSpec", "load_study", "loads_stud
 Real = Annotated[float, Field(strict=False, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Count = Annotated[int, Field(ge=0, strict=True)]
+MAX_GENERATED = 100_000
+"""Most threats (or no-fly zones) one generated trial may have."""
+Count = Annotated[int, Field(ge=0, le=MAX_GENERATED, strict=True)]
 
 
 class CountSpec(_Base):
@@ -244,7 +246,8 @@ class StudySpec(_Base):
 
 
 def _method_issues(doc, spec_methods, source):
-    from ..planner import METHODS
+    from ..errors import InputError
+    from ..planner import METHODS, check_option
 
     issues, seen = [], {}
     for i, m in enumerate(spec_methods):
@@ -252,10 +255,15 @@ def _method_issues(doc, spec_methods, source):
             issues.append((f"methods[{i}].name", f"unknown method {m.name!r}; choose from {', '.join(sorted(METHODS))}"))
             continue
         allowed = [p for p in inspect.signature(METHODS[m.name]).parameters if p != "scenario"] + ["verify"]
-        for opt in m.options:
+        for opt, value in m.options.items():
             if opt not in allowed:
                 issues.append((f"methods[{i}].options.{opt}",
                                f"unknown option for {m.name}; it takes {', '.join(allowed) or 'no options'}"))
+                continue
+            try:
+                check_option(opt, value)
+            except InputError as exc:
+                issues.append((f"methods[{i}].options.{opt}", str(exc)))
         if m.key in seen:
             issues.append((f"methods[{i}].label" if m.label else f"methods[{i}].name",
                            f"duplicate method label {m.key!r} (also methods[{seen[m.key]}]); give each a label"))
