@@ -539,8 +539,14 @@ def analytic_passive(
                                                "center", "circle_radius", "go_around_cost"]), indent=2))
 
 
+def _one_line_warning(message, category, filename, lineno, line=None):
+    """Warnings on the command line: one line, no source code."""
+    return f"warning: {message}\n"
+
+
 def main(argv=None):
     """Console-script entry point; returns the exit code."""
+    warnings.formatwarning = _one_line_warning
     try:
         app(args=argv, prog_name="routeplan", standalone_mode=True)
     except SystemExit as exc:

@@ -399,9 +399,9 @@ def _run_normalised(fn, scenario, options):
         threats = [dataclasses.replace(t, power=t.power / top) for t in scenario.threats]
         scaled = scenario.replace(threats=threats, constraints=cons)
         res, rm, records = fn(scaled, **options)
-        res = dataclasses.replace(
-            result_from_waypoints(scenario, res.method, res.waypoints, res.status, res.message, res.topology,
-                                  res.timings, res.nit, res.nfev))
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+            res = result_from_waypoints(scenario, res.method, res.waypoints, res.status, res.message, res.topology,
+                                        res.timings, res.nit, res.nfev)
     if not math.isfinite(res.objective) and math.isfinite(top) and top > _POWER_RANGE[1]:
         raise RouteplanError(f"{scenario.name}: the route's exposure overflows double precision (largest power "
                              f"{top:g}); rescale the powers")

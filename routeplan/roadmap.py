@@ -85,8 +85,9 @@ def obstacles(scenario):
     Zones that share an edge form one solid wall: a route along the shared edge stays
     out of each zone's interior but not out of the union's, so every feasibility test
     and every planner works on the union. Zones that touch only at points are joined
-    there too (a gap of zero width is no passage). Keep-out discs enter as
-    circumscribed polygons (they contain the disc).
+    there too (a gap of zero width is no passage), and so is a frame outside the bounds
+    when a zone reaches their edge (no passage between a zone and the edge either).
+    Keep-out discs enter as circumscribed polygons (they contain the disc).
 
     Returns
     -------
@@ -104,6 +105,14 @@ def obstacles(scenario):
             ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
             ring = t.position + t.keep_out * grow * np.column_stack([np.cos(ang), np.sin(ang)])
             polys.append(Polygon(ring))
+    if not polys:
+        return polys
+    box = shapely.box(*scenario.bounds)
+    if any(shapely.intersects(p, box.exterior) for p in polys):
+        # a zone that reaches the edge of the operating area leaves no passage along
+        # that edge: the outside of the bounds joins the obstacles there
+        polys.append(shapely.difference(shapely.buffer(box, scenario.field_frame[1] + 1.0, join_style="mitre"),
+                                        box))
     if len(polys) < 2:
         return polys
     parts = _parts(shapely.unary_union(polys))

@@ -26,7 +26,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..errors import NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from ..errors import InputError, NoOptimumError, NoRouteError, RouteplanError, ScenarioError
 from ..model import RouteplanWarning
 from .generate import GenerationError, generate_scenario, scenario_digest
 from .spec import StudySpec
@@ -181,8 +181,42 @@ def _crashed_rows(spec, trials, exc):
             for t in trials for m in spec.methods]
 
 
-def _init_worker():
+def _init_worker(parent):
     os.environ["ROUTEPLAN_NUM_THREADS"] = "1"
+    _exit_with_parent(parent)
+
+
+def _exit_with_parent(parent, period=1.0):
+    """Make this worker process end when the process that started it dies.
+
+    A pool worker otherwise lives on when the study's main process is killed outright
+    (SIGKILL, the OOM killer), waiting forever on its task queue. On Linux the kernel
+    is asked to send SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``); on
+    every system a daemon thread also checks every ``period`` seconds whether the
+    worker has been re-parented, and exits if so. ``parent`` is the pid of the process
+    that started the pool, passed in: a worker whose parent died while it was still
+    starting up sees another parent already.
+    """
+    if os.getppid() != parent:
+        os._exit(1)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread below still watches
+            pass
+        if os.getppid() != parent:  # pragma: no cover - the parent died before prctl took effect
+            os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="routeplan-parent-watch", daemon=True).start()
 
 
 @contextmanager
@@ -190,7 +224,8 @@ def _executor(backend, workers, scheduler):
     if backend == "processes":
         import multiprocessing as mp
 
-        with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
+        with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                    initargs=(os.getpid(),)) as ex:
             yield ex
         return
     try:
@@ -198,7 +233,12 @@ def _executor(backend, workers, scheduler):
     except ImportError:
         raise RouteplanError("Dask backends need the extra: pip install 'routeplan[dask]'") from None
     if scheduler is not None:
-        with Client(scheduler, timeout="20s") as client:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({type(exc).__name__}: "
+                             f"{exc})") from None
+        with client:
             yield client.get_executor(pure=False)
         return
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -249,6 +289,12 @@ def run_study(spec, out, workers=None, resume=False, backend="processes", schedu
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     rd = ResultsDir(out)
+    with rd.locked():
+        return _run_locked(spec, rd, workers, resume, backend, scheduler, progress)
+
+
+def _run_locked(spec, rd, workers, resume, backend, scheduler, progress):
+    """The body of :func:`run_study`, with the results directory locked."""
     rd.open(spec, resume)
     done = rd.finished_trials() if resume else set()
     pending = [t for t in range(spec.trials) if t not in done]

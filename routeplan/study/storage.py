@@ -5,6 +5,7 @@
     DIR/manifest.json            the study (config and its hash), root seed, routeplan
                                  version, start time, resumptions
     DIR/results/part-*.parquet   one file per finished batch of trials
+    DIR/.lock                    held (flock) by the run writing the directory
 
 ``pandas.read_parquet("DIR/results")`` reads every part as one tidy table, one row per
 (trial, method); :func:`read_results` does the same and sorts the rows. A part is
@@ -17,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -62,6 +64,38 @@ class ResultsDir:
         self.parts = self.path / "results"
         self.manifest_path = self.path / "manifest.json"
 
+    @contextmanager
+    def locked(self):
+        """Hold the directory's lock (``DIR/.lock``) while a study run writes it.
+
+        The lock is an exclusive ``flock`` on the lock file, which the kernel releases
+        when its holder dies however it dies, so a lock left by a killed run is never
+        stale; the file names the holder's pid and host for the message.
+
+        Raises
+        ------
+        ScenarioError
+            When another run holds it (exit 2 on the command line).
+        """
+        import fcntl
+
+        self.path.mkdir(parents=True, exist_ok=True)
+        lock_path = self.path / ".lock"
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise ScenarioError([ScenarioIssue("out", f"another study run ({holder}) is writing this directory; "
+                                               "wait for it to finish or stop it", str(self.path))]) from None
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} on {platform.node()}, since {_now()}\n".encode())
+            yield self
+        finally:
+            os.close(fd)  # releases the flock
+
     def manifest(self):
         """The manifest as a dict (``None`` when there is none)."""
         if not self.manifest_path.exists():
@@ -81,7 +115,7 @@ class ResultsDir:
         if old is not None and not resume:
             raise ScenarioError([ScenarioIssue("out", "the directory already holds study results; "
                                                "pass --resume to continue them or choose another --out", where)])
-        if old is None and self.path.exists() and any(self.path.iterdir()):
+        if old is None and self.path.exists() and any(p.name != ".lock" for p in self.path.iterdir()):
             raise ScenarioError([ScenarioIssue("out", "the directory is not empty and holds no study manifest",
                                                where)])
         if old is not None and old["config_hash"] != spec.config_hash():
@@ -89,6 +123,8 @@ class ResultsDir:
                 "out", f"the directory holds another study ({old['study']!r}, config hash "
                 f"{old['config_hash'][:12]}…, this one {spec.config_hash()[:12]}…); only trials, batch_size "
                 "and name may change on --resume", where)])
+        if old is not None:
+            self.part_files()  # a damaged part is reported before anything is written
         self.parts.mkdir(parents=True, exist_ok=True)
         for tmp in self.parts.glob(".*.tmp"):
             tmp.unlink()  # a part being written when the last run was killed
@@ -115,9 +151,31 @@ class ResultsDir:
         import pyarrow.parquet as pq
 
         done = set()
-        for part in sorted(self.parts.glob("part-*.parquet")):
+        for part in self.part_files():
             done.update(pq.read_table(part, columns=["trial"]).column("trial").to_pylist())
         return done
+
+    def part_files(self):
+        """The part files, each checked to be a readable Parquet file.
+
+        Raises
+        ------
+        ScenarioError
+            Naming a damaged part (truncated by a full disk, say), with the command that
+            moves it aside so that ``--resume`` runs its trials again.
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        parts = sorted(self.parts.glob("part-*.parquet"))
+        for part in parts:
+            try:
+                pq.read_metadata(part)
+            except (OSError, pa.ArrowException) as exc:
+                raise ScenarioError([ScenarioIssue(
+                    "results", f"{part.name} is damaged ({exc}); move it aside (mv '{part}' '{part}.damaged') "
+                    "and --resume runs its trials again", str(self.path))]) from None
+        return parts
 
     def write_part(self, rows):
         """Write one batch's rows atomically; returns the part's path."""
@@ -152,10 +210,17 @@ def read_results(path):
     manifest = rd.manifest()
     if manifest is None:
         raise ScenarioError([ScenarioIssue("", "no study results here (manifest.json is missing)", str(path))])
-    parts = sorted(rd.parts.glob("part-*.parquet"))
+    parts = rd.part_files()
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype="object") for c in COLUMNS})
-    df = pd.read_parquet(rd.parts)
+    df = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    dup = df.duplicated(["trial", "method"], keep=False)
+    if dup.any():
+        first = df[dup].iloc[0]
+        raise ScenarioError([ScenarioIssue(
+            "results", f"{int(dup.sum())} rows repeat a (trial, method) pair, e.g. trial {int(first['trial'])} of "
+            f"{first['method']!r}: two runs wrote this directory at once; keep one part per trial",
+            str(rd.path))])
     order = {m: i for i, m in enumerate(manifest["methods"])}
     df = df.assign(_o=df["method"].map(order)).sort_values(["trial", "_o"], kind="stable")
     return df.drop(columns="_o").reset_index(drop=True)
