@@ -314,7 +314,14 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
     for name, value in options.items():
         check_option(name, value)
     scenario = _as_scenario(scenario)
-    res, rm, records = _run_normalised(fn, scenario, options)
+    if _too_close(scenario):
+        res, rm, records = _adjacent_endpoints(scenario, method), None, []
+    else:
+        res, rm, records = _run_normalised(fn, scenario, options)
+    if not math.isfinite(res.objective):
+        hit = [t.id for t, v in zip(scenario.threats, res.per_threat_exposure.values()) if not math.isfinite(v)]
+        raise NoRouteError(f"{scenario.name}: the {method} route passes through threat(s) {', '.join(hit) or '?'}: "
+                           "its exposure is infinite")
     if verify:
         from .verify import verify_plan
 
@@ -406,6 +413,21 @@ def _run_normalised(fn, scenario, options):
         raise RouteplanError(f"{scenario.name}: the route's exposure overflows double precision (largest power "
                              f"{top:g}); rescale the powers")
     return res, rm, records
+
+
+def _too_close(scenario):
+    """Are start and goal closer than the roadmap resolves (1e-9 of the field's extent)?"""
+    return float(np.hypot(*(scenario.goal - scenario.start))) <= 1e-9 * scenario.field_frame[1]
+
+
+def _adjacent_endpoints(scenario, method):
+    """The straight segment, for start and goal closer than any planner resolves.
+
+    Over a distance below 1e-9 of the field's extent the exposure density is constant
+    to that precision, and the straight segment is the least-exposed route.
+    """
+    return result_from_waypoints(scenario, method, np.array([scenario.start, scenario.goal]), Status.CONVERGED,
+                                 "start and goal closer than 1e-9 of the field's extent: the straight segment")
 
 
 def compare(scenario, methods=None, options=None):

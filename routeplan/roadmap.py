@@ -371,7 +371,8 @@ def build_roadmap(scenario, visibility_neighbours=8):
     pos = np.array(nodes.points)
     if obs:
         _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, visibility_neighbours, add_edge)
-    absolute = pos + centre
+    # back to absolute coordinates, inside the bounds to the last bit (the re-centring rounds)
+    absolute = np.clip(pos + centre, [xmin, ymin], [xmax, ymax])
     absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
     graph = _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, scenario.length_price)
     if not nx.has_path(graph, s_id, g_id):

@@ -99,6 +99,21 @@ def test_keep_out_discs_and_zones_merge():
     assert route_is_clear(res.waypoints, obstacles(scn))
 
 
+def test_a_straight_line_through_a_threat_is_no_route_not_an_infinite_one():
+    scn = Scenario([Threat("R", (0.0, 0.5))], (0.0, 0.0), (0.0, 1.0), bounds=(-2, -2, 2, 3))
+    with pytest.raises(NoRouteError, match="passes through threat"):
+        plan(scn, method="straight")
+    res = plan(scn)  # the planner goes around it
+    assert math.isfinite(res.exposure) and res.success
+
+
+def test_start_and_goal_closer_than_the_planner_resolves():
+    scn = Scenario([Threat("R", (0.0, 1.0))], (0.0, 8e-41), (0.0, 0.0), bounds=(-2, -2, 2, 3))
+    for method in ("refined", "roadmap", "straight", "grid"):
+        res = plan(scn, method=method)
+        assert len(res.waypoints) == 2 and res.exposure == pytest.approx(8e-41, rel=1e-6)
+
+
 # --- 2. extreme powers: no hang, exact numbers -----------------------------------------
 
 @pytest.mark.parametrize("power", [1e307, 1e200, 1e-300])
