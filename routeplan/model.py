@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import ScenarioError, ScenarioIssue
+from .errors import InputError, ScenarioError, ScenarioIssue
 
 __all__ = [
     "Threat",
@@ -38,10 +38,14 @@ class RouteplanWarning(UserWarning):
     """A scenario was accepted after an automatic repair (e.g. merged coincident sites)."""
 
 
-def _frozen_array(x, shape_tail=(2,)):
-    arr = np.array(x, dtype=float)
-    if arr.shape[-len(shape_tail):] != shape_tail:
-        raise ValueError(f"expected trailing shape {shape_tail}, got {arr.shape}")
+def _frozen_array(x, name, shape_tail=(2,)):
+    """``x`` as a read-only float array whose last axis is (x, y); InputError naming ``name``."""
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numbers ([x, y] points), got {x!r}") from None
+    if arr.ndim == 0 or arr.shape[-len(shape_tail):] != shape_tail:
+        raise InputError(f"{name} must be [x, y] points (trailing shape {shape_tail}), got shape {arr.shape}")
     arr.setflags(write=False)
     return arr
 
@@ -71,7 +75,7 @@ class Threat:
     keep_out: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "position", _frozen_array(self.position))
+        object.__setattr__(self, "position", _frozen_array(self.position, "position"))
         object.__setattr__(self, "power", float(self.power))
 
     @property
@@ -99,7 +103,7 @@ class NoFlyZone:
     polygon: np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "polygon", _frozen_array(self.polygon))
+        object.__setattr__(self, "polygon", _frozen_array(self.polygon, "polygon"))
 
     @cached_property
     def shape(self):
@@ -187,8 +191,8 @@ class Scenario:
     def __post_init__(self):
         object.__setattr__(self, "threats", tuple(self.threats))
         object.__setattr__(self, "no_fly", tuple(self.no_fly))
-        object.__setattr__(self, "start", _frozen_array(self.start))
-        object.__setattr__(self, "goal", _frozen_array(self.goal))
+        object.__setattr__(self, "start", _frozen_array(self.start, "start"))
+        object.__setattr__(self, "goal", _frozen_array(self.goal, "goal"))
         issues = [ScenarioIssue(path, msg) for path, msg in geometry_issues(self)]
         if issues:
             raise ScenarioError(issues)
@@ -268,7 +272,7 @@ class Route:
     waypoints: np.ndarray
 
     def __post_init__(self):
-        wp = _frozen_array(self.waypoints)
+        wp = _frozen_array(self.waypoints, "waypoints")
         if wp.ndim != 2 or wp.shape[0] < 2:
             raise ValueError("a route needs at least 2 waypoints of shape (M, 2)")
         object.__setattr__(self, "waypoints", wp)
@@ -543,7 +547,7 @@ class Vehicle:
     max_length: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "start", _frozen_array(self.start))
+        object.__setattr__(self, "start", _frozen_array(self.start, "start"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -579,7 +583,7 @@ class Rendezvous:
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "threats", tuple(self.threats))
         object.__setattr__(self, "no_fly", tuple(self.no_fly))
-        object.__setattr__(self, "goal", _frozen_array(self.goal))
+        object.__setattr__(self, "goal", _frozen_array(self.goal, "goal"))
         if not self.vehicles:
             raise ScenarioError([ScenarioIssue("vehicles", "a rendezvous needs at least one vehicle")])
         issues = [ScenarioIssue(path, msg) for path, msg in rendezvous_issues_from_parts(

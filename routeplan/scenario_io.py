@@ -124,11 +124,11 @@ def _position(doc, loc):
             if isinstance(part, int):
                 if not isinstance(node, list) or part >= len(node):
                     break
-                pos = lc.item(part) if lc is not None else pos
+                pos = (lc.item(part) if lc is not None else None) or pos
             else:
                 if not isinstance(node, dict) or part not in node:
                     break
-                pos = lc.value(part) if lc is not None else pos
+                pos = (lc.value(part) if lc is not None else None) or pos
             node = node[part]
         except (KeyError, IndexError, TypeError, AttributeError):
             break

@@ -400,3 +400,15 @@ def test_power_zero_through_the_api_is_refused():
         Scenario([Threat("R", (0, 0), 0.0)], (1, 0), (0, 1))
     with pytest.raises(ScenarioError, match="length_price"):
         Scenario([Threat("R", (0, 0))], (1, 0), (0, 1), constraints=Constraints(length_price=-1.0))
+
+
+def test_unknown_tags_and_wrong_shapes_are_input_errors(tmp_path, capsys):
+    path = tmp_path / "tag.yaml"
+    path.write_text("threats: !!python/object:os.system [ls]\nstart: [0, 0]\ngoal: [1, 1]\n")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}:1:") and "internal error" not in err
+    with pytest.raises(InputError, match="position must be"):
+        Threat("R", (0.0, 0.0, 0.0))
+    with pytest.raises(InputError, match="start must be"):
+        Scenario([], "here", (1.0, 0.0))
