@@ -210,8 +210,11 @@ def plan(
         typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
         if res.verification is not None:
             v = res.verification
-            typer.echo(f"  verified  by {v.method} on a {v.grid[0]} x {v.grid[1]} grid: objective {v.objective:.10g}, "
-                       f"plan / check {v.ratio:.8f}{' (replaced)' if v.replaced else ''}")
+            if v.message:
+                typer.echo(f"  not verified: {v.message}")
+            else:
+                typer.echo(f"  verified  by {v.method} on a {v.grid[0]} x {v.grid[1]} grid: objective "
+                           f"{v.objective:.10g}, plan / check {v.ratio:.8f}{' (replaced)' if v.replaced else ''}")
     if export is not None:
         write_export(res, scn, export)
         _err(f"wrote {export}")

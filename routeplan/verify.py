@@ -10,11 +10,13 @@ more than the tolerance, the plan is replaced by it and a warning says so.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .errors import NoRouteError
 from .model import RouteplanWarning
 
 __all__ = ["Verification", "verification_bounds", "verify_plan"]
@@ -36,6 +38,9 @@ class Verification:
         Lattice nodes along x and y.
     replaced : bool
         True when the check's route replaced the plan's.
+    message : str
+        Why the check could not be made, if it could not ("" otherwise; then
+        ``objective`` and ``ratio`` are NaN).
     """
 
     method: str
@@ -43,10 +48,11 @@ class Verification:
     ratio: float
     grid: list
     replaced: bool
+    message: str = ""
 
     def to_dict(self):
         return {"method": self.method, "objective": self.objective, "ratio": self.ratio, "grid": list(self.grid),
-                "replaced": self.replaced}
+                "replaced": self.replaced, "message": self.message}
 
 
 def verification_bounds(scenario, waypoints, margin=0.5):
@@ -89,13 +95,19 @@ def verify_plan(scenario, result, grid=401, tol=1e-5):
     Raises
     ------
     RouteplanError
-        Without scikit-fmm (extra ``[fmm]``).
+        Without scikit-fmm (extra ``[fmm]``). A check that cannot be made (the
+        geodesic does not reach the goal on its lattice) is not an error: the plan is
+        returned with ``verification.message`` saying why, and a warning.
     """
     from .baselines.fmm import fmm_route
     from .planner import result_from_waypoints
 
     box = scenario.replace(bounds=verification_bounds(scenario, result.waypoints), name=scenario.name)
-    wp, info = fmm_route(box, grid=grid, polish=True, tol=tol)
+    try:
+        wp, info = fmm_route(box, grid=grid, polish=True, tol=tol)
+    except NoRouteError as exc:  # the check failed, not the plan: say so and keep the plan
+        warnings.warn(f"{scenario.name}: the global check could not be made: {exc}", RouteplanWarning, stacklevel=3)
+        return replace(result, verification=Verification("fmm", math.nan, math.nan, [grid, grid], False, str(exc)))
     check = result_from_waypoints(scenario, result.method, wp, result.status, result.message)
     limit = scenario.constraints.max_length
     feasible = limit is None or check.length <= limit * (1 + 1e-9)

@@ -185,3 +185,15 @@ def test_verify_replaces_a_worse_route_with_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert not plan(scn, verify=True).verification.replaced
+
+
+def test_a_check_that_cannot_be_made_keeps_the_plan_and_says_why():
+    pytest.importorskip("skfmm", reason="the global check needs scikit-fmm (extra [fmm])")
+    # a passive sensor 0.01 from the goal: the fast-marching geodesic does not reach it
+    scn = Scenario([Threat("P", (3.0, 1.01), kind="passive")], (0, 0), (3, 1), constraints=Constraints(length_price=0.2))
+    plain = plan(scn)
+    with pytest.warns(RouteplanWarning, match="could not be made"):
+        res = plan(scn, verify=True)
+    assert res.verification.message and math.isnan(res.verification.objective)
+    assert res.objective == plain.objective and res.success == plain.success
+    assert res.to_dict()["verification"]["message"]
