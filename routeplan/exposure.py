@@ -402,19 +402,22 @@ def _run_blocks(task, slices):
 
     numpy releases the GIL inside its ufunc loops, so blocks evaluate in parallel.
     Each thread keeps one workspace; results go to disjoint slices of the output.
+    A segment that passes within about 1e-100 of a site has an exposure beyond double
+    precision: it overflows to inf, its true value's only representation, silently
+    (numpy's error state is per thread, so each block sets it).
     """
-    n_threads = min(get_num_threads(), len(slices))
-    if n_threads <= 1 or len(slices) < 4:
-        holder = [None]
-        for sl in slices:
-            task(sl, holder)
-        return
-    chunks = [slices[i::n_threads] for i in range(n_threads)]
 
     def run(chunk):
         holder = [None]
-        for sl in chunk:
-            task(sl, holder)
+        with np.errstate(over="ignore", invalid="ignore"):  # inf - inf beside such a pass: masked
+            for sl in chunk:
+                task(sl, holder)
+
+    n_threads = min(get_num_threads(), len(slices))
+    if n_threads <= 1 or len(slices) < 4:
+        run(slices)
+        return
+    chunks = [slices[i::n_threads] for i in range(n_threads)]
 
     with ThreadPoolExecutor(max_workers=n_threads) as pool:
         for fut in [pool.submit(run, c) for c in chunks]:
@@ -575,7 +578,24 @@ def _segment_exposure_grad(a, b, sites, powers, laws):
     """
     n_seg, n_sites = a.shape[0], sites.shape[0]
     if 0 < n_seg * n_sites <= _BLOCK_PAIRS and (fast := _compiled_kernel()):
-        return fast(a, b, sites, powers, laws)
+        return _hits_have_no_gradient(*fast(a, b, sites, powers, laws))
+    return _hits_have_no_gradient(*_segment_exposure_grad_numpy(a, b, sites, powers, laws))
+
+
+def _hits_have_no_gradient(value, grad_a, grad_b):
+    """Gradient components beyond double precision (a pass within about 1e-60 of a radar)
+    are zero, as an exact hit's pair is: never NaN. The value stays what it is (finite
+    and huge, or inf), so no descent method steps towards it."""
+    for g in (grad_a, grad_b):
+        bad = ~np.isfinite(g)
+        if bad.any():
+            g[bad] = 0.0
+    return value, grad_a, grad_b
+
+
+def _segment_exposure_grad_numpy(a, b, sites, powers, laws):
+    """The numpy kernel of :func:`_segment_exposure_grad`, blocked and threaded."""
+    n_seg, n_sites = a.shape[0], sites.shape[0]
     value = np.zeros(n_seg)
     grad_a = np.zeros((n_seg, 2))
     grad_b = np.zeros((n_seg, 2))

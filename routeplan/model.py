@@ -446,6 +446,11 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
             dist = float(np.hypot(*(p - pos)))
             if dist == 0.0:
                 issues.append((name, f"{name} is on threat {tid!r} (threats[{i}]): its exposure would be infinite"))
+            elif start is not None and goal is not None and dist < NEAR_SITE_LIMIT * float(np.hypot(*(goal - start))):
+                issues.append((name, f"{name} is {dist:.3g} from threat {tid!r} (threats[{i}]), less than "
+                                     f"{NEAR_SITE_LIMIT:g} of the start-goal distance: its exposure (about "
+                                     "1/distance^3) is beyond what can be planned; move it or give the threat a "
+                                     "keep_out"))
             elif keep is not None and dist <= keep:
                 issues.append((name, f"{name} is inside the keep-out radius {keep:g} of threat {tid!r} "
                                      f"(threats[{i}], distance {dist:.6g})"))
@@ -489,6 +494,8 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
     return issues
 
 
+NEAR_SITE_LIMIT = 1e-9
+"""Closest an endpoint may be to a threat, relative to the start-goal distance."""
 COORDINATE_LIMIT = 1e50
 """Largest coordinate magnitude accepted: the exposure kernel is exact to rounding for
 fields from 1e-60 to 1e76 in size; beyond 1e77 its fourth powers overflow."""

@@ -210,17 +210,18 @@ class _Objective:
         n_seg = len(w) - 1
         rows = np.arange(n_seg)
         hs = np.empty((n_seg, 4, 4))
-        for parity in (0, 1):
-            moved_a = rows % 2 == parity  # segment j starts at waypoint j
-            for c in (0, 1):
-                wp = w.copy()
-                wp[parity::2, c] += step
-                _, ga, gb = _segment_exposure_grad(wp[:-1], wp[1:], sites, powers, laws)
-                self.nfev += 1
-                col = np.where(moved_a, c, 2 + c)
-                hs[rows, :2, col] = (ga - ga0) / step
-                hs[rows, 2:, col] = (gb - gb0) / step
-        hs = 0.5 * (hs + hs.transpose(0, 2, 1))
+        with np.errstate(invalid="ignore", over="ignore"):  # a non-finite Hessian stops the stage (Newton)
+            for parity in (0, 1):
+                moved_a = rows % 2 == parity  # segment j starts at waypoint j
+                for c in (0, 1):
+                    wp = w.copy()
+                    wp[parity::2, c] += step
+                    _, ga, gb = _segment_exposure_grad(wp[:-1], wp[1:], sites, powers, laws)
+                    self.nfev += 1
+                    col = np.where(moved_a, c, 2 + c)
+                    hs[rows, :2, col] = (ga - ga0) / step
+                    hs[rows, 2:, col] = (gb - gb0) / step
+            hs = 0.5 * (hs + hs.transpose(0, 2, 1))
         if self.lam:
             d = np.diff(w, axis=0)
             ln = np.hypot(d[:, 0], d[:, 1])
@@ -265,13 +266,27 @@ class _Objective:
                 if not inside.any():
                     continue
                 q = pts[inside]
-                near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.boundary))[1::2]
-                v = q - near
+                v = q - _nearest_on_boundary(q, poly)
                 pen += self.mu * float((v * v).sum())
                 idx = np.flatnonzero(inside)
                 np.add.at(grad, idx, 2.0 * self.mu * (1.0 - t) * v)
                 np.add.at(grad, idx + 1, 2.0 * self.mu * t * v)
         return pen, grad
+
+
+def _nearest_on_boundary(q, poly):
+    """Nearest points of ``poly``'s boundary to the points ``q`` (K, 2).
+
+    GEOS divides by zero for edges shorter than its precision (a vertex 1e-246 from
+    another): such a point counts as on the boundary already.
+    """
+    import shapely
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.boundary))[1::2]
+    bad = ~np.isfinite(near).all(axis=1)
+    near[bad] = q[bad]
+    return near
 
 
 def _banded_hessian(obj, x, step):
@@ -445,7 +460,10 @@ def _repair(w, obstacles, scenario):
         if inside.any():
             grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0).boundary
             for i in np.flatnonzero(inside) + 1:
-                w[i] = shapely.get_coordinates(shapely.shortest_line(shapely.Point(w[i]), grown))[1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    moved = shapely.get_coordinates(shapely.shortest_line(shapely.Point(w[i]), grown))[1]
+                if np.all(np.isfinite(moved)):
+                    w[i] = moved
     clear = _segments_clear(w[:-1], w[1:], obstacles)
     out = [w[0]]
     for k in range(len(w) - 1):

@@ -412,3 +412,27 @@ def test_unknown_tags_and_wrong_shapes_are_input_errors(tmp_path, capsys):
         Threat("R", (0.0, 0.0, 0.0))
     with pytest.raises(InputError, match="start must be"):
         Scenario([], "here", (1.0, 0.0))
+
+
+def test_cases_the_fuzz_suite_found():
+    # an endpoint 1e-75 from a radar: its exposure is beyond what can be planned
+    with pytest.raises(ScenarioError, match="beyond what can be planned"):
+        Scenario([Threat("T0", (0.0, 0.0))], (0.0, 1.28e-75), (1.0, 0.0))
+    # a straight line 1e-139 from a site: infinite exposure, no overflow warning, no route
+    scn = Scenario([Threat("T", (8.35e-139, 0.5)), Threat("U", (2.0, 0.0))], (0.0, 0.0), (0.0, 1.0),
+                   bounds=(-3, -3, 3, 3))
+    with pytest.raises(NoRouteError, match="passes through"):
+        plan(scn, method="straight")
+    # gradients beyond double precision are zero, never NaN
+    from routeplan.exposure import segment_exposure_grad
+
+    for d in (1e-60, 1e-120, 1e-139, 1e-300):
+        for law in (2, 4):
+            v, ga, gb = segment_exposure_grad([[0.0, 0.0]], [[0.0, 1.0]], [[d, 0.5]], 1.0, law)
+            assert not np.isnan(v).any() and np.isfinite(ga).all() and np.isfinite(gb).all()
+    # a zone with an edge shorter than GEOS's precision, the start beside it
+    zones = [NoFlyZone("Z1", [(7.4e-246, 0.0), (2.0, 0.0), (2.0, 2.0), (7.4e-246, 2.0)])]
+    scn = Scenario([Threat("T", (0.0, 0.0), keep_out=0.5), Threat("U", (0.0, 5.0))], (0.0, 1.5), (0.0, 1.0),
+                   no_fly=zones)
+    res = plan(scn)
+    assert route_is_clear(res.waypoints, obstacles(scn))
