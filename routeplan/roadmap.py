@@ -115,17 +115,17 @@ def obstacles(scenario):
                                         box))
     if len(polys) < 2:
         return polys
-    parts = _parts(shapely.unary_union(polys))
+    parts = _polygons_of(shapely.unary_union(polys))
     touching = [shapely.intersection(a, b) for i, a in enumerate(parts) for b in parts[i + 1:]
                 if shapely.intersects(a, b)]
     if touching:  # fill each point contact with a speck the size of rounding
         eps = 1e-9 * scenario.field_frame[1]
         specks = [shapely.buffer(t, eps, quad_segs=1) for t in touching]
-        parts = _parts(shapely.unary_union(parts + specks))
+        parts = _polygons_of(shapely.unary_union(parts + specks))
     return parts
 
 
-def _parts(geom):
+def _polygons_of(geom):
     """The polygons of a (multi)polygon or collection."""
     if geom.is_empty:
         return []
@@ -160,7 +160,7 @@ def grown_vertices(polys, margin, bounds=None):
     pts = []
     for poly in polys:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ring = np.vstack([r for g in _parts(grown) for r in _rings(g)])
+        ring = np.vstack([r for g in _polygons_of(grown) for r in _rings(g)])
         if bounds is not None:
             ring = ring[(ring[:, 0] >= bounds[0]) & (ring[:, 0] <= bounds[2])
                         & (ring[:, 1] >= bounds[1]) & (ring[:, 1] <= bounds[3])]
@@ -430,7 +430,7 @@ def _add_obstacles(obs, box, margin, nodes, add_edge):
     obstacle_nodes = []
     for poly in obs:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        for ring in (r for g in _parts(grown) for r in _rings(g)):
+        for ring in (r for g in _polygons_of(grown) for r in _rings(g)):
             ids = [nodes.add(p) for p in ring if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
             for u, v in zip(ids, ids[1:] + ids[:1]):
                 add_edge(nodes.points[u], nodes.points[v], None)
