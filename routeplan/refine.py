@@ -13,9 +13,10 @@ The resolution is adaptive (Eq. 5.2): the polyline is resampled evenly by arc le
 with twice the segments and re-optimised until the objective changes by less than a
 tolerance. A hard
 ``max_length`` is met through the Lagrange multiplier (Sec. 5.3.2). No-fly
-polygons and keep-out discs enter as a penalty on waypoints inside them; the final
-route is checked against them exactly (shapely) and a stage that violates them is
-discarded. The refiner never returns a route whose objective is worse than its seed.
+polygons and keep-out discs enter as a penalty on waypoints inside them, stiffened by
+continuation when a stage's optimum still dips into one; the final route is checked
+against them exactly (shapely), what is left of corner cuts is repaired, and a stage
+that violates them is discarded. The refiner never returns a route whose objective is worse than its seed.
 """
 
 from __future__ import annotations
@@ -512,6 +513,19 @@ def _refine(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, ma
         f, e, ln = exact(w_opt)
         converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
         ok = route_is_clear(w_opt, obstacles)
+        for _ in range(3 if not ok else 0):
+            # the penalty lets the optimum dip into an obstacle it hugs: stiffen it and
+            # solve again from there (continuation) before repairing what is left
+            obj.mu *= 10.0
+            w_try, res_try = _newton_stage(obj, w_opt, scenario, maxiter=maxiter, ftol=newton_ftol,
+                                           soft_iters=stage_iterations, soft_ftol=tol)
+            nit += int(res_try.nit)
+            w_opt, res = w_try, res_try
+            f, e, ln = exact(w_opt)
+            ok = route_is_clear(w_opt, obstacles)
+            if ok:
+                converged = prev is not None and abs(prev - f) <= tol * max(abs(f), 1e-300)
+                break
         if not ok:
             # the optimum hugs an obstacle and a segment cuts its corner: detour that
             # segment around the obstacle (shortest way, exact objective recomputed)
