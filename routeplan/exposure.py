@@ -586,10 +586,10 @@ def _hits_have_no_gradient(value, grad_a, grad_b):
     """Gradient components beyond double precision (a pass within about 1e-60 of a radar)
     are zero, as an exact hit's pair is: never NaN. The value stays what it is (finite
     and huge, or inf), so no descent method steps towards it."""
+    if math.isfinite(float(grad_a.sum()) + float(grad_b.sum())):  # the usual case, one pass each
+        return value, grad_a, grad_b
     for g in (grad_a, grad_b):
-        bad = ~np.isfinite(g)
-        if bad.any():
-            g[bad] = 0.0
+        g[~np.isfinite(g)] = 0.0
     return value, grad_a, grad_b
 
 

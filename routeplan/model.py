@@ -224,16 +224,28 @@ class Scenario:
         return sites, powers, laws
 
     @cached_property
+    def field_points(self):
+        """Every site, the start, the goal and the no-fly vertices, (K, 2), read-only."""
+        pts = self._all_points()
+        pts.setflags(write=False)
+        return pts
+
+    @cached_property
+    def field_box(self):
+        """Corners ``(lo, hi)`` of the box around :attr:`field_points`."""
+        pts = self.field_points
+        return pts.min(axis=0), pts.max(axis=0)
+
+    @cached_property
     def field_frame(self):
         """Centre (2,) and extent (float) of the threat field, the start and the goal.
 
-        The box around every site, the start, the goal and the no-fly vertices: its
-        centre and its larger side. Planners take their length scales (node merging,
-        margins, finite-difference steps) from it, never from the bounds, so that a
-        larger operating area cannot change the answer where it does not matter.
+        The centre and the larger side of :attr:`field_box`. Planners take their length
+        scales (node merging, margins, finite-difference steps) from it, never from the
+        bounds, so that a larger operating area cannot change the answer where it does
+        not matter.
         """
-        pts = self._all_points()
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        lo, hi = self.field_box
         centre = 0.5 * (lo + hi)
         centre.setflags(write=False)
         return centre, float(max(hi - lo))

@@ -23,7 +23,7 @@ from .errors import InputError, NoRouteError, RouteplanError
 from .exposure import route_exposure
 from .refine import polyline_length, refine_route, resolution_error, route_is_clear
 from .result import PlanResult, Status
-from .roadmap import build_roadmap, obstacles
+from .roadmap import NODE_TOLERANCE, build_roadmap, obstacles
 from .search import distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
@@ -91,8 +91,8 @@ def _candidates(rm, scenario, sites, k, algorithm, tighter=0.75):
 def _any_far(cands, scenario, share=0.25):
     """Does some candidate leave the field's box by more than ``share`` of its extent?"""
     centre, extent = scenario.field_frame
-    pts = scenario._all_points()
-    half = 0.5 * (pts.max(axis=0) - pts.min(axis=0))
+    lo, hi = scenario.field_box
+    half = 0.5 * (hi - lo)
     out = max(float(np.max(np.abs(c.waypoints - centre) - half)) for c in cands)
     return out > share * extent
 
@@ -417,7 +417,7 @@ def _run_normalised(fn, scenario, options):
 
 def _too_close(scenario):
     """Are start and goal closer than the roadmap resolves (1e-9 of the field's extent)?"""
-    return float(np.hypot(*(scenario.goal - scenario.start))) <= 1e-9 * scenario.field_frame[1]
+    return float(np.hypot(*(scenario.goal - scenario.start))) <= NODE_TOLERANCE * scenario.field_frame[1]
 
 
 def _adjacent_endpoints(scenario, method):

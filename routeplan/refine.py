@@ -16,7 +16,8 @@ tolerance. A hard
 polygons and keep-out discs enter as a penalty on waypoints inside them, stiffened by
 continuation when a stage's optimum still dips into one; the final route is checked
 against them exactly (shapely), what is left of corner cuts is repaired, and a stage
-that violates them is discarded. The refiner never returns a route whose objective is worse than its seed.
+that violates them is discarded. The refiner never returns a route whose objective is
+worse than its seed.
 """
 
 from __future__ import annotations
@@ -459,12 +460,9 @@ def _repair(w, obstacles, scenario):
     for poly in obstacles:
         inside = shapely.contains_xy(poly, w[1:-1, 0], w[1:-1, 1])
         if inside.any():
-            grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0).boundary
-            for i in np.flatnonzero(inside) + 1:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    moved = shapely.get_coordinates(shapely.shortest_line(shapely.Point(w[i]), grown))[1]
-                if np.all(np.isfinite(moved)):
-                    w[i] = moved
+            grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0)
+            idx = np.flatnonzero(inside) + 1
+            w[idx] = _nearest_on_boundary(w[idx], grown)
     clear = _segments_clear(w[:-1], w[1:], obstacles)
     out = [w[0]]
     for k in range(len(w) - 1):

@@ -38,8 +38,10 @@ from scipy.spatial import QhullError, Voronoi, cKDTree
 from .errors import NoRouteError
 from .exposure import segment_exposure
 
-__all__ = ["Roadmap", "build_roadmap", "obstacles", "field_spacing", "sentinel_rings"]
+__all__ = ["Roadmap", "build_roadmap", "obstacles", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
 
+NODE_TOLERANCE = 1e-9
+"""Roadmap nodes closer than this share of the field's extent are one node."""
 _RING_SITES = 24
 _KEEP_OUT_SIDES = 24
 
@@ -294,7 +296,7 @@ def sentinel_rings(points, spacing, reach, max_per_ring):
 def _voronoi_sites(scenario, centre, extent):
     """Real sites and sentinels (re-centred), the number of real sites, the node tolerance."""
     sites = scenario.threat_arrays()[0] - centre
-    pts = scenario._all_points() - centre
+    pts = scenario.field_points - centre
     xmin, ymin, xmax, ymax = scenario.bounds
     corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]) - centre
     reach = float(np.hypot(*corners.T).max())
@@ -334,7 +336,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     centre, extent = scenario.field_frame
     xmin, ymin, xmax, ymax = scenario.bounds
     box = (xmin - centre[0], ymin - centre[1], xmax - centre[0], ymax - centre[1])  # re-centred bounds
-    tol = 1e-9 * extent
+    tol = NODE_TOLERANCE * extent
     sites, sentinels, spacing = _voronoi_sites(scenario, centre, extent)
     powers, laws = scenario.threat_arrays()[1:]
     start, goal = scenario.start - centre, scenario.goal - centre

@@ -63,11 +63,11 @@ def verification_bounds(scenario, waypoints, margin=0.5):
     and clipped to the scenario's bounds. Its size follows the threats, not the
     operating area, so the check's resolution does not fall as the bounds grow.
     """
-    pts = scenario._all_points()
+    lo, hi = scenario.field_box
     extent = scenario.field_frame[1]
     wp = np.asarray(waypoints, float)
-    lo = np.minimum(pts.min(axis=0) - margin * extent, wp.min(axis=0) - 0.1 * extent)
-    hi = np.maximum(pts.max(axis=0) + margin * extent, wp.max(axis=0) + 0.1 * extent)
+    lo = np.minimum(lo - margin * extent, wp.min(axis=0) - 0.1 * extent)
+    hi = np.maximum(hi + margin * extent, wp.max(axis=0) + 0.1 * extent)
     xmin, ymin, xmax, ymax = scenario.bounds
     return (max(lo[0], xmin), max(lo[1], ymin), min(hi[0], xmax), min(hi[1], ymax))
 
