@@ -272,7 +272,7 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
     **options
         ``k`` (distinct topologies, default 8), ``prune`` (default True), ``algorithm``
         (``"astar"`` or ``"dijkstra"``), ``tol`` (refiner tolerance, Eq. 5.2),
-        ``max_points`` (largest refiner resolution), ``coarse_points`` (17: resolution
+        ``max_points`` (largest refiner resolution), ``coarse_points`` (33: resolution
         at which every kept candidate is first refined), ``finalists`` (3) and
         ``finalist_margin`` (0.03: the best coarse candidate and, up to ``finalists``
         in all, those within this share of it are refined to full resolution),
