@@ -28,7 +28,7 @@ from exposure_kernel import best_time
 from plan_scaling import random_field
 
 from routeplan import Scenario, load_scenario, plan
-from routeplan.scenario_io import load_any
+from routeplan.io.scenario import load_any
 from routeplan.errors import RouteplanError
 
 METHODS = ["refined", "roadmap", "straight", "minimax", "grid", "fmm"]

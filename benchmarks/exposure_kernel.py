@@ -18,7 +18,7 @@ import time
 import numpy as np
 from scipy.spatial import Voronoi
 
-from routeplan import exposure as ex
+from routeplan.core import exposure as ex
 
 
 def voronoi_edges(sites):

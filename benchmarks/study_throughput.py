@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from routeplan.study import load_study, read_results, run_study
-from routeplan.study.report import write_report
-from routeplan.study.runner import default_workers
+from routeplan.analysis.study import load_study, read_results, run_study
+from routeplan.analysis.study.report import write_report
+from routeplan.analysis.study.runner import default_workers
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -8,8 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from routeplan import Scenario, Threat  # noqa: E402
-from routeplan.analytic import single_radar  # noqa: E402
-from routeplan.exposure import route_exposure  # noqa: E402
+from routeplan.core.analytic import single_radar  # noqa: E402
+from routeplan.core.exposure import route_exposure  # noqa: E402
 from routeplan.plotting import plot_exposure, plot_route, plot_threats  # noqa: E402
 
 
@@ -73,9 +73,9 @@ def pareto_figure(path="docs/pareto_single_radar_45.png"):
     import numpy as np
 
     from routeplan import load_scenario
-    from routeplan.analytic import single_radar
-    from routeplan.pareto import exposure_vs_length
-    from routeplan.shooting import single_radar_with_length
+    from routeplan.core.analytic import single_radar
+    from routeplan.analysis.pareto import exposure_vs_length
+    from routeplan.analysis.shooting import single_radar_with_length
 
     scn = load_scenario("scenarios/single_radar_45.yaml")
     th = math.radians(45)
@@ -104,7 +104,7 @@ def fig_5_10(path="docs/fig_5_10_exposure_at_length.png"):
     radar, R_o = R_f = 1, theta_f = 45..70 deg, with the straight line and the optima."""
     import numpy as np
 
-    from routeplan.pareto import exposure_at_length
+    from routeplan.analysis.pareto import exposure_at_length
 
     radar = [Threat("R", (0.0, 0.0))]
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -139,8 +139,8 @@ def fig_5_10(path="docs/fig_5_10_exposure_at_length.png"):
 def rendezvous_figure(path="docs/rendezvous_two_ships.png"):
     """``routeplan rendezvous --plot`` on the seed's two-ship example (Figs. 6.3, 6.4)."""
     from routeplan.plotting import plot_rendezvous_costs, plot_rendezvous_routes
-    from routeplan.rendezvous import rendezvous
-    from routeplan.scenario_io import load_rendezvous
+    from routeplan.analysis.rendezvous import rendezvous
+    from routeplan.io.scenario import load_rendezvous
 
     problem = load_rendezvous("scenarios/rendezvous_two_ships.yaml")
     res = rendezvous(problem)

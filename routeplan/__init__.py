@@ -23,7 +23,63 @@ prescribed length), :mod:`routeplan.pareto` (exposure against length) and
 
 __version__ = "0.1.0"
 
-from . import analytic, exposure
+import importlib
+import importlib.abc
+import importlib.util
+import sys
+
+# Module paths of releases before the layered layout (docs/architecture.md), kept as
+# aliases for one release: ``import routeplan.exposure`` gives routeplan.core.exposure.
+MOVED_MODULES = {
+    "routeplan.exposure": "routeplan.core.exposure",
+    "routeplan.analytic": "routeplan.core.analytic",
+    "routeplan.scenario_io": "routeplan.io.scenario",
+    "routeplan.export": "routeplan.io.export",
+    "routeplan.result": "routeplan.planning.results",
+    "routeplan.roadmap": "routeplan.planning.roadmap",
+    "routeplan.search": "routeplan.planning.search",
+    "routeplan.topology": "routeplan.planning.topology",
+    "routeplan.refine": "routeplan.planning.refine",
+    "routeplan.fixed_length": "routeplan.planning.fixed_length",
+    "routeplan.shooting": "routeplan.analysis.shooting",
+    "routeplan.pareto": "routeplan.analysis.pareto",
+    "routeplan.rendezvous": "routeplan.analysis.rendezvous",
+    "routeplan.study": "routeplan.analysis.study",
+}
+
+
+class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Import an old module path (and its submodules) as the module it moved to."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        if self._target(fullname) is None:
+            return None
+        return importlib.util.spec_from_loader(fullname, self)
+
+    @staticmethod
+    def _target(fullname):
+        for old, new in MOVED_MODULES.items():
+            if fullname == old or fullname.startswith(old + "."):
+                return new + fullname[len(old):]
+        return None
+
+    def create_module(self, spec):
+        return importlib.import_module(self._target(spec.name))
+
+    def exec_module(self, module):
+        pass
+
+
+if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
+    sys.meta_path.insert(0, _MovedModuleFinder())
+
+from .core import analytic, exposure
+from .core.exposure import (
+    route_exposure,
+    route_exposure_grad,
+    route_length,
+    segment_exposure,
+)
 from .errors import (
     InputError,
     NoOptimumError,
@@ -32,16 +88,24 @@ from .errors import (
     ScenarioError,
     ScenarioIssue,
 )
-from .exposure import (
-    route_exposure,
-    route_exposure_grad,
-    route_length,
-    segment_exposure,
+from .io.scenario import (
+    load_rendezvous,
+    load_scenario,
+    loads_scenario,
+    scenario_from_dict,
 )
-from .model import Constraints, NoFlyZone, Rendezvous, Route, RouteplanWarning, Scenario, Threat, Vehicle
+from .model import (
+    Constraints,
+    NoFlyZone,
+    Rendezvous,
+    Route,
+    RouteplanWarning,
+    Scenario,
+    Threat,
+    Vehicle,
+)
 from .planner import compare, plan
-from .result import PlanResult, Status
-from .scenario_io import load_rendezvous, load_scenario, loads_scenario, scenario_from_dict
+from .planning.results import PlanResult, Status
 
 __all__ = [
     "__version__",

@@ -20,7 +20,13 @@ import numpy as np
 import typer
 
 from . import __version__
-from .errors import InputError, NoOptimumError, NoRouteError, RouteplanError, ScenarioError
+from .errors import (
+    InputError,
+    NoOptimumError,
+    NoRouteError,
+    RouteplanError,
+    ScenarioError,
+)
 from .model import RouteplanWarning
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
@@ -41,7 +47,7 @@ app.add_typer(study_app, name="study")
 
 def _dumps(obj, **kwargs):
     """Strict JSON: numpy values as Python numbers, non-finite numbers as null."""
-    from .export import jsonable
+    from .io.export import jsonable
 
     return json.dumps(jsonable(obj), allow_nan=False, **kwargs)
 
@@ -134,8 +140,8 @@ def validate(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print errors only.")] = False,
 ):
     """Check scenario files; print every error as FILE:LINE:COL: field: message (exit 2)."""
+    from .io.scenario import capture_warnings, load_any
     from .model import Rendezvous
-    from .scenario_io import capture_warnings, load_any
 
     failed = False
     for path in files:
@@ -179,10 +185,10 @@ def plan(
                          "it, with a warning.")] = False,
 ):
     """Plan the least-exposure route of a scenario."""
-    from .export import to_json, write_export
+    from .io.export import to_json, write_export
+    from .io.scenario import load_scenario
     from .planner import METHODS
     from .planner import plan as plan_route
-    from .scenario_io import load_scenario
 
     if method not in METHODS:
         raise ValueError(f"--method must be one of {sorted(METHODS)}, got {method!r}")
@@ -255,9 +261,9 @@ def compare(
     plot: Annotated[Path | None, typer.Option(help="Write a PNG with every method's route.")] = None,
 ):
     """Plan a scenario with several methods and compare them side by side."""
+    from .io.scenario import load_scenario
     from .planner import METHODS
     from .planner import compare as compare_methods
-    from .scenario_io import load_scenario
 
     chosen = None if methods is None else [m.strip() for m in methods.split(",") if m.strip()]
     if chosen is not None:
@@ -267,7 +273,7 @@ def compare(
     _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
     results = compare_methods(scn, chosen)
-    names = chosen or [m for m in METHODS if m != "fmm" or _has_fmm()]
+    names = chosen or [m for m in METHODS if m != "fmm" or has_fmm()]
     rows = compare_rows(scn, names, results)
     if as_json:
         typer.echo(_dumps({"scenario": scn.name, "methods": rows}, indent=1))
@@ -303,7 +309,7 @@ def pareto(
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of exposure against length.")] = None,
 ):
     """Least exposure for each length limit: the exposure-length trade-off (Sec. 5.3.2)."""
-    from .scenario_io import load_scenario
+    from .io.scenario import load_scenario
 
     try:
         values = [float(v) for v in lengths.split(",") if v.strip()]
@@ -314,7 +320,7 @@ def pareto(
     if exact:
         _pareto_exact(scn, values, as_json, plot)
         return
-    from .pareto import exposure_vs_length
+    from .analysis.pareto import exposure_vs_length
 
     front = exposure_vs_length(scn, values)
     if as_json:
@@ -334,7 +340,7 @@ def pareto(
 
 def _pareto_exact(scn, values, as_json, plot):
     """``routeplan pareto --exact``: least exposure of routes of exactly each length."""
-    from .pareto import exposure_at_length
+    from .analysis.pareto import exposure_at_length
 
     pts = exposure_at_length(scn, values)
     rows = [{"length": v, "status": "no_minimum"} if p is None else
@@ -367,8 +373,8 @@ def rendezvous(
     points: Annotated[int, typer.Option(help="Waypoints of each route.")] = 257,
 ):
     """Isochronous rendezvous (Sec. 6.2): one common length, least total exposure."""
-    from .rendezvous import rendezvous as plan_rendezvous
-    from .scenario_io import load_rendezvous
+    from .analysis.rendezvous import rendezvous as plan_rendezvous
+    from .io.scenario import load_rendezvous
 
     if not 9 <= points <= 4097:
         raise ValueError(f"--points must be from 9 to 4097, got {points}")
@@ -419,7 +425,7 @@ def _study_modules():
     except ImportError as exc:
         raise RouteplanError(f"studies need the extra [study] ({exc.name} is missing): "
                              "pip install 'routeplan[study]'") from None
-    from . import study
+    from .analysis import study
 
     return study
 
@@ -467,7 +473,7 @@ def study_report(
 ):
     """Summaries and figures of a study: report.md, summary.csv/json, PNGs."""
     _study_modules()
-    from .study.report import write_report
+    from .analysis.study.report import write_report
 
     if out is not None:
         _check_dir_output(out, "--out")
@@ -492,8 +498,8 @@ def _write_figure(path, draw, figsize=(8, 6.5)):
     _err(f"wrote {path}")
 
 
-def _has_fmm():
-    from .planner import _has_fmm as has
+def has_fmm():
+    from .planner import has_fmm as has
 
     return has()
 
@@ -515,7 +521,7 @@ def analytic_single_radar(
     points: Annotated[int, typer.Option(help="Also print this many path points (x, y).")] = 0,
 ):
     """Theorem 3.3.1: optimal cost, length, φ, maximum range (JSON on stdout)."""
-    from .analytic import single_radar
+    from .core.analytic import single_radar
 
     if not 0 <= points <= 1_000_000:
         raise ValueError(f"--points must be from 0 to 1000000, got {points}")
@@ -535,7 +541,7 @@ def analytic_passive(
     theta_f: Annotated[float, typer.Option(help="Angle between start and goal radials, degrees.")],
 ):
     """Theorem 4.2.1: the optimal circular arc past a passive sensor (JSON on stdout)."""
-    from .analytic import passive_sensor
+    from .core.analytic import passive_sensor
 
     sol = passive_sensor(r0, rf, math.radians(theta_f))
     typer.echo(_dumps(_solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max",

@@ -15,6 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .core.geometry import keep_out_polygon, obstacle_union
 from .errors import InputError, ScenarioError, ScenarioIssue
 
 __all__ = [
@@ -250,6 +251,18 @@ class Scenario:
         centre.setflags(write=False)
         return centre, float(max(hi - lo))
 
+    @cached_property
+    def obstacles(self):
+        """No-fly polygons and keep-out discs as disjoint shapely polygons (a tuple).
+
+        Their union (:func:`routeplan.core.geometry.obstacle_union`), with each keep-out
+        disc as its circumscribed polygon: every feasibility test and every planner
+        works on it.
+        """
+        polys = [z.shape for z in self.no_fly]
+        polys += [keep_out_polygon(t.position, t.keep_out) for t in self.threats if t.keep_out]
+        return tuple(obstacle_union(polys, self.bounds, self.field_frame[1]))
+
     @property
     def length_price(self) -> float:
         """λ of the objective ``exposure + λ · length``."""
@@ -296,7 +309,7 @@ class Route:
 
     def exposure(self, threats) -> float:
         """Exact exposure to ``threats`` (see :func:`routeplan.exposure.route_exposure`)."""
-        from .exposure import route_exposure
+        from .core.exposure import route_exposure
 
         return route_exposure(self.waypoints, threats)
 

@@ -19,13 +19,15 @@ import time
 import numpy as np
 
 from .baselines import fmm_route, grid_route, minimax_route, straight_route
+from .core.exposure import route_exposure
+from .core.geometry import route_is_clear
+from .core.polyline import polyline_length
 from .errors import InputError, NoRouteError, RouteplanError
-from .exposure import route_exposure
-from .refine import polyline_length, refine_route, resolution_error, route_is_clear
-from .result import PlanResult, Status
-from .roadmap import NODE_TOLERANCE, build_roadmap, obstacles
-from .search import distinct_routes, shortest_route
-from .topology import evaluate_passages, passages, topology_signature
+from .planning.refine import refine_route, resolution_error
+from .planning.results import PlanResult, Status
+from .planning.roadmap import NODE_TOLERANCE, build_roadmap
+from .planning.search import distinct_routes, shortest_route
+from .planning.topology import evaluate_passages, passages, topology_signature
 
 __all__ = ["plan", "compare", "METHODS", "result_from_waypoints", "check_option"]
 
@@ -173,7 +175,7 @@ def _plan_refined(scenario, k=8, prune=True, algorithm="astar", tol=1e-5, max_po
             if r["candidate"].objective <= (1.0 + prune_margin) * best_roadmap:
                 r["pruned"] = False
     t3 = time.perf_counter()
-    obs = obstacles(scenario)
+    obs = scenario.obstacles
     # coarse refinement of every kept candidate, then full resolution for the best few
     coarse = []
     for r in records:
@@ -330,7 +332,7 @@ def plan(scenario, method="refined", return_details=False, verify=False, **optio
         spent = time.perf_counter() - t0
         timings = dict(res.timings, verify_s=spent, total_s=res.timings.get("total_s", 0.0) + spent)
         res = dataclasses.replace(res, timings=timings)
-    if not route_is_clear(res.waypoints, obstacles(scenario)):  # pragma: no cover - defensive
+    if not route_is_clear(res.waypoints, scenario.obstacles):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return (res, rm, records) if return_details else res
 
@@ -378,7 +380,7 @@ def _as_scenario(obj):
     if isinstance(obj, Scenario):
         return obj
     if isinstance(obj, (str, os.PathLike)):
-        from .scenario_io import load_scenario
+        from .io.scenario import load_scenario
 
         return load_scenario(obj)
     raise TypeError(f"plan() takes a Scenario or the path of a scenario file, got {type(obj).__name__}; "
@@ -456,7 +458,7 @@ def compare(scenario, methods=None, options=None):
     ['refined', 'straight']
     """
     if methods is None:
-        methods = [m for m in METHODS if m != "fmm" or _has_fmm()]
+        methods = [m for m in METHODS if m != "fmm" or has_fmm()]
     options = options or {}
     unknown = sorted(set(methods) - set(METHODS)) + sorted(set(options) - set(methods))
     if unknown:
@@ -470,7 +472,7 @@ def compare(scenario, methods=None, options=None):
     return out
 
 
-def _has_fmm():
+def has_fmm():
     try:
         import skfmm  # noqa: F401
     except ImportError:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exposure import exposure_density, threat_arrays
+from .core.exposure import exposure_density, threat_arrays
 
 __all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan", "plot_compare", "plot_front",
            "plot_length_curve", "plot_rendezvous_costs", "plot_rendezvous_routes"]

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from routeplan.analytic import passive_sensor
-from routeplan.exposure import route_exposure
+from routeplan.core.analytic import passive_sensor
+from routeplan.core.exposure import route_exposure
 
 PASSIVE = ([[0.0, 0.0]], [1.0], [2])
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from routeplan.analytic import go_around_cost, single_radar
+from routeplan.core.analytic import go_around_cost, single_radar
 from routeplan.errors import NoOptimumError, RouteplanError
-from routeplan.exposure import route_exposure
+from routeplan.core.exposure import route_exposure
 
 RADAR = ([[0.0, 0.0]], [1.0], [4])
 deg = math.radians

@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 
 from routeplan import Scenario, Threat, compare, load_scenario, plan, route_exposure
-from routeplan.analytic import single_radar
+from routeplan.core.analytic import single_radar
 from routeplan.baselines import grid_route, minimax_route, straight_route
 from routeplan.cli import main
-from routeplan.refine import route_is_clear
-from routeplan.roadmap import obstacles
+from routeplan.core.geometry import route_is_clear
 
 from .conftest import SCENARIOS
 
@@ -24,7 +23,7 @@ def _check_valid(res, scn):
     np.testing.assert_array_equal(wp[-1], scn.goal)
     xmin, ymin, xmax, ymax = scn.bounds
     assert np.all((wp[:, 0] >= xmin) & (wp[:, 0] <= xmax) & (wp[:, 1] >= ymin) & (wp[:, 1] <= ymax))
-    assert route_is_clear(wp, obstacles(scn))
+    assert route_is_clear(wp, scn.obstacles)
     assert res.exposure == route_exposure(wp, scn)
     assert res.objective == pytest.approx(res.exposure + scn.length_price * res.length, rel=1e-15)
     assert math.isfinite(res.objective)
@@ -45,7 +44,7 @@ def test_every_baseline_plans_every_bundled_scenario(method, path):
 def test_straight_goes_around_no_fly_zones_by_the_shortest_way():
     scn = load_scenario("scenarios/no_fly_corridor.yaml")
     wp, info = straight_route(scn)
-    assert route_is_clear(wp, obstacles(scn))
+    assert route_is_clear(wp, scn.obstacles)
     direct = math.hypot(*(np.subtract(scn.goal, scn.start)))
     length = float(np.hypot(*np.diff(wp, axis=0).T).sum())
     assert direct <= length < 1.05 * direct  # the corridor leaves a nearly straight way

@@ -52,7 +52,7 @@ def test_console_script_and_version():
 
 def test_plan_json_contract_exports_and_plot(tmp_path, capsys):
     from routeplan import load_scenario
-    from routeplan.exposure import route_exposure
+    from routeplan.core.exposure import route_exposure
 
     geo, csv_path, png = tmp_path / "r.geojson", tmp_path / "r.csv", tmp_path / "r.png"
     args = ["plan", "scenarios/single_radar_45.yaml", "--json", "--k", "2", "--export", str(geo), "--plot", str(png)]

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from routeplan import exposure as ex
-from routeplan.exposure import (
+from routeplan.core import exposure as ex
+from routeplan.core.exposure import (
     route_exposure,
     route_exposure_and_grad,
     route_exposure_grad,

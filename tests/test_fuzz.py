@@ -23,7 +23,7 @@ from ruamel.yaml import YAML  # noqa: E402
 
 from routeplan import Rendezvous, Scenario, plan, route_exposure  # noqa: E402
 from routeplan.errors import NoRouteError, RouteplanError, ScenarioError  # noqa: E402
-from routeplan.scenario_io import loads_scenario  # noqa: E402
+from routeplan.io.scenario import loads_scenario  # noqa: E402
 
 from .conftest import ALL_SCENARIOS, ROOT  # noqa: E402
 
@@ -130,8 +130,7 @@ def plausible_doc(draw):
 @FUZZ
 @given(plausible_doc())
 def test_plausible_scenarios_plan_to_feasible_exact_routes(doc):
-    from routeplan.refine import route_is_clear
-    from routeplan.roadmap import obstacles
+    from routeplan.core.geometry import route_is_clear
 
     scn = _load(_yaml_text(doc))
     if scn is None:
@@ -146,7 +145,7 @@ def test_plausible_scenarios_plan_to_feasible_exact_routes(doc):
         assert np.array_equal(w[0], scn.start) and np.array_equal(w[-1], scn.goal)
         xmin, ymin, xmax, ymax = scn.bounds
         assert np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax))
-        assert route_is_clear(w, obstacles(scn))
+        assert route_is_clear(w, scn.obstacles)
         if scn.threats:
             assert res.exposure == pytest.approx(route_exposure(w, scn), rel=1e-12)
 
@@ -218,7 +217,7 @@ study_doc = st.fixed_dictionaries(
 @given(study_doc)
 def test_generated_study_documents_load_or_fail_cleanly(doc):
     pytest.importorskip("pandas", reason="studies need the extra [study]")
-    from routeplan.study import generate_scenario, loads_study
+    from routeplan.analysis.study import generate_scenario, loads_study
 
     try:
         spec = loads_study(_yaml_text(doc), source="fuzz_study.yaml")
@@ -235,7 +234,7 @@ def test_generated_study_documents_load_or_fail_cleanly(doc):
 @pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "studies").glob("*.yaml")), ids=lambda p: p.stem)
 def test_mutated_bundled_studies_load_or_fail_cleanly(path):
     pytest.importorskip("pandas", reason="studies need the extra [study]")
-    from routeplan.study import loads_study
+    from routeplan.analysis.study import loads_study
 
     text = path.read_text()
     rng = np.random.default_rng(sum(map(ord, path.stem)))

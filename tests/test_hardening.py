@@ -21,12 +21,11 @@ import numpy as np
 import pytest
 
 from routeplan import Constraints, InputError, NoFlyZone, RouteplanError, Scenario, Threat, load_scenario, plan
-from routeplan.analytic import passive_sensor, single_radar
+from routeplan.core.analytic import passive_sensor, single_radar
 from routeplan.cli import main
 from routeplan.errors import NoRouteError, ScenarioError
-from routeplan.exposure import segment_exposure
-from routeplan.refine import route_is_clear
-from routeplan.roadmap import obstacles
+from routeplan.core.exposure import segment_exposure
+from routeplan.core.geometry import route_is_clear
 
 from .conftest import ROOT
 
@@ -51,8 +50,8 @@ def test_a_route_never_runs_along_the_shared_edge_of_two_zones(method):
     zones = _row_of_squares(2)  # the straight line from start to goal runs on their shared edge x = 0
     scn = Scenario([Threat("R", (3.0, 0.0))], (0.0, -2.0), (0.0, 2.0), bounds=(-4, -4, 5, 4), no_fly=zones)
     res = plan(scn, method=method)
-    assert route_is_clear(res.waypoints, obstacles(scn))
-    union = obstacles(scn)
+    assert route_is_clear(res.waypoints, scn.obstacles)
+    union = scn.obstacles
     assert len(union) == 1  # the two zones are one wall
     # no waypoint on the shared edge between the zones' bottom and top
     wp = res.waypoints
@@ -73,7 +72,7 @@ def test_a_wall_of_touching_zones_across_the_area_has_no_route(n, tmp_path, caps
     open_scn = scn.replace(no_fly=_row_of_squares(n, gap=gap))
     for method in ("refined", "straight", "grid"):
         res = plan(open_scn, method=method)
-        assert route_is_clear(res.waypoints, obstacles(open_scn))
+        assert route_is_clear(res.waypoints, open_scn.obstacles)
     path = tmp_path / "wall.yaml"
     body = "\n".join(f"  - {{id: {z.id}, polygon: {z.polygon.tolist()}}}" for z in zones)
     path.write_text(f"threats:\n  - {{id: R, position: [0.3, 3.0]}}\nstart: [0.2, -2.5]\ngoal: [-0.2, 2.5]\n"
@@ -86,7 +85,7 @@ def test_zones_touching_at_a_corner_leave_no_passage():
     a = NoFlyZone("A", [(-1, -1), (0, -1), (0, 0), (-1, 0)])
     b = NoFlyZone("B", [(0, 0), (1, 0), (1, 1), (0, 1)])
     scn = Scenario([Threat("R", (2.5, -2.5))], (-0.9, 0.9), (0.9, -0.9), bounds=(-3, -3, 3, 3), no_fly=[a, b])
-    assert len(obstacles(scn)) == 1
+    assert len(scn.obstacles) == 1
     res = plan(scn, method="straight")
     assert res.length > np.hypot(1.8, 1.8) + 0.5  # around, not through the corner
 
@@ -94,9 +93,9 @@ def test_zones_touching_at_a_corner_leave_no_passage():
 def test_keep_out_discs_and_zones_merge():
     scn = Scenario([Threat("R", (0.0, 0.0), keep_out=1.0)], (-3.0, 0.0), (3.0, 0.2), bounds=(-5, -5, 5, 5),
                    no_fly=[NoFlyZone("Z", [(0.5, -0.5), (2.0, -0.5), (2.0, 0.5), (0.5, 0.5)])])
-    assert len(obstacles(scn)) == 1
+    assert len(scn.obstacles) == 1
     res = plan(scn)
-    assert route_is_clear(res.waypoints, obstacles(scn))
+    assert route_is_clear(res.waypoints, scn.obstacles)
 
 
 def test_a_straight_line_through_a_threat_is_no_route_not_an_infinite_one():
@@ -185,8 +184,8 @@ def study_file(tmp_path):
 
 
 def test_a_directory_being_written_is_refused(study_file, tmp_path, capsys):
-    from routeplan.study import read_results
-    from routeplan.study.storage import ResultsDir
+    from routeplan.analysis.study import read_results
+    from routeplan.analysis.study.storage import ResultsDir
 
     out = tmp_path / "run"
     assert main(["study", "run", str(study_file), "--out", str(out), "--workers", "1"]) == 0
@@ -205,7 +204,7 @@ def test_a_directory_being_written_is_refused(study_file, tmp_path, capsys):
 
 
 def test_duplicated_rows_are_rejected(study_file, tmp_path, capsys):
-    from routeplan.study import read_results
+    from routeplan.analysis.study import read_results
 
     out = tmp_path / "dup"
     assert main(["study", "run", str(study_file), "--out", str(out), "--workers", "1"]) == 0
@@ -338,7 +337,7 @@ def test_values_past_the_schema_still_get_a_location(tmp_path, capsys):
 def test_json_output_is_strict(capsys):
     assert main(["analytic", "single-radar", "--r0", "1", "--rf", "1", "--theta-f", "45"]) == 0
     json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
-    from routeplan.export import jsonable
+    from routeplan.io.export import jsonable
 
     assert jsonable({"a": math.inf, "b": [np.float64("nan"), 1.0]}) == {"a": None, "b": [None, 1.0]}
 
@@ -424,7 +423,7 @@ def test_cases_the_fuzz_suite_found():
     with pytest.raises(NoRouteError, match="passes through"):
         plan(scn, method="straight")
     # gradients beyond double precision are zero, never NaN
-    from routeplan.exposure import segment_exposure_grad
+    from routeplan.core.exposure import segment_exposure_grad
 
     for d in (1e-60, 1e-120, 1e-139, 1e-300):
         for law in (2, 4):
@@ -435,4 +434,4 @@ def test_cases_the_fuzz_suite_found():
     scn = Scenario([Threat("T", (0.0, 0.0), keep_out=0.5), Threat("U", (0.0, 5.0))], (0.0, 1.5), (0.0, 1.0),
                    no_fly=zones)
     res = plan(scn)
-    assert route_is_clear(res.waypoints, obstacles(scn))
+    assert route_is_clear(res.waypoints, scn.obstacles)

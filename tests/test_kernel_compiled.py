@@ -8,12 +8,12 @@ import pytest
 pytest.importorskip("numba")
 
 from routeplan import exposure  # noqa: E402
-from routeplan._kernel_numba import segment_exposure_grad_compiled  # noqa: E402
+from routeplan.core.kernel_numba import segment_exposure_grad_compiled  # noqa: E402
 
 
 def _numpy_kernel(monkeypatch, *args):
     monkeypatch.setattr(exposure, "_compiled", False)
-    return exposure._segment_exposure_grad(*args)
+    return exposure.segment_exposure_grad_arrays(*args)
 
 
 def _compare(monkeypatch, a, b, sites, powers, laws):

@@ -7,8 +7,8 @@ import pytest
 
 from routeplan import load_scenario
 from routeplan.cli import main
-from routeplan.pareto import exposure_vs_length
-from routeplan.shooting import single_radar_with_length
+from routeplan.analysis.pareto import exposure_vs_length
+from routeplan.analysis.shooting import single_radar_with_length
 
 
 def test_front_matches_the_shooting_method_and_is_monotone():

@@ -7,8 +7,7 @@ import pytest
 from shapely.geometry import LineString, Point
 
 from routeplan import Scenario, Threat, load_scenario, plan, route_exposure
-from routeplan.analytic import single_radar, two_radar
-from routeplan.roadmap import obstacles
+from routeplan.core.analytic import single_radar, two_radar
 
 from .conftest import SCENARIOS
 
@@ -65,7 +64,7 @@ def test_every_bundled_scenario_plans_with_exact_reported_exposure(path):
     xmin, ymin, xmax, ymax = scn.bounds
     assert np.all((wp[:, 0] >= xmin) & (wp[:, 0] <= xmax) & (wp[:, 1] >= ymin) & (wp[:, 1] <= ymax))
     line = LineString(wp)
-    for poly in obstacles(scn):
+    for poly in scn.obstacles:
         assert not line.relate_pattern(poly, "T********")
     for t in scn.threats:
         if t.keep_out:

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from routeplan import Scenario, Threat, load_scenario
-from routeplan.analytic import single_radar
-from routeplan.exposure import route_exposure, segment_exposure
-from routeplan.refine import refine_route, resample
-from routeplan.roadmap import build_roadmap
-from routeplan.search import distinct_routes, shortest_route
-from routeplan.topology import topology_signature
+from routeplan.core.analytic import single_radar
+from routeplan.core.exposure import route_exposure, segment_exposure
+from routeplan.core.polyline import resample
+from routeplan.planning.refine import refine_route
+from routeplan.planning.roadmap import build_roadmap
+from routeplan.planning.search import distinct_routes, shortest_route
+from routeplan.planning.topology import topology_signature
 
 from .conftest import SCENARIOS
 

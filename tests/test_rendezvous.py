@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from routeplan import Constraints, Scenario, Threat, load_scenario, plan, route_exposure
-from routeplan.analytic import single_radar
+from routeplan.core.analytic import single_radar
 from routeplan.cli import main
 from routeplan.errors import NoRouteError, ScenarioError
-from routeplan.fixed_length import fixed_length_route
-from routeplan.pareto import exposure_at_length
-from routeplan.rendezvous import rendezvous
-from routeplan.scenario_io import load_rendezvous, loads_rendezvous, loads_scenario
-from routeplan.shooting import polar_with_length, single_radar_with_length
+from routeplan.planning.fixed_length import fixed_length_route
+from routeplan.analysis.pareto import exposure_at_length
+from routeplan.analysis.rendezvous import rendezvous
+from routeplan.io.scenario import load_rendezvous, loads_rendezvous, loads_scenario
+from routeplan.analysis.shooting import polar_with_length, single_radar_with_length
 
 from .conftest import RENDEZVOUS, ROOT
 

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from routeplan import Constraints, RouteplanWarning, Scenario, Threat, load_scenario, plan
-from routeplan.analytic import single_radar
-from routeplan.rendezvous import rendezvous
-from routeplan.refine import resolution_error
-from routeplan.scenario_io import load_rendezvous
+from routeplan.core.analytic import single_radar
+from routeplan.analysis.rendezvous import rendezvous
+from routeplan.planning.refine import resolution_error
+from routeplan.io.scenario import load_rendezvous
 from routeplan.verify import verification_bounds, verify_plan
 
 from .conftest import ROOT

@@ -8,7 +8,7 @@ import pytest
 
 from routeplan import Constraints, NoFlyZone, Scenario, ScenarioError, Threat, load_scenario, loads_scenario
 from routeplan.model import RouteplanWarning, default_bounds
-from routeplan.scenario_io import scenario_from_dict
+from routeplan.io.scenario import scenario_from_dict
 
 from .conftest import SCENARIOS
 

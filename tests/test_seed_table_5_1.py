@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from routeplan.analytic import single_radar
-from routeplan.exposure import route_exposure, route_length
+from routeplan.core.analytic import single_radar
+from routeplan.core.exposure import route_exposure, route_length
 
 RADAR = ([[0.0, 0.0]], [1.0], [4])
 A = np.array([1.0, 0.0])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from routeplan import Constraints, Scenario, Threat, plan, route_exposure
-from routeplan.analytic import single_radar
+from routeplan.core.analytic import single_radar
 from routeplan.errors import NoOptimumError
-from routeplan.shooting import shoot_polar, shoot_single_radar, single_radar_with_length
+from routeplan.analysis.shooting import shoot_polar, shoot_single_radar, single_radar_with_length
 
 
 @pytest.mark.parametrize("ratio,deg", [(10.0, 10.0), (1.0, 45.0), (2.5, 30.0), (0.5, 20.0)])
@@ -73,9 +73,9 @@ def test_polar_shooting_endpoints_on_the_bisector_give_the_bisector():
 @pytest.mark.parametrize("alpha", [1.0, 3.0])
 def test_general_euler_equation_agrees_with_eq_6_20(alpha):
     # radar of power alpha at the origin, unit radar at (1, 0): the seed's Eq. (6.20)
-    from routeplan.shooting import _field, _polar_rhs
+    from routeplan.core.shooting import polar_field, polar_rhs
 
-    rhs = _polar_rhs(_field(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([alpha, 1.0]), np.array([4.0, 4.0]), 0.0),
+    rhs = polar_rhs(polar_field(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([alpha, 1.0]), np.array([4.0, 4.0]), 0.0),
                      np.zeros(2))
     rng = np.random.default_rng(1)
     for _ in range(20):

@@ -19,7 +19,7 @@ pytest.importorskip("tqdm")
 from routeplan import planner
 from routeplan.cli import main
 from routeplan.errors import ScenarioError
-from routeplan.study import (
+from routeplan.analysis.study import (
     COLUMNS,
     generate_scenario,
     load_study,
@@ -28,8 +28,8 @@ from routeplan.study import (
     run_study,
     scenario_digest,
 )
-from routeplan.study.report import method_summary, pruning_pairs, write_report
-from routeplan.study.spec import GeneratorSpec
+from routeplan.analysis.study.report import method_summary, pruning_pairs, write_report
+from routeplan.analysis.study.spec import GeneratorSpec
 
 ROOT = Path(__file__).resolve().parent.parent
 

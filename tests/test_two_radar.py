@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from routeplan.analytic import two_radar as tr
-from routeplan.exposure import route_exposure
+from routeplan.core.analytic import two_radar as tr
+from routeplan.core.exposure import route_exposure
 
 
 def _pair(a=0.5, powers=(1.0, 1.0)):

@@ -16,10 +16,11 @@ import math
 
 import numpy as np
 
+from ..core.exposure import exposure_density
+from ..core.geometry import route_is_clear
+from ..core.polyline import polyline_length, resample
 from ..errors import InputError, NoRouteError, RouteplanError
-from ..exposure import exposure_density
-from ..refine import polyline_length, refine_route, resample, route_is_clear
-from ..roadmap import obstacles
+from ..planning.refine import refine_route
 from .grid import lattice
 
 __all__ = ["fmm_route", "travel_time_field"]
@@ -66,7 +67,7 @@ def travel_time_field(scenario, grid=401):
     goal = np.asarray(scenario.goal, float)
     phi = np.hypot(gx - goal[0], gy - goal[1]) - 1.5 * h
     mask = np.zeros(gx.shape, bool)
-    for poly in obstacles(scenario):
+    for poly in scenario.obstacles:
         import shapely
 
         mask |= shapely.contains_xy(poly, gx, gy)
@@ -145,10 +146,10 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
     geo = _trace(xs, ys, T, h, start, goal, radius=1.5 * h)
     geo_len = polyline_length(geo)
     seed = resample(geo, int(np.clip(geo_len / (4.0 * h), 17, 257)))
-    obs = obstacles(scenario)
+    obs = scenario.obstacles
     if not route_is_clear(seed, obs):
         seed = geo
-    from ..exposure import route_exposure
+    from ..core.exposure import route_exposure
 
     def objective(w):
         e = route_exposure(w, scenario) if scenario.threats else 0.0

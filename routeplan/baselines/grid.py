@@ -15,9 +15,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ..core.exposure import segment_exposure
+from ..core.geometry import segments_clear
 from ..errors import InputError, NoRouteError
-from ..exposure import segment_exposure
-from ..roadmap import _segments_clear, obstacles
 
 __all__ = ["grid_route", "lattice"]
 
@@ -86,7 +86,7 @@ def grid_route(scenario, resolution=151, connectivity=16):
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     shape = gx.shape
     pts = np.column_stack([gx.ravel(), gy.ravel()])
-    polys = obstacles(scenario)
+    polys = scenario.obstacles
     alive = np.ones(len(pts), bool)
     if polys:
         import shapely
@@ -114,7 +114,7 @@ def grid_route(scenario, resolution=151, connectivity=16):
     ok = alive_all[u] & alive_all[v]
     u, v = u[ok], v[ok]
     if polys:
-        clear = _segments_clear(allpts[u], allpts[v], polys)
+        clear = segments_clear(allpts[u], allpts[v], polys)
         u, v = u[clear], v[clear]
     sites, powers, laws = scenario.threat_arrays()
     a, b = allpts[u], allpts[v]

@@ -20,12 +20,12 @@ import math
 
 import numpy as np
 
-from ..analytic import passive_sensor, single_radar
+from ..core.analytic import passive_sensor, single_radar
+from ..core.exposure import RADAR, route_exposure
+from ..core.geometry import route_is_clear
 from ..errors import InputError, NoRouteError
-from ..exposure import RADAR, route_exposure
 from ..model import Constraints, Scenario
-from ..refine import refine_route, route_is_clear
-from ..roadmap import obstacles
+from ..planning.refine import refine_route
 from .straight import straight_route
 
 __all__ = ["minimax_route", "single_threat_plan"]
@@ -148,7 +148,7 @@ def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
     threat = scenario.threats[threat_index]
     site = np.asarray(threat.position, float)
     law = RADAR if threat.kind == "radar" else 2
-    obs = obstacles(scenario)
+    obs = scenario.obstacles
     cf = _closed_form(pos, goal, site, law)
     if cf is not None and cf[1] <= budget and route_is_clear(cf[0], obs) and _inside(cf[0], scenario.bounds):
         return cf[0]

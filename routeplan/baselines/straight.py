@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.geometry import grown_vertices, segments_clear, shortest_clear_path
 from ..errors import NoRouteError
-from ..roadmap import _segments_clear, grown_vertices, obstacles, shortest_clear_path
 
 __all__ = ["straight_route"]
 
@@ -42,8 +42,8 @@ def straight_route(scenario):
     ((2, 2), {'visibility_nodes': 0})
     """
     start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
-    polys = obstacles(scenario)
-    if _segments_clear(start[None], goal[None], polys)[0]:
+    polys = scenario.obstacles
+    if segments_clear(start[None], goal[None], polys)[0]:
         return np.array([start, goal]), {"visibility_nodes": 0}
     xmin, ymin, xmax, ymax = scenario.bounds
     margin = 1e-3 * max(xmax - xmin, ymax - ymin)

@@ -7,7 +7,7 @@ whatever the backend, the worker count or the order (only ``time_s`` differs).
 
 Timeouts interrupt a method with ``SIGALRM`` in the main thread of the process that runs
 the trial. Dask runs tasks on worker threads, so there each batch runs in a child
-Python process (``python -m routeplan.study.worker``) whose main thread does the same.
+Python process (``python -m routeplan.analysis.study.worker``) whose main thread does the same.
 """
 
 from __future__ import annotations
@@ -26,8 +26,14 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..errors import InputError, NoOptimumError, NoRouteError, RouteplanError, ScenarioError
-from ..model import RouteplanWarning
+from ...errors import (
+    InputError,
+    NoOptimumError,
+    NoRouteError,
+    RouteplanError,
+    ScenarioError,
+)
+from ...model import RouteplanWarning
 from .generate import GenerationError, generate_scenario, scenario_digest
 from .spec import StudySpec
 from .storage import ResultsDir
@@ -72,7 +78,7 @@ def _summary(scn):
 
 
 def _method_row(scn, method, timeout):
-    from ..planner import plan
+    from ...planner import plan
 
     t0 = time.perf_counter()
     row = {"status": "ok", "message": ""}
@@ -117,7 +123,7 @@ def run_trial(spec, trial):
     list of dict
         Rows with the columns of :data:`routeplan.study.storage.COLUMNS`.
     """
-    from ..exposure import set_num_threads
+    from ...core.exposure import set_num_threads
 
     set_num_threads(1)
     base = {"trial": int(trial)}
@@ -158,7 +164,7 @@ def run_batch(config, trials):
     budget = 60.0 + spec.timeout * len(spec.methods) * len(trials) * 1.5
     payload = json.dumps({"config": config, "trials": [int(t) for t in trials]})
     try:
-        proc = subprocess.run([sys.executable, "-m", "routeplan.study.worker"], input=payload, text=True,
+        proc = subprocess.run([sys.executable, "-m", "routeplan.analysis.study.worker"], input=payload, text=True,
                               capture_output=True, timeout=budget, check=False)
         out, err, code = proc.stdout, proc.stderr, proc.returncode
     except subprocess.TimeoutExpired as exc:

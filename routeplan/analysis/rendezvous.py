@@ -24,10 +24,10 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
-from .errors import NoRouteError
-from .fixed_length import LengthCurve
-from .model import Constraints
-from .refine import polyline_length
+from ..core.polyline import polyline_length
+from ..errors import NoRouteError
+from ..model import Constraints
+from ..planning.fixed_length import LengthCurve
 
 __all__ = ["rendezvous", "RendezvousResult", "VehicleRoute"]
 
@@ -161,8 +161,8 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
     >>> [round(v.optimal_length, 3) for v in res.vehicles]
     [1.323, 1.188]
     """
-    from .baselines import straight_route
-    from .planner import plan
+    from ..baselines import straight_route
+    from ..planner import plan
 
     lam = problem.constraints.length_price
     vehicles, curves, ranges, alone = problem.vehicles, [], [], []

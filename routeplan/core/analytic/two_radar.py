@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import InputError
-from ._checks import check_positive, check_real
+from ...errors import InputError
+from .checks import check_positive, check_real
 
 __all__ = [
     "bisector_cost",

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from ..errors import RouteplanError
-from ..model import Constraints, NoFlyZone, Scenario, Threat
+from ...errors import RouteplanError
+from ...model import Constraints, NoFlyZone, Scenario, Threat
 
 __all__ = ["trial_rng", "generate_scenario", "scenario_digest", "GenerationError"]
 

@@ -38,16 +38,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
-from ..errors import ScenarioError, ScenarioIssue
-from ..scenario_io import (
-    _Base,
-    _key_position,
-    _path_str,
-    _position,
-    _pydantic_message,
-    parse_yaml,
-    read_text,
-)
+from ...errors import ScenarioError, ScenarioIssue
+from ...io.scenario import StrictModel, pydantic_message
+from ...io.yaml import key_position, parse_yaml, path_str, position, read_text
 
 __all__ = ["StudySpec", "MethodSpec", "GeneratorSpec", "load_study", "loads_study", "study_from_dict"]
 
@@ -59,7 +52,7 @@ MAX_GENERATED = 100_000
 Count = Annotated[int, Field(ge=0, le=MAX_GENERATED, strict=True)]
 
 
-class CountSpec(_Base):
+class CountSpec(StrictModel):
     """An integer drawn per trial: fixed (a plain number), from ``choices``, or in ``[min, max]``."""
 
     choices: list[Count] | None = Field(default=None, min_length=1)
@@ -89,7 +82,7 @@ class CountSpec(_Base):
         return self
 
 
-class RealRangeSpec(_Base):
+class RealRangeSpec(StrictModel):
     """A real number drawn uniformly per trial in ``[low, high]`` (a plain number: fixed)."""
 
     low: Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -111,7 +104,7 @@ class RealRangeSpec(_Base):
         return self
 
 
-class PowerSpec(_Base):
+class PowerSpec(StrictModel):
     """Threat powers: ``constant`` (``value``), ``uniform`` in [low, high] or ``lognormal``."""
 
     distribution: Literal["constant", "uniform", "lognormal"] = "constant"
@@ -135,7 +128,7 @@ class PowerSpec(_Base):
         return self
 
 
-class PlacementSpec(_Base):
+class PlacementSpec(StrictModel):
     """Where the threats go in the square field ``[0, side]²``.
 
     ``uniform``; ``clustered``: ``clusters`` centres, sites normal about them with
@@ -152,7 +145,7 @@ class PlacementSpec(_Base):
     jitter: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.02
 
 
-class EndpointsSpec(_Base):
+class EndpointsSpec(StrictModel):
     """Start and goal: ``corners`` (south-west → north-east, outside the field by
     ``margin`` sides), ``edges`` (west → east at mid-height, outside by ``margin``) or
     ``random`` (inside the field, at least ``min_separation`` sides apart). Threats
@@ -165,7 +158,7 @@ class EndpointsSpec(_Base):
     min_separation: Annotated[float, Field(gt=0, le=1.2, allow_inf_nan=False)] = 0.5
 
 
-class NoFlyGenSpec(_Base):
+class NoFlyGenSpec(StrictModel):
     """Random star-shaped no-fly polygons of ``vertices`` corners and radius ``radius``
     (in field sides), clear of every threat and of the endpoints."""
 
@@ -174,7 +167,7 @@ class NoFlyGenSpec(_Base):
     vertices: Annotated[int, Field(ge=3, le=32, strict=True)] = 6
 
 
-class GeneratorSpec(_Base):
+class GeneratorSpec(StrictModel):
     """How trial scenarios are drawn (see :func:`routeplan.study.generate_scenario`)."""
 
     threats: CountSpec = Field(default_factory=lambda: CountSpec(choices=[20]))
@@ -202,7 +195,7 @@ class GeneratorSpec(_Base):
         return max(n, 1) ** 0.5 / density ** 0.5
 
 
-class MethodSpec(_Base):
+class MethodSpec(StrictModel):
     """One column of the study: a method of :func:`routeplan.plan` with options."""
 
     name: str
@@ -215,7 +208,7 @@ class MethodSpec(_Base):
         return self.label or self.name
 
 
-class StudySpec(_Base):
+class StudySpec(StrictModel):
     """A validated study file."""
 
     version: Literal[1] = 1
@@ -246,8 +239,8 @@ class StudySpec(_Base):
 
 
 def _method_issues(doc, spec_methods, source):
-    from ..errors import InputError
-    from ..planner import METHODS, check_option
+    from ...errors import InputError
+    from ...planner import METHODS, check_option
 
     issues, seen = [], {}
     for i, m in enumerate(spec_methods):
@@ -271,7 +264,7 @@ def _method_issues(doc, spec_methods, source):
     out = []
     for path, msg in issues:
         loc = tuple(int(p) if p.isdigit() else p for p in path.replace("[", ".").replace("]", "").split("."))
-        line, col = _key_position(doc, loc) if ".options." in path else _position(doc, loc)
+        line, col = key_position(doc, loc) if ".options." in path else position(doc, loc)
         out.append(ScenarioIssue(path, msg, source, line, col))
     return out
 
@@ -285,8 +278,8 @@ def _validate(doc, source, default_name):
         issues = []
         for err in exc.errors():
             loc = tuple(err["loc"])
-            line, col = _key_position(doc, loc) if err["type"] == "extra_forbidden" else _position(doc, loc)
-            issues.append(ScenarioIssue(_path_str(loc), _pydantic_message(err), source, line, col))
+            line, col = key_position(doc, loc) if err["type"] == "extra_forbidden" else position(doc, loc)
+            issues.append(ScenarioIssue(path_str(loc), pydantic_message(err), source, line, col))
         methods = doc.get("methods")
         if isinstance(methods, list):  # method names and options are checked even when other parts fail
             ok = []

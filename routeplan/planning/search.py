@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from .errors import InputError, NoRouteError
+from ..errors import InputError, NoRouteError
 from .topology import topology_signature
 
 __all__ = ["Candidate", "shortest_route", "distinct_routes"]

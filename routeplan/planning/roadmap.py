@@ -35,17 +35,15 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import QhullError, Voronoi, cKDTree
 
-from .errors import NoRouteError
-from .exposure import segment_exposure
+from ..core.exposure import segment_exposure
+from ..core.geometry import polygons_of, rings, segments_clear
+from ..errors import NoRouteError
 
-__all__ = ["Roadmap", "build_roadmap", "obstacles", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
+__all__ = ["Roadmap", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
 
 NODE_TOLERANCE = 1e-9
 """Roadmap nodes closer than this share of the field's extent are one node."""
 _RING_SITES = 24
-_KEEP_OUT_SIDES = 24
-
-
 @dataclass
 class Roadmap:
     """The roadmap graph.
@@ -79,125 +77,6 @@ class Roadmap:
         """Edges as an (E, 2, 2) array of endpoint coordinates (for plotting)."""
         uv = np.array(list(self.graph.edges()), dtype=int).reshape(-1, 2)
         return self.positions[uv]
-
-
-def obstacles(scenario):
-    """No-fly polygons and keep-out discs as disjoint shapely polygons: their union.
-
-    Zones that share an edge form one solid wall: a route along the shared edge stays
-    out of each zone's interior but not out of the union's, so every feasibility test
-    and every planner works on the union. Zones that touch only at points are joined
-    there too (a gap of zero width is no passage), and so is a frame outside the bounds
-    when a zone reaches their edge (no passage between a zone and the edge either).
-    Keep-out discs enter as circumscribed polygons (they contain the disc).
-
-    Returns
-    -------
-    list of shapely.Polygon
-        Possibly with holes (a ring of zones around a free area).
-    """
-    import shapely
-    from shapely.geometry import Polygon
-
-    polys = [z.shape for z in scenario.no_fly]
-    n = _KEEP_OUT_SIDES
-    grow = 1.0 / math.cos(math.pi / n)  # circumscribed: the polygon contains the disc
-    for t in scenario.threats:
-        if t.keep_out:
-            ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
-            ring = t.position + t.keep_out * grow * np.column_stack([np.cos(ang), np.sin(ang)])
-            polys.append(Polygon(ring))
-    if not polys:
-        return polys
-    box = shapely.box(*scenario.bounds)
-    if any(shapely.intersects(p, box.exterior) for p in polys):
-        # a zone that reaches the edge of the operating area leaves no passage along
-        # that edge: the outside of the bounds joins the obstacles there
-        polys.append(shapely.difference(shapely.buffer(box, scenario.field_frame[1] + 1.0, join_style="mitre"),
-                                        box))
-    if len(polys) < 2:
-        return polys
-    parts = _polygons_of(shapely.unary_union(polys))
-    touching = [shapely.intersection(a, b) for i, a in enumerate(parts) for b in parts[i + 1:]
-                if shapely.intersects(a, b)]
-    if touching:  # fill each point contact with a speck the size of rounding
-        eps = 1e-9 * scenario.field_frame[1]
-        specks = [shapely.buffer(t, eps, quad_segs=1) for t in touching]
-        parts = _polygons_of(shapely.unary_union(parts + specks))
-    return parts
-
-
-def _polygons_of(geom):
-    """The polygons of a (multi)polygon or collection."""
-    if geom.is_empty:
-        return []
-    if geom.geom_type == "Polygon":
-        return [geom]
-    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon" and not g.is_empty]
-
-
-def _rings(poly):
-    """Vertices of every ring of a polygon (exterior and holes), each (K, 2) without the repeat."""
-    return [np.asarray(r.coords)[:-1] for r in [poly.exterior, *poly.interiors]]
-
-
-def _segments_clear(a, b, polygons):
-    """Bool per segment: does a->b stay out of every polygon's interior?"""
-    import shapely
-
-    if not polygons or len(a) == 0:
-        return np.ones(len(a), dtype=bool)
-    lines = shapely.linestrings(np.stack([a, b], axis=1))
-    hits = np.zeros(len(a), dtype=bool)
-    for poly in polygons:
-        hits |= shapely.relate_pattern(poly, lines, "T********")
-    return ~hits
-
-
-def grown_vertices(polys, margin, bounds=None):
-    """Vertices of every polygon pushed out by ``margin`` (mitred joins), shape (K, 2).
-
-    With ``bounds`` (xmin, ymin, xmax, ymax) only the vertices inside them are kept.
-    """
-    pts = []
-    for poly in polys:
-        grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        ring = np.vstack([r for g in _polygons_of(grown) for r in _rings(g)])
-        if bounds is not None:
-            ring = ring[(ring[:, 0] >= bounds[0]) & (ring[:, 0] <= bounds[2])
-                        & (ring[:, 1] >= bounds[1]) & (ring[:, 1] <= bounds[3])]
-        pts.append(ring)
-    return np.vstack(pts) if pts else np.empty((0, 2))
-
-
-def shortest_clear_path(a, b, polys, margin, bounds=None):
-    """Shortest path from ``a`` to ``b`` that stays out of every polygon, or None.
-
-    The path runs through the visibility graph of ``a``, ``b`` and the polygons'
-    vertices pushed out by ``margin``: the shortest obstacle-avoiding path up to that
-    margin.
-
-    Returns
-    -------
-    ndarray, shape (M, 2) or None
-        ``a`` first and ``b`` last; None when the polygons separate them.
-    """
-    import itertools
-
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if _segments_clear(a[None], b[None], polys)[0]:
-        return np.array([a, b])
-    pts = np.vstack([a, b, grown_vertices(polys, margin, bounds)])
-    pairs = np.array(list(itertools.combinations(range(len(pts)), 2)))
-    clear = _segments_clear(pts[pairs[:, 0]], pts[pairs[:, 1]], polys)
-    graph = nx.Graph()
-    graph.add_nodes_from([0, 1])
-    for u, v in pairs[clear]:
-        graph.add_edge(int(u), int(v), weight=float(np.hypot(*(pts[u] - pts[v]))))
-    try:
-        return pts[nx.dijkstra_path(graph, 0, 1)]
-    except nx.NetworkXNoPath:
-        return None
 
 
 class _NodeIndex:
@@ -341,7 +220,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     powers, laws = scenario.threat_arrays()[1:]
     start, goal = scenario.start - centre, scenario.goal - centre
     obs = [Polygon(np.asarray(o.exterior.coords) - centre, [np.asarray(h.coords) - centre for h in o.interiors])
-           for o in obstacles(scenario)]
+           for o in scenario.obstacles]
     box_poly = Polygon([(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])])
 
     nodes = _NodeIndex(tol)
@@ -432,7 +311,7 @@ def _add_obstacles(obs, box, margin, nodes, add_edge):
     obstacle_nodes = []
     for poly in obs:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
-        for ring in (r for g in _polygons_of(grown) for r in _rings(g)):
+        for ring in (r for g in polygons_of(grown) for r in rings(g)):
             ids = [nodes.add(p) for p in ring if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
             for u, v in zip(ids, ids[1:] + ids[:1]):
                 add_edge(nodes.points[u], nodes.points[v], None)
@@ -484,7 +363,7 @@ def _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, lam):
     """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length."""
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
-    keep = _segments_clear(a, b, obs)
+    keep = segments_clear(a, b, obs)
     keys, a, b = keys[keep], a[keep], b[keep]
     pairs = [edges[tuple(k)] for k in keys]
     # exact weights in the re-centred frame (the kernel is translation invariant)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ._checks import check_angle, check_positive
+from ...errors import InputError
+from .checks import check_angle, check_positive
 
 __all__ = ["PassiveSolution", "passive_sensor"]
 

@@ -27,17 +27,14 @@ A rendezvous (Sec. 6.2) gives ``vehicles`` instead of ``start``::
 
 from __future__ import annotations
 
-import re
 import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
-from ruamel.yaml import YAML
-from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
-from .errors import ScenarioError, ScenarioIssue
-from .model import (
+from ..errors import ScenarioError, ScenarioIssue
+from ..model import (
     Constraints,
     NoFlyZone,
     Rendezvous,
@@ -48,9 +45,10 @@ from .model import (
     geometry_issues_from_parts,
     rendezvous_issues_from_parts,
 )
+from .yaml import key_position, parse_path, parse_yaml, path_str, position, read_text
 
 __all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "load_rendezvous", "loads_rendezvous",
-           "load_any", "capture_warnings", "SCHEMA_VERSION"]
+           "load_any", "capture_warnings", "SCHEMA_VERSION", "StrictModel", "pydantic_message"]
 
 SCHEMA_VERSION = 1
 
@@ -58,11 +56,11 @@ Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Point = tuple[Real, Real]
 
 
-class _Base(BaseModel):
+class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", coerce_numbers_to_str=True, frozen=True)
 
 
-class ThreatSpec(_Base):
+class ThreatSpec(StrictModel):
     id: str = Field(min_length=1)
     position: Point
     power: Real = Field(default=1.0, gt=0)
@@ -70,23 +68,23 @@ class ThreatSpec(_Base):
     keep_out: Real | None = Field(default=None, gt=0)
 
 
-class NoFlySpec(_Base):
+class NoFlySpec(StrictModel):
     id: str = Field(min_length=1)
     polygon: list[Point] = Field(min_length=3)
 
 
-class ConstraintsSpec(_Base):
+class ConstraintsSpec(StrictModel):
     max_length: Real | None = Field(default=None, gt=0)
     length_price: Real = Field(default=0.0, ge=0)
 
 
-class VehicleSpec(_Base):
+class VehicleSpec(StrictModel):
     id: str = Field(min_length=1)
     start: Point
     max_length: Real | None = Field(default=None, gt=0)
 
 
-class ScenarioSpec(_Base):
+class ScenarioSpec(StrictModel):
     version: Literal[1] = 1
     name: str | None = None
     threats: list[ThreatSpec] = Field(default_factory=list)
@@ -98,60 +96,7 @@ class ScenarioSpec(_Base):
     constraints: ConstraintsSpec = Field(default_factory=ConstraintsSpec)
 
 
-def _path_str(loc):
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _parse_path(path):
-    loc = []
-    for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", path):
-        loc.append(int(index) if index else name)
-    return tuple(loc)
-
-
-def _position(doc, loc):
-    """1-based (line, column) of the YAML node at ``loc`` (deepest existing node)."""
-    node, pos = doc, (0, 0)
-    for part in loc:
-        lc = getattr(node, "lc", None)
-        try:
-            if isinstance(part, int):
-                if not isinstance(node, list) or part >= len(node):
-                    break
-                pos = (lc.item(part) if lc is not None else None) or pos
-            else:
-                if not isinstance(node, dict) or part not in node:
-                    break
-                pos = (lc.value(part) if lc is not None else None) or pos
-            node = node[part]
-        except (KeyError, IndexError, TypeError, AttributeError):
-            break
-    return pos[0] + 1, pos[1] + 1
-
-
-def _key_position(doc, loc):
-    """Position of the *key* ``loc[-1]`` (for unknown keys), else of the node."""
-    if loc and not isinstance(loc[-1], int):
-        parent = doc
-        for part in loc[:-1]:
-            try:
-                parent = parent[part]
-            except (KeyError, IndexError, TypeError):
-                return _position(doc, loc)
-        lc = getattr(parent, "lc", None)
-        if lc is not None and isinstance(parent, dict) and loc[-1] in parent:
-            line, col = lc.key(loc[-1])
-            return line + 1, col + 1
-    return _position(doc, loc)
-
-
-def _pydantic_message(err):
+def pydantic_message(err):
     kind = err["type"]
     if kind == "extra_forbidden":
         return "unknown key"
@@ -168,22 +113,22 @@ def _pydantic_message(err):
 def _schema_issues(doc, source):
     issues = []
     if "start" in doc and "vehicles" in doc:
-        line, col = _key_position(doc, ("vehicles",))
+        line, col = key_position(doc, ("vehicles",))
         issues.append(ScenarioIssue("vehicles", "give start (one vehicle) or vehicles (a rendezvous), not both",
                                     source, line, col))
     elif "start" not in doc and "vehicles" not in doc:
         issues.append(ScenarioIssue("start", "required field is missing (or give vehicles for a rendezvous)",
                                     source, 1, 1))
     elif "start" in doc and doc["start"] is None:
-        line, col = _position(doc, ("start",))
+        line, col = position(doc, ("start",))
         issues.append(ScenarioIssue("start", "start must be [x, y] of finite numbers, got null", source, line, col))
     try:
         ScenarioSpec.model_validate(doc)
     except ValidationError as exc:
         for err in exc.errors():
             loc = tuple(err["loc"])
-            line, col = _key_position(doc, loc) if err["type"] == "extra_forbidden" else _position(doc, loc)
-            issues.append(ScenarioIssue(_path_str(loc), _pydantic_message(err), source, line, col))
+            line, col = key_position(doc, loc) if err["type"] == "extra_forbidden" else position(doc, loc)
+            issues.append(ScenarioIssue(path_str(loc), pydantic_message(err), source, line, col))
     return issues
 
 
@@ -194,11 +139,11 @@ def _try(model, value):
         return None
 
 
-class _PointModel(_Base):
+class _PointModel(StrictModel):
     p: Point
 
 
-class _BoundsModel(_Base):
+class _BoundsModel(StrictModel):
     b: tuple[Real, Real, Real, Real]
 
 
@@ -264,7 +209,7 @@ def _validate_document(doc, source, default_name):
     for path, msg in found:
         if path in failed:
             continue
-        line, col = _position(doc, _parse_path(path))
+        line, col = position(doc, parse_path(path))
         issues.append(ScenarioIssue(path, msg, source, line, col))
     if issues:
         issues.sort(key=lambda i: (i.line or 0, i.column or 0))
@@ -272,94 +217,7 @@ def _validate_document(doc, source, default_name):
     return _build(ScenarioSpec.model_validate(doc), source, default_name)
 
 
-def _yaml():
-    yaml = YAML(typ="rt")
-    yaml.allow_duplicate_keys = False
-    return yaml
-
-
-def parse_yaml(text, source):
-    """YAML text → a ruamel round-trip document (keeps positions).
-
-    Raises
-    ------
-    ScenarioError
-        For invalid YAML (with its line and column) or an empty document.
-    """
-    try:
-        doc = _yaml().load(text)
-    except RecursionError:
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: nested deeper than the parser can follow "
-                                               f"(at most {MAX_DEPTH} levels are meaningful)", source, 1, 1)]) from None
-    except MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line, col = (mark.line + 1, mark.column + 1) if mark is not None else (None, None)
-        problem = exc.problem or str(exc).splitlines()[0]
-        if exc.context and "duplicate" in str(exc.problem or ""):
-            problem = f"{problem} ({exc.context})"
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {problem}", source, line, col)]) from None
-    except YAMLError as exc:
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML: {exc}", source)]) from None
-    except (ValueError, TypeError, ArithmeticError) as exc:  # a tagged value its constructor refuses
-        line, col, what = _bad_tagged_value(text)
-        raise ScenarioError([ScenarioIssue("", f"invalid YAML value{what}: {exc}", source, line, col)]) from None
-    if doc is None:
-        raise ScenarioError([ScenarioIssue("", "the file is empty", source, 1, 1)])
-    deep = _too_deep(doc)
-    if deep is not None:
-        line, col = deep
-        raise ScenarioError([ScenarioIssue("", f"nested deeper than {MAX_DEPTH} levels: no scenario or study field "
-                                               "is", source, line, col)])
-    return doc
-
-
-def _bad_tagged_value(text):
-    """(line, column, description) of the first explicitly tagged scalar that fails to load.
-
-    The document is composed (nodes with positions, nothing constructed) and each
-    scalar whose explicit tag differs from what its text resolves to on its own (say
-    ``!!int 2.5``) is constructed alone; the first that fails is the culprit.
-    """
-    yaml = _yaml()
-    try:
-        root = yaml.compose(text)
-    except (YAMLError, RecursionError):
-        return None, None, ""
-    stack = [root] if root is not None else []
-    while stack:
-        node = stack.pop(0)
-        value = node.value
-        if isinstance(value, list):
-            stack[:0] = [c for item in value for c in (item if isinstance(item, tuple) else (item,))]
-            continue
-        implicit = yaml.resolver.resolve(type(node), value, (True, False))
-        if node.tag == implicit:
-            continue
-        try:
-            yaml.constructor.construct_object(node, deep=True)
-        except Exception:  # noqa: BLE001 - any failure of this node's constructor locates the error
-            mark = node.start_mark
-            return mark.line + 1, mark.column + 1, f" {value!r} tagged {node.tag.split(':')[-1]}"
-    return None, None, ""
-
-
-MAX_DEPTH = 32
 """Deepest nesting of mappings and lists accepted in a YAML document (a scenario needs 4)."""
-
-
-def _too_deep(doc):
-    """(line, column) of a node nested deeper than MAX_DEPTH, else None (iterative walk)."""
-    stack = [(doc, 1)]
-    while stack:
-        node, depth = stack.pop()
-        if not isinstance(node, (dict, list)):
-            continue
-        if depth > MAX_DEPTH:
-            lc = getattr(node, "lc", None)
-            return (lc.line + 1, lc.col + 1) if lc is not None else (None, None)
-        children = node.values() if isinstance(node, dict) else node
-        stack.extend((c, depth + 1) for c in children)
-    return None
 
 
 def _load_text(text, source):
@@ -367,17 +225,6 @@ def _load_text(text, source):
     doc = parse_yaml(text, source)
     name = Path(source).stem if source and not source.startswith("<") else "scenario"
     return _validate_document(doc, source, name)
-
-
-def read_text(path):
-    """``(text, source)`` of a file; a missing or unreadable file is a ScenarioError."""
-    source = str(path)
-    try:
-        return Path(path).read_text(encoding="utf-8"), source
-    except FileNotFoundError:
-        raise ScenarioError([ScenarioIssue("", "no such file", source)]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([ScenarioIssue("", f"cannot read the file: {exc}", source)]) from None
 
 
 def _expect(obj, kind, source):

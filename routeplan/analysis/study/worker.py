@@ -1,4 +1,4 @@
-"""``python -m routeplan.study.worker``: run one batch in this process's main thread.
+"""``python -m routeplan.analysis.study.worker``: run one batch in this process's main thread.
 
 Reads ``{"config": ..., "trials": [...]}`` as JSON on stdin and writes one JSON row per
 line on stdout as soon as each trial finishes (used by the Dask backend, whose tasks

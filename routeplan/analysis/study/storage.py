@@ -22,8 +22,8 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .. import __version__
-from ..errors import ScenarioError, ScenarioIssue
+from ... import __version__
+from ...errors import ScenarioError, ScenarioIssue
 
 __all__ = ["COLUMNS", "STATUSES", "ResultsDir", "read_results"]
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipkinc
 
-from ..errors import InputError, NoOptimumError
-from ._checks import check_angle, check_positive
+from ...errors import InputError, NoOptimumError
+from .checks import check_angle, check_positive
 
 __all__ = ["SingleRadarSolution", "single_radar", "go_around_cost", "straight_radial_cost"]
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analytic import two_radar
+from ..core.analytic import two_radar
 
 __all__ = ["topology_signature", "winding_numbers", "Passage", "passages", "evaluate_passages"]
 

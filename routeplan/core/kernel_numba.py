@@ -14,13 +14,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .exposure import _C3_TERM, _C5_TERM, _SERIES_THETA, PASSIVE, RADAR
+from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled"]
 
-_C3 = np.array(_C3_TERM)
-_C5 = np.array(_C5_TERM)
-_CUT = 0.5 * _SERIES_THETA
+_C3 = np.array(C3_TERM)
+_C5 = np.array(C5_TERM)
+_CUT = 0.5 * SERIES_THETA
 
 
 @njit(cache=True, inline="always")

@@ -22,14 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_banded
 
-from .errors import InputError, NoRouteError
-from .exposure import (
-    _route_exposure_and_grad_unchecked,
+from ..core.exposure import (
+    route_exposure_and_grad_arrays,
     exposure_density,
     route_exposure,
 )
-from .refine import _length_grad, polyline_length, resample, route_is_clear
-from .roadmap import obstacles
+from ..core.geometry import route_is_clear
+from ..core.polyline import length_and_grad, polyline_length, resample
+from ..errors import InputError, NoRouteError
 
 __all__ = ["FixedLengthResult", "fixed_length_route", "LengthCurve"]
 
@@ -83,8 +83,8 @@ class _Offsets:
 
     def grads(self, s):
         w = self.points(s)
-        e, g = _route_exposure_and_grad_unchecked(w, *self.threats)
-        ln, gl = _length_grad(w)
+        e, g = route_exposure_and_grad_arrays(w, *self.threats)
+        ln, gl = length_and_grad(w)
         return e, ln, (g * self.nv).sum(1)[1:-1], (gl * self.nv).sum(1)[1:-1]
 
     def hessian(self, s, mu, h):
@@ -245,7 +245,7 @@ class LengthCurve:
 
     def __init__(self, scenario, route, points):
         self.scn, self.points = scenario, points
-        self.obs = obstacles(scenario)
+        self.obs = scenario.obstacles
         self.samples = {}  # length -> FixedLengthResult
         first = fixed_length_route(scenario, route, polyline_length(route), points=points)
         if not (first.converged and self.admissible(first.waypoints)):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exposure import segment_exposure
+from ..core.exposure import segment_exposure
 
 __all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable"]
 

@@ -69,7 +69,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA, horner
 
 __all__ = [
     "RADAR",
@@ -84,39 +85,16 @@ __all__ = [
     "exposure_density",
     "set_num_threads",
     "get_num_threads",
+    "segment_exposure_grad_arrays",
+    "route_exposure_and_grad_arrays",
+    "assemble_route_grad",
 ]
-
-RADAR = 4
-"""Exponent of the range in the radar exposure integrand (Eq. 3.1)."""
-PASSIVE = 2
-"""Exponent of the range in the passive-sensor exposure integrand (Eq. 4.1)."""
 
 # Number of segment-site pairs evaluated at once: keeps temporaries in cache-sized
 # blocks and bounds memory for any E x N.
 _BLOCK_PAIRS = 1 << 15
 # Below this many sites a block is laid out (sites, segments) instead of (segments, sites).
 _TRANSPOSE_BELOW = 512
-
-# Taylor coefficients (in theta**2) of c3 = (θ - sin θ)/θ³ and
-# c5 = (3θ/8 - sin θ/2 + sin 2θ/16)/θ⁵, used below _SERIES_THETA.
-_SERIES_THETA = 0.6
-_C3 = tuple((-1) ** n / math.factorial(2 * n + 3) for n in range(9))
-# 8 c3(theta) as a series in atan(z)**2 = (theta/2)**2, for the radar kernel:
-# g**3 c3 = 8 (ld atanz / z)**3 c3 with g = 2 ld atanz / z.
-_C3_TERM = tuple(8.0 * c * 4.0**n for n, c in enumerate(_C3[:7]))
-_C5 = tuple((-1) ** n * (2.0 ** (2 * n - 3) - 0.5) / math.factorial(2 * n + 1) for n in range(2, 14))
-# c5 as a series in atan(z)**2 = (theta/2)**2 (used by gradients, where 1e-12 suffices)
-_C5_TERM = tuple(c * 4.0**m for m, c in enumerate(_C5[:5]))  # next term < 1e-9 relative
-
-
-def _horner(coeffs, x, out=None):
-    """sum(c_i x**i) by Horner's rule; ``out`` may not alias ``x``."""
-    out = np.multiply(x, coeffs[-1], out=out)
-    for c in coeffs[-2:0:-1]:
-        out += c
-        out *= x
-    out += coeffs[0]
-    return out
 
 
 class _Workspace:
@@ -268,9 +246,9 @@ class _Pairs:
         out *= out
         out *= self.ld
         atanz, z, ld = self.atanz, self.z, self.ld
-        far = np.flatnonzero(np.greater_equal(atanz, 0.5 * _SERIES_THETA, out=buf("mask", bool)))
+        far = np.flatnonzero(np.greater_equal(atanz, 0.5 * SERIES_THETA, out=buf("mask", bool)))
         if far.size:
-            # Direct form where theta >= _SERIES_THETA (the series below needs small theta):
+            # Direct form where theta >= SERIES_THETA (the series below needs small theta):
             # (theta - sin theta) / d^3 with sin(theta) = 2 z / (1 + z^2), 1/d = ld / z.
             zf = np.take(z, far)
             th = 2.0 * np.take(atanz, far)
@@ -283,7 +261,7 @@ class _Pairs:
         cube = np.multiply(ul, ul, out=buf("tmp"))
         cube *= ul
         x = np.multiply(atanz, atanz, out=atanz if consume else None)
-        cube *= _horner(_C3_TERM, x, out=ul)
+        cube *= horner(C3_TERM, x, out=ul)
         out += cube
         if far.size:
             np.put(out, far, far_vals)
@@ -320,8 +298,8 @@ class _Pairs:
         g5 *= g2
         g5 *= g2
         x = atanz * atanz
-        c5 = _horner(_C5_TERM, x)
-        far = np.flatnonzero(atanz >= 0.5 * _SERIES_THETA)
+        c5 = horner(C5_TERM, x)
+        far = np.flatnonzero(atanz >= 0.5 * SERIES_THETA)
         if far.size:
             th = 2.0 * np.take(atanz, far)
             zf = np.take(z, far)
@@ -547,7 +525,7 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
     a = _as_points(a, "a")
     b = _as_points(b, "b")
     sites, powers, laws = _as_site_params(sites, powers, law)
-    return _segment_exposure_grad(a, b, sites, powers, laws)
+    return segment_exposure_grad_arrays(a, b, sites, powers, laws)
 
 
 _compiled = None  # the numba kernel (extra [fast]), loaded on first use
@@ -561,7 +539,7 @@ def _compiled_kernel():
         _compiled = False
         if os.environ.get("ROUTEPLAN_KERNEL", "").strip().lower() != "numpy":
             try:
-                from ._kernel_numba import segment_exposure_grad_compiled
+                from .kernel_numba import segment_exposure_grad_compiled
             except ImportError:
                 pass
             else:
@@ -569,7 +547,7 @@ def _compiled_kernel():
     return _compiled
 
 
-def _segment_exposure_grad(a, b, sites, powers, laws):
+def segment_exposure_grad_arrays(a, b, sites, powers, laws):
     """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path).
 
     Calls of up to one block of pairs go to the compiled kernel when numba is installed
@@ -594,7 +572,7 @@ def _hits_have_no_gradient(value, grad_a, grad_b):
 
 
 def _segment_exposure_grad_numpy(a, b, sites, powers, laws):
-    """The numpy kernel of :func:`_segment_exposure_grad`, blocked and threaded."""
+    """The numpy kernel of :func:`segment_exposure_grad_arrays`, blocked and threaded."""
     n_seg, n_sites = a.shape[0], sites.shape[0]
     value = np.zeros(n_seg)
     grad_a = np.zeros((n_seg, 2))
@@ -740,19 +718,21 @@ def route_exposure_and_grad(waypoints, threats):
     pts = _route_points(waypoints)
     sites, powers, laws = threat_arrays(threats)
     val, ga, gb = segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws)
-    return _assemble(pts, val, ga, gb)
+    return assemble_route_grad(pts, val, ga, gb)
 
 
-def _assemble(pts, val, ga, gb):
+def assemble_route_grad(pts, val, ga, gb):
+    """Route exposure and its gradient per waypoint (M, 2) from the per-segment values
+    and end gradients of :func:`segment_exposure_grad_arrays`."""
     grad = np.zeros_like(pts)
     grad[:-1] += ga
     grad[1:] += gb
     return float(val.sum()), grad
 
 
-def _route_exposure_and_grad_unchecked(pts, sites, powers, laws):
+def route_exposure_and_grad_arrays(pts, sites, powers, laws):
     """route_exposure_and_grad for a finite (M, 2) float array and validated threats."""
-    return _assemble(pts, *_segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws))
+    return assemble_route_grad(pts, *segment_exposure_grad_arrays(pts[:-1], pts[1:], sites, powers, laws))
 
 
 def route_exposure_grad(waypoints, threats):

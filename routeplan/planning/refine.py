@@ -27,16 +27,23 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .exposure import (
-    _assemble,
-    _segment_exposure_grad,
+from ..core.exposure import (
+    assemble_route_grad,
+    segment_exposure_grad_arrays,
     route_exposure,
     route_exposure_and_grad,
     threat_arrays,
 )
-from .result import Status
+from ..core.geometry import (
+    nearest_on_boundary,
+    route_is_clear,
+    segments_clear,
+    shortest_clear_path,
+)
+from ..core.polyline import length_and_grad, polyline_length, resample
+from .results import Status
 
-__all__ = ["RefineResult", "refine_route", "resample", "route_is_clear", "polyline_length", "resolution_error"]
+__all__ = ["RefineResult", "refine_route", "resolution_error"]
 
 
 @dataclass
@@ -94,43 +101,6 @@ def resolution_error(objectives):
     return d * r / (1.0 - r) / max(abs(f[-1]), 1e-300)
 
 
-def polyline_length(w):
-    """Length of a polyline (M, 2)."""
-    return float(np.hypot(*np.diff(w, axis=0).T).sum())
-
-
-def _length_grad(w):
-    d = np.diff(w, axis=0)
-    seg = np.hypot(d[:, 0], d[:, 1])
-    unit = np.divide(d, seg[:, None], out=np.zeros_like(d), where=seg[:, None] > 0)
-    g = np.zeros_like(w)
-    g[:-1] -= unit
-    g[1:] += unit
-    return float(seg.sum()), g
-
-
-def resample(w, n):
-    """``n`` points evenly spread by arc length along polyline ``w`` (ends kept)."""
-    w = np.asarray(w, float)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
-    if s[-1] == 0:
-        return np.repeat(w[:1], n, axis=0)
-    t = np.linspace(0.0, s[-1], n)
-    out = np.column_stack([np.interp(t, s, w[:, 0]), np.interp(t, s, w[:, 1])])
-    out[0], out[-1] = w[0], w[-1]
-    return out
-
-
-def route_is_clear(w, obstacles):
-    """True if the polyline stays out of every obstacle's interior."""
-    if not obstacles:
-        return True
-    import shapely
-
-    line = shapely.linestrings(np.asarray(w, float))
-    return not any(shapely.relate_pattern(p, line, "T********") for p in obstacles)
-
-
 class _Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
@@ -175,16 +145,16 @@ class _Objective:
         w = self.full(x)
         if not np.all(np.isfinite(w)):
             return 1e300, np.zeros_like(x)
-        val, ga, gb = _segment_exposure_grad(w[:-1], w[1:], *self.threats)
+        val, ga, gb = segment_exposure_grad_arrays(w[:-1], w[1:], *self.threats)
         self._last = (w, ga, gb)
-        e, g = _assemble(w, val, ga, gb)
+        e, g = assemble_route_grad(w, val, ga, gb)
         if not math.isfinite(e):
             return 1e300, np.zeros_like(x)
         if self.far is not None:
             w0, e0, g0 = self.far
             e += e0 + float(((w - w0) * g0).sum())
             g = g + g0
-        ln, gl = _length_grad(w)
+        ln, gl = length_and_grad(w)
         f = e + self.lam * ln
         g = g + self.lam * gl
         if self.obstacles and self.mu > 0:
@@ -207,7 +177,7 @@ class _Objective:
         if last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
             ga0, gb0 = last[1], last[2]
         else:
-            _, ga0, gb0 = _segment_exposure_grad(w[:-1], w[1:], sites, powers, laws)
+            _, ga0, gb0 = segment_exposure_grad_arrays(w[:-1], w[1:], sites, powers, laws)
             self.nfev += 1
         n_seg = len(w) - 1
         rows = np.arange(n_seg)
@@ -218,7 +188,7 @@ class _Objective:
                 for c in (0, 1):
                     wp = w.copy()
                     wp[parity::2, c] += step
-                    _, ga, gb = _segment_exposure_grad(wp[:-1], wp[1:], sites, powers, laws)
+                    _, ga, gb = segment_exposure_grad_arrays(wp[:-1], wp[1:], sites, powers, laws)
                     self.nfev += 1
                     col = np.where(moved_a, c, 2 + c)
                     hs[rows, :2, col] = (ga - ga0) / step
@@ -268,27 +238,12 @@ class _Objective:
                 if not inside.any():
                     continue
                 q = pts[inside]
-                v = q - _nearest_on_boundary(q, poly)
+                v = q - nearest_on_boundary(q, poly)
                 pen += self.mu * float((v * v).sum())
                 idx = np.flatnonzero(inside)
                 np.add.at(grad, idx, 2.0 * self.mu * (1.0 - t) * v)
                 np.add.at(grad, idx + 1, 2.0 * self.mu * t * v)
         return pen, grad
-
-
-def _nearest_on_boundary(q, poly):
-    """Nearest points of ``poly``'s boundary to the points ``q`` (K, 2).
-
-    GEOS divides by zero for edges shorter than its precision (a vertex 1e-246 from
-    another): such a point counts as on the boundary already.
-    """
-    import shapely
-
-    with np.errstate(divide="ignore", invalid="ignore"):
-        near = shapely.get_coordinates(shapely.shortest_line(shapely.points(q), poly.boundary))[1::2]
-    bad = ~np.isfinite(near).all(axis=1)
-    near[bad] = q[bad]
-    return near
 
 
 def _banded_hessian(obj, x, step):
@@ -453,7 +408,7 @@ def _repair(w, obstacles, scenario):
     """
     import shapely
 
-    from .roadmap import _segments_clear, shortest_clear_path
+
 
     margin = 1e-4 * scenario.field_frame[1]
     w = np.array(w, float)
@@ -462,8 +417,8 @@ def _repair(w, obstacles, scenario):
         if inside.any():
             grown = poly.buffer(2.0 * margin, join_style="mitre", mitre_limit=10.0)
             idx = np.flatnonzero(inside) + 1
-            w[idx] = _nearest_on_boundary(w[idx], grown)
-    clear = _segments_clear(w[:-1], w[1:], obstacles)
+            w[idx] = nearest_on_boundary(w[idx], grown)
+    clear = segments_clear(w[:-1], w[1:], obstacles)
     out = [w[0]]
     for k in range(len(w) - 1):
         if clear[k]:
@@ -696,7 +651,7 @@ def _polish_at_limit(res, scenario, obstacles, max_length):
     limit; its result is kept only if it converged to a local minimum (Prop. 5.3.1)
     inside the bounds and clear of the obstacles, with a lower exact objective.
     """
-    from .errors import NoRouteError
+    from ..errors import NoRouteError
     from .fixed_length import fixed_length_route
 
     if res.length >= max_length * (1 - 1e-9) or len(res.waypoints) < 3:

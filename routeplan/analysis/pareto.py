@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, NoRouteError
-from .exposure import route_exposure
-from .model import Constraints
-from .refine import polyline_length, refine_route
-from .roadmap import obstacles
+from ..core.exposure import route_exposure
+from ..core.polyline import polyline_length
+from ..errors import InputError, NoRouteError
+from ..model import Constraints
+from ..planning.refine import refine_route
 
 __all__ = ["ParetoPoint", "exposure_vs_length", "exposure_at_length"]
 
@@ -95,10 +95,10 @@ def exposure_vs_length(scenario, lengths, tol=1e-5):
     >>> [round(p.exposure, 4) for p in front]  # 1.4 exceeds the optimal length 1.3229
     [0.6339, 0.6159]
     """
-    from .planner import plan
+    from ..planner import plan
 
     lengths = _checked_lengths(scenario, lengths)
-    obs = obstacles(scenario)
+    obs = scenario.obstacles
     order = sorted(range(len(lengths)), key=lambda i: -lengths[i])
     out = [None] * len(lengths)
     warm = None
@@ -150,8 +150,8 @@ def exposure_at_length(scenario, lengths, points=257):
     >>> [round(p.exposure, 4) for p in pts]      # the minimum sits at l* = 1.3229
     [0.6174, 0.6159, 0.6177]
     """
-    from .fixed_length import LengthCurve
-    from .planner import plan
+    from ..planner import plan
+    from ..planning.fixed_length import LengthCurve
 
     lengths = _checked_lengths(scenario, lengths)
     shortest = min(lengths)

@@ -1,0 +1,36 @@
+"""Polylines (M, 2): length, its gradient, and resampling by arc length."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["polyline_length", "length_and_grad", "resample"]
+
+
+def polyline_length(w):
+    """Length of a polyline (M, 2)."""
+    return float(np.hypot(*np.diff(w, axis=0).T).sum())
+
+
+
+def length_and_grad(w):
+    d = np.diff(w, axis=0)
+    seg = np.hypot(d[:, 0], d[:, 1])
+    unit = np.divide(d, seg[:, None], out=np.zeros_like(d), where=seg[:, None] > 0)
+    g = np.zeros_like(w)
+    g[:-1] -= unit
+    g[1:] += unit
+    return float(seg.sum()), g
+
+
+
+def resample(w, n):
+    """``n`` points evenly spread by arc length along polyline ``w`` (ends kept)."""
+    w = np.asarray(w, float)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
+    if s[-1] == 0:
+        return np.repeat(w[:1], n, axis=0)
+    t = np.linspace(0.0, s[-1], n)
+    out = np.column_stack([np.interp(t, s, w[:, 0]), np.interp(t, s, w[:, 1])])
+    out[0], out[-1] = w[0], w[-1]
+    return out

@@ -1,0 +1,1 @@
+"""Reading and writing: the YAML scenario schema, and the route exports (JSON, GeoJSON, CSV)."""
