@@ -82,7 +82,7 @@ def convergence():
             t = time.perf_counter()
             res = plan(scn, method="fmm", grid=grid)
             t_all = time.perf_counter() - t
-            print(f"{name:<18} {grid:>5} {res.topology['fmm']['travel_time']:>12.7f} {res.objective:>12.7f} "
+            print(f"{name:<18} {grid:>5} {res.info.travel_time:>12.7f} {res.objective:>12.7f} "
                   f"{t_fmm:>8.2f} {t_all:>8.2f} {ref.objective:>12.7f} {t_ref:>9.3f}")
 
 

@@ -26,7 +26,7 @@ def main():
         for prune in (True, False):
             t = time.perf_counter()
             res = plan(scn, prune=prune)
-            out[prune] = (time.perf_counter() - t, res.objective, res.topology["pruned"])
+            out[prune] = (time.perf_counter() - t, res.objective, res.info.pruned)
             total[prune] += out[prune][0]
         print(f"{seed:>4} {out[True][0]:>8.3f} {out[False][0]:>10.3f} {out[True][1]:>12.6f} {out[False][1]:>12.6f} "
               f"{out[True][1] / out[False][1]:>10.7f} {out[True][2]:>6}")

@@ -66,7 +66,7 @@ def scenario(n, seed, scale, reverse=False):
 def one(job):
     n, seed, scales, grid = job
     ref_res = plan(scenario(n, seed, 1), method="fmm", grid=grid)
-    ref, ref_sig = ref_res.objective, ref_res.topology["signature"]
+    ref, ref_sig = ref_res.objective, ref_res.signature
     rows = []
     for scale in scales:
         for rev in (False, True):
@@ -74,8 +74,8 @@ def one(job):
             res = plan(scenario(n, seed, scale, rev))
             elapsed = time.perf_counter() - t
             # is the reference's topology among the candidates? (reversed routes wind the other way)
-            want = [[i, -w] for i, w in ref_sig] if rev else ref_sig
-            offered = any(c["signature"] == want for c in res.topology["candidates"])
+            want = tuple((i, -w) for i, w in ref_sig) if rev else ref_sig
+            offered = any(c.signature == want for c in res.info.candidates)
             rows.append((n, seed, scale, rev, res.objective / ref, res.status.name, elapsed, offered))
     return rows
 

@@ -44,9 +44,9 @@ def plan_figure(scenario_path, path):
     from routeplan.plotting import plot_plan
 
     scn = load_scenario(scenario_path)
-    res, roadmap, records = plan(scn, return_details=True)
+    res = plan(scn, keep_details=True)
     fig, ax = plt.subplots(figsize=(8, 6.5))
-    plot_plan(res, scn, roadmap, records, ax=ax)
+    plot_plan(res, scn, ax=ax)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -58,7 +58,7 @@ def compare_figure(scenario_path, path):
     from routeplan.plotting import plot_compare
 
     scn = load_scenario(scenario_path)
-    results = [r for r in compare(scn) if not isinstance(r, Exception)]
+    results = [c.result for c in compare(scn) if c.ok]
     fig, ax = plt.subplots(figsize=(8, 6.5))
     plot_compare(results, scn, ax=ax)
     fig.tight_layout()

@@ -104,8 +104,8 @@ from .model import (
     Threat,
     Vehicle,
 )
-from .planner import compare, plan
-from .planning.results import PlanResult, Status
+from .planner import Comparison, compare, plan
+from .planning.results import PlanDetails, PlanResult, Status
 
 __all__ = [
     "__version__",
@@ -125,6 +125,8 @@ __all__ = [
     "plan",
     "compare",
     "PlanResult",
+    "PlanDetails",
+    "Comparison",
     "Status",
     "route_exposure",
     "route_exposure_grad",

@@ -28,6 +28,7 @@ from .errors import (
     ScenarioError,
 )
 from .model import RouteplanWarning
+from .planning.options import OPTIONS, RefinedOptions, option_table
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
 
@@ -169,7 +170,42 @@ def validate(
         raise typer.Exit(EXIT_INVALID)
 
 
-@app.command()
+def _option_help(cls, name):
+    """Help of a method option, with its default, from its options dataclass."""
+    for n, default, domain, text in cls.describe():
+        if n == name:
+            return f"{text[0].upper()}{text[1:]} ({domain}; default {default!r})."
+    raise KeyError(name)
+
+
+def _parse_options(pairs, method):
+    """``NAME=VALUE`` strings → a dict of the method's options (values read as YAML scalars)."""
+    from ruamel.yaml import YAML
+
+    known = {n for n, *_ in OPTIONS[method].describe()}
+    out = {}
+    for pair in pairs or ():
+        name, sep, text = pair.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--option {pair!r}: write NAME=VALUE, e.g. --option tol=1e-6")
+        if name not in known:
+            raise InputError(f"--option {name}: unknown option for method {method!r}; it takes "
+                             f"{', '.join(sorted(known)) or 'no options'}")
+        try:
+            value = YAML(typ="safe").load(text) if text.strip() else None
+        except Exception:  # noqa: BLE001 - any YAML error: the value is not a scalar
+            raise InputError(f"--option {pair!r}: the value is not a number, a boolean or a word") from None
+        if isinstance(value, (dict, list)):
+            raise InputError(f"--option {pair!r}: the value must be a single number, boolean or word")
+        out[name] = value
+    return out
+
+
+_PLAN_EPILOG = "Method options (--option NAME=VALUE):\n\n" + option_table().replace("\n", "\n\n")
+
+
+@app.command(epilog=_PLAN_EPILOG)
 @_guard
 def plan(
     file: Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)],
@@ -178,8 +214,12 @@ def plan(
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object.")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the plan.")] = None,
     export: Annotated[Path | None, typer.Option(help="Write the route as .geojson or .csv.")] = None,
-    k: Annotated[int, typer.Option(help="Distinct topologies to consider.")] = 8,
-    prune: Annotated[bool, typer.Option("--prune/--no-prune", help="Go-around/go-between pruning.")] = True,
+    k: Annotated[int | None, typer.Option(help=_option_help(RefinedOptions, "k"), show_default=False)] = None,
+    prune: Annotated[bool | None, typer.Option("--prune/--no-prune", help=_option_help(RefinedOptions, "prune"),
+                                               show_default=False)] = None,
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", "-o", help="A method option NAME=VALUE (repeatable); the list is below.",
+        show_default=False)] = None,
     verify: Annotated[bool, typer.Option(
         "--verify", help="Check the plan globally with fast marching (extra [fmm]); a better route found replaces "
                          "it, with a warning.")] = False,
@@ -194,15 +234,14 @@ def plan(
         raise ValueError(f"--method must be one of {sorted(METHODS)}, got {method!r}")
     if export is not None and export.suffix.lower() not in (".geojson", ".json", ".csv"):
         raise ValueError(f"--export {export}: use a .geojson or .csv file name")
-    if k < 1:
-        raise ValueError("--k must be >= 1")
     _check_file_output(export, "--export")
     plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
-    options = {"k": k, "prune": prune} if method == "refined" else {}
+    options = _parse_options(option, method)
+    options.update({name: v for name, v in (("k", k), ("prune", prune)) if v is not None})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RouteplanWarning)
-        res, roadmap, records = plan_route(scn, method=method, return_details=True, verify=verify, **options)
+        res = plan_route(scn, method=method, keep_details=plot is not None, verify=verify, **options)
     for w in caught:
         _err(f"warning: {w.message}")
     if as_json:
@@ -227,12 +266,12 @@ def plan(
     if plot is not None:
         from .plotting import plot_plan
 
-        _write_figure(plot, lambda ax: plot_plan(res, scn, roadmap, records, ax=ax))
+        _write_figure(plot, lambda ax: plot_plan(res, scn, ax=ax))
 
 
-def compare_rows(scenario, names, results):
-    """Table rows (dicts) of :func:`routeplan.compare` results: one per method."""
-    ok = [r for r in results if not isinstance(r, Exception)]
+def compare_rows(scenario, entries):
+    """Table rows (dicts) of :func:`routeplan.compare` entries: one per method."""
+    ok = [c.result for c in entries if c.ok]
     max_length = scenario.constraints.max_length
 
     def feasible(r):
@@ -240,9 +279,10 @@ def compare_rows(scenario, names, results):
 
     best = min((r.objective for r in ok if feasible(r)), default=math.nan)
     rows = []
-    for name, r in zip(names, results):
-        if isinstance(r, Exception):
-            rows.append({"method": name, "status": "no_route", "message": str(r),
+    for c in entries:
+        r = c.result
+        if not c.ok:
+            rows.append({"method": c.method, "status": "no_route", "message": str(c.error),
                          "exposure": None, "length": None, "objective": None, "time_s": None, "ratio": None})
             continue
         rows.append({"method": r.method, "status": r.status.name.lower() if feasible(r) else "too_long",
@@ -272,9 +312,8 @@ def compare(
             raise ValueError(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {sorted(METHODS)}")
     _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
-    results = compare_methods(scn, chosen)
-    names = chosen or [m for m in METHODS if m != "fmm" or has_fmm()]
-    rows = compare_rows(scn, names, results)
+    entries = compare_methods(scn, chosen)
+    rows = compare_rows(scn, entries)
     if as_json:
         typer.echo(_dumps({"scenario": scn.name, "methods": rows}, indent=1))
     else:
@@ -291,9 +330,9 @@ def compare(
     if plot is not None:
         from .plotting import plot_compare
 
-        found = [r for r in results if not isinstance(r, Exception)]
+        found = [c.result for c in entries if c.ok]
         _write_figure(plot, lambda ax: plot_compare(found, scn, ax=ax))
-    if results and all(isinstance(r, Exception) for r in results):
+    if entries and not any(c.ok for c in entries):
         _err("no route: no method found one")
         raise typer.Exit(EXIT_NO_ROUTE)
 

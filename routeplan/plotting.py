@@ -125,18 +125,15 @@ def plot_scenario(scenario, ax=None, heatmap=True):
     return artists
 
 
-def plot_plan(result, scenario, roadmap=None, records=(), ax=None):
+def plot_plan(result, scenario, ax=None):
     """The planner's picture: heatmap, threats, roadmap, candidate topologies, the route.
 
     Parameters
     ----------
     result : PlanResult
+        With ``result.details`` (``plan(..., keep_details=True)``) the roadmap is drawn
+        in thin lines, kept candidates faintly solid and pruned ones dashed.
     scenario : Scenario
-    roadmap : Roadmap, optional
-        Drawn in thin lines.
-    records : list, optional
-        Candidate records of :func:`routeplan.plan` (``return_details=True``); kept
-        candidates are drawn faintly solid, pruned ones dashed.
     ax : matplotlib Axes, optional
 
     Returns
@@ -145,6 +142,9 @@ def plot_plan(result, scenario, roadmap=None, records=(), ax=None):
     """
     from matplotlib.collections import LineCollection
 
+    details = result.details
+    roadmap = details.roadmap if details is not None else None
+    records = details.candidates if details is not None else ()
     ax = _axes(ax)
     plot_scenario(scenario, ax=ax)
     if roadmap is not None and roadmap.graph.number_of_edges():
@@ -152,10 +152,8 @@ def plot_plan(result, scenario, roadmap=None, records=(), ax=None):
                                          zorder=3, label="Voronoi roadmap"))
     shown = {"kept": False, "pruned": False}
     for rec in records:
-        cand = rec["candidate"]
-        kind = "pruned" if rec["pruned"] else "kept"
-        wp = (rec.get("refined") or rec.get("coarse")).waypoints if not rec["pruned"] and (
-            rec.get("refined") or rec.get("coarse")) else cand.waypoints
+        kind = "pruned" if rec.pruned else "kept"
+        wp = rec.waypoints
         ax.plot(wp[:, 0], wp[:, 1], ls="--" if kind == "pruned" else "-", lw=1.0, color="#cccccc",
                 alpha=0.8, zorder=4, label=None if shown[kind] else f"{kind} candidate topology")
         shown[kind] = True

@@ -16,8 +16,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .baselines.fmm import fmm_route
 from .errors import NoRouteError
 from .model import RouteplanWarning
+from .planning.results import PlanResult, Status
 
 __all__ = ["Verification", "verification_bounds", "verify_plan"]
 
@@ -99,27 +101,24 @@ def verify_plan(scenario, result, grid=401, tol=1e-5):
         geodesic does not reach the goal on its lattice) is not an error: the plan is
         returned with ``verification.message`` saying why, and a warning.
     """
-    from .baselines.fmm import fmm_route
-    from .planner import result_from_waypoints
-
     box = scenario.replace(bounds=verification_bounds(scenario, result.waypoints), name=scenario.name)
     try:
         wp, info = fmm_route(box, grid=grid, polish=True, tol=tol)
     except NoRouteError as exc:  # the check failed, not the plan: say so and keep the plan
         warnings.warn(f"{scenario.name}: the global check could not be made: {exc}", RouteplanWarning, stacklevel=3)
         return replace(result, verification=Verification("fmm", math.nan, math.nan, [grid, grid], False, str(exc)))
-    check = result_from_waypoints(scenario, result.method, wp, result.status, result.message)
+    check = PlanResult.from_waypoints(scenario, result.method, wp, result.status, result.message)
     limit = scenario.constraints.max_length
     feasible = limit is None or check.length <= limit * (1 + 1e-9)
     ratio = result.objective / check.objective if check.objective > 0 else 1.0
     better = feasible and check.objective < result.objective * (1.0 - tol)
-    ver = Verification("fmm", float(check.objective), float(ratio), list(info["grid"]), bool(better))
+    ver = Verification("fmm", float(check.objective), float(ratio), list(info.grid), bool(better))
     if not better:
         return replace(result, verification=ver)
-    warnings.warn(f"{scenario.name}: the global check (fast marching, grid {info['grid'][0]} x {info['grid'][1]}) "
+    warnings.warn(f"{scenario.name}: the global check (fast marching, grid {info.grid[0]} x {info.grid[1]}) "
                   f"found a route {100 * (ratio - 1):.3g} % better than the plan's; returning it",
                   RouteplanWarning, stacklevel=3)
-    status = result.status if info.get("refine_status") is None else type(result.status)[info["refine_status"]]
-    return replace(check, status=status, verification=ver, topology=result.topology, timings=result.timings,
-                   message=f"replaced by the global check's route (fast marching, polished): "
-                           f"{info.get('refine_message', '')}")
+    status = result.status if info.refine_status is None else Status(info.refine_status)
+    return replace(check, status=status, verification=ver, info=result.info, timings=result.timings,
+                   details=result.details, message=f"replaced by the global check's route (fast marching, polished): "
+                                                   f"{info.refine_message or ''}")

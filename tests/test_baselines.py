@@ -57,8 +57,8 @@ def test_minimax_converges_to_the_bisector_fig_6_19():
     scn = Scenario([Threat("A", (0.0, 0.0)), Threat("B", (1.0, 0.0))], start=(0.5, -0.5), goal=(0.5, 0.5),
                    bounds=(-2.0, -2.0, 3.0, 2.0))
     wp, info = minimax_route(scn, step=0.01)
-    assert info["step"] == 0.01 and info["steps"] > 90
-    assert set(info["dominant"]) == {"A", "B"}  # it alternates between the two radars
+    assert info.step == 0.01 and info.steps > 90
+    assert set(info.dominant) == {"A", "B"}  # it alternates between the two radars
     off = np.abs(wp[:, 0] - 0.5)
     assert off.max() < 0.01
     assert off[len(off) // 2:].max() < 5e-3  # and closes in on the bisector x = 1/2
@@ -71,7 +71,7 @@ def test_minimax_falls_into_the_trap_fig_6_20():
     ref = plan(scn)
     # minimax follows the Voronoi edge between the converging rows ...
     assert np.abs(mm.waypoints[:, 1]).max() < 1.5
-    assert mm.topology["signature"] == []
+    assert mm.signature == () and mm.topology["signature"] == []
     # ... which the planner goes around, at a fraction of the cost
     assert np.abs(ref.waypoints[:, 1]).max() > 1.5
     assert mm.objective > 20 * ref.objective
@@ -81,12 +81,15 @@ def test_nothing_beats_the_closed_form_and_fmm_finds_it():
     pytest.importorskip("skfmm")
     scn = load_scenario("scenarios/single_radar_45.yaml")
     exact = single_radar(1.0, 1.0, math.radians(45)).cost
-    results = compare(scn, ["refined", "roadmap", "straight", "minimax", "grid", "fmm"])
+    entries = compare(scn, ["refined", "roadmap", "straight", "minimax", "grid", "fmm"])
+    assert all(c.ok and c.error is None for c in entries)
+    results = [c.result for c in entries]
     for res in results:
         assert res.objective >= exact * (1 - 1e-9), res.method
     fmm = results[-1]
     assert fmm.objective == pytest.approx(exact, rel=1e-4)
-    assert fmm.topology["fmm"]["travel_time"] == pytest.approx(exact, rel=0.05)
+    assert fmm.info.travel_time == pytest.approx(exact, rel=0.05)
+    assert fmm.to_dict()["topology"]["fmm"]["travel_time"] == fmm.info.travel_time  # the JSON contract
 
 
 def test_grid_connectivity_and_resolution():

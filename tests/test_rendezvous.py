@@ -46,7 +46,7 @@ def test_fixed_length_agrees_with_shooting_when_shortened(radar45, length):
     assert direct.length == pytest.approx(length, rel=1e-12)
     assert direct.exposure == pytest.approx(shot.cost, rel=1e-4)
     assert direct.exposure >= shot.cost * (1 - 1e-12)  # a polyline cannot beat the extremal
-    assert direct.price == pytest.approx(shot.lam, rel=1e-3)
+    assert direct.price == pytest.approx(shot.price, rel=1e-3)
     assert direct.exposure == pytest.approx(route_exposure(direct.waypoints, radar45), rel=1e-15)
 
 
@@ -54,18 +54,18 @@ def test_fixed_length_agrees_with_shooting_when_shortened(radar45, length):
 def test_loitering_extremals_by_shooting_and_direct_method(radar45, length):
     shot = single_radar_with_length(1.0, 1.0, TH45, length)
     assert shot.length == pytest.approx(length, rel=1e-9)
-    assert shot.lam < 0  # longer than l* = 1.3229: the path loiters
-    assert np.all(1 + shot.lam * shot.radius**4 > 0)  # Legendre's condition (Prop. 5.3.1)
+    assert shot.price < 0  # longer than l* = 1.3229: the path loiters
+    assert np.all(1 + shot.price * shot.radius**4 > 0)  # Legendre's condition (Prop. 5.3.1)
     direct = fixed_length_route(radar45, single_radar(1.0, 1.0, TH45).points(257), length)
     assert direct.converged and direct.minimum
     assert direct.exposure == pytest.approx(shot.cost, rel=1e-4)
-    assert direct.price == pytest.approx(shot.lam, rel=2e-3)
+    assert direct.price == pytest.approx(shot.price, rel=2e-3)
     assert shot.cost > single_radar(1.0, 1.0, TH45).cost  # dearer than the optimum
 
 
 def test_multiplier_turns_at_the_critical_value():
     # lambda(l) falls below 0 past l*, reaches lambda_c near l = 1.8 and rises back
-    lam = {v: single_radar_with_length(1.0, 1.0, TH45, v).lam for v in (1.4, 1.8, 2.5)}
+    lam = {v: single_radar_with_length(1.0, 1.0, TH45, v).price for v in (1.4, 1.8, 2.5)}
     assert lam[1.8] < lam[1.4] < 0 and lam[1.8] < lam[2.5] < 0
     assert lam[1.8] == pytest.approx(-0.02257, abs=2e-4)
 
@@ -74,7 +74,7 @@ def test_polar_shooting_with_length_two_unequal_radars():
     # radar of power 3 at the origin, unit radar at (1, 0), Eq. (6.25) with alpha = 3
     a, b, length = (0.5, -0.5), (0.5, 0.5), 1.02
     shot = polar_with_length([[0.0, 0.0], [1.0, 0.0]], [3.0, 1.0], a, b, length)
-    assert shot.length == pytest.approx(length, rel=1e-10) and shot.lam > 0
+    assert shot.length == pytest.approx(length, rel=1e-10) and shot.price > 0
     scn = Scenario([Threat("A", (0, 0), 3.0), Threat("B", (1, 0), 1.0)], a, b, bounds=(-3, -4, 4, 4),
                    constraints=Constraints(max_length=length))
     res = plan(scn)
@@ -85,7 +85,7 @@ def test_polar_shooting_with_length_matches_single_radar_shooting():
     one = single_radar_with_length(1.0, 1.0, TH45, 1.4)
     twin = polar_with_length([[0.0, 0.0], [0.0, 0.0]], [1.0, 1.0], (1.0, 0.0), (math.cos(TH45), math.sin(TH45)), 1.4)
     assert twin.cost == pytest.approx(2 * one.cost, rel=1e-9)
-    assert twin.lam == pytest.approx(2 * one.lam, rel=1e-7)
+    assert twin.price == pytest.approx(2 * one.price, rel=1e-7)
 
 
 def test_fixed_length_rejects_impossible_lengths(radar45):

@@ -31,7 +31,7 @@ def test_length_constrained_below_the_optimal_length():
     th = math.radians(45.0)
     sol = single_radar_with_length(1.0, 1.0, th, 1.0)  # l* = 1.3229, |AB| = 0.7654
     assert sol.length == pytest.approx(1.0, rel=1e-9)
-    assert sol.lam > 0
+    assert sol.price > 0
     assert sol.cost > single_radar(1.0, 1.0, th).cost
     # the direct method on the same problem agrees to 1e-4
     goal = (math.cos(th), math.sin(th))
@@ -51,7 +51,7 @@ def test_existence_limits():
         single_radar_with_length(1.0, 1.0, th, 0.7)  # |AB| = 0.765
     # Proposition 5.3.1: with 1 + lambda R^4 < 0 on the path no extremal is a minimum
     with pytest.raises(NoOptimumError):
-        shoot_single_radar(1.0, 1.0, th, lam=-2.0)
+        shoot_single_radar(1.0, 1.0, th, price=-2.0)
 
 
 def test_polar_shooting_two_radars_at_one_site_is_twice_one_radar():

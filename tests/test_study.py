@@ -234,14 +234,14 @@ def test_sigkill_midway_then_resume_gives_the_same_table(reference, small_study,
 
 
 def test_failures_are_rows(monkeypatch, tmp_path):
-    def boom(scenario):
+    def boom(scenario, options):
         raise RuntimeError("deliberate failure")
 
-    def sleepy(scenario):
+    def sleepy(scenario, options):
         time.sleep(5)
 
-    monkeypatch.setitem(planner.METHODS, "boom", boom)
-    monkeypatch.setitem(planner.METHODS, "sleepy", sleepy)
+    monkeypatch.setitem(planner.METHODS, "boom", planner.Method("boom", boom))
+    monkeypatch.setitem(planner.METHODS, "sleepy", planner.Method("sleepy", sleepy))
     spec = loads_study("trials: 3\nseed: 1\ntimeout: 0.2\nmethods: [{name: straight}, {name: boom}, "
                        "{name: sleepy}]\ngenerator: {threats: 4}\n")
     t0 = time.perf_counter()

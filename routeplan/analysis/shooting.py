@@ -34,7 +34,7 @@ from ..planning.fixed_length import fixed_length_route
 __all__ = ["ShootingSolution", "shoot_single_radar", "single_radar_with_length", "shoot_polar", "polar_with_length"]
 
 
-def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
+def single_radar_with_length(r0, rf, theta_f, length, price_guess=None):
     """Minimum-exposure path of prescribed length past one radar (Sec. 5.3.2).
 
     Parameters
@@ -43,13 +43,13 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
         The problem (θ_f in radians, 0 < θ_f < π).
     length : float
         Required path length l (Eq. 5.10b).
-    lam_guess : float or None
+    price_guess : float or None
         Unused; kept for symmetry with :func:`shoot_single_radar`.
 
     Returns
     -------
     ShootingSolution
-        With ``lam`` the multiplier that meets the length.
+        With ``price`` the multiplier that meets the length.
 
     Raises
     ------
@@ -71,7 +71,7 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
     >>> import math
     >>> from routeplan.shooting import single_radar_with_length
     >>> s = single_radar_with_length(1.0, 1.0, math.radians(45), 1.0)  # l* = 1.3229
-    >>> round(s.length, 9), round(s.cost, 6), round(s.lam, 4)
+    >>> round(s.length, 9), round(s.cost, 6), round(s.price, 4)
     (1.0, 0.633895, 0.1722)
     """
     r0 = check_positive(r0, "r0")
@@ -84,8 +84,8 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
                          "no path of that length exists (Remark 5.3.1)")
     warm = {"slope": None}
 
-    def length_at(lam):
-        sol = shoot_single_radar(r0, rf, theta_f, lam, slope_guess=warm["slope"])
+    def length_at(price):
+        sol = shoot_single_radar(r0, rf, theta_f, price, slope_guess=warm["slope"])
         warm["slope"] = float(sol.slope[0])
         return sol
 
@@ -106,21 +106,21 @@ def single_radar_with_length(r0, rf, theta_f, length, lam_guess=None):
             if lo < -80:
                 raise NoOptimumError(f"no extremal as long as {length:g} found")
         u = brentq(lambda v: length_at(math.exp(v)).length - length, lo, hi, xtol=1e-13, rtol=1e-14)
-        lam = math.exp(u)
+        price = math.exp(u)
     else:  # loitering, lambda < 0, bounded by Legendre's condition (Proposition 5.3.1)
-        lam = _loitering_multiplier(r0, rf, theta_f, length, warm)
+        price = _loitering_multiplier(r0, rf, theta_f, length, warm)
         # near lambda_c two extremals merge (the end-point miss has a double root in the
         # slope), so the solution is the one Newton's method found, not a new bracket
-        out = integrate_single_radar(r0, warm["slope"], theta_f, lam, dense=True)
+        out = integrate_single_radar(r0, warm["slope"], theta_f, price, dense=True)
         th = np.linspace(0.0, theta_f, 401)
         y = out.sol(th)
-        if np.any(1.0 + lam * y[0] ** 4 <= 0):
+        if np.any(1.0 + price * y[0] ** 4 <= 0):
             raise NoOptimumError(f"the extremal of length {length:g} violates Legendre's condition "
                                  "(Proposition 5.3.1)")
-        return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), lam, r0, rf, theta_f)
-    sol = length_at(lam)
+        return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), price, r0, rf, theta_f)
+    sol = length_at(price)
     if abs(sol.length - length) > 1e-8 * length:
-        raise NoOptimumError(f"the extremal for lambda = {lam:g} has length {sol.length:.10g}, not {length:g}")
+        raise NoOptimumError(f"the extremal for lambda = {price:g} has length {sol.length:.10g}, not {length:g}")
     return sol
 
 
@@ -183,7 +183,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     Returns
     -------
     ShootingSolution
-        With ``lam`` the multiplier that meets the length.
+        With ``price`` the multiplier that meets the length.
 
     Raises
     ------
@@ -203,7 +203,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     >>> from routeplan.shooting import polar_with_length
     >>> th = math.radians(45)
     >>> s = polar_with_length([[0, 0]], [1], (1, 0), (math.cos(th), math.sin(th)), 1.0)
-    >>> round(s.cost, 6), round(s.lam, 4)   # as single_radar_with_length
+    >>> round(s.cost, 6), round(s.price, 4)   # as single_radar_with_length
     (0.633895, 0.1722)
     """
     frame = PolarFrame(sites, powers, start, goal, origin, laws)

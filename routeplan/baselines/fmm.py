@@ -13,6 +13,7 @@ this is our stand-in for the global optimum; its grid convergence is recorded in
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,9 +22,28 @@ from ..core.geometry import route_is_clear
 from ..core.polyline import polyline_length, resample
 from ..errors import InputError, NoRouteError, RouteplanError
 from ..planning.refine import refine_route
+from ..planning.results import MethodInfo, Status
 from .grid import lattice
 
-__all__ = ["fmm_route", "travel_time_field"]
+__all__ = ["fmm_route", "travel_time_field", "FmmInfo"]
+
+
+@dataclass(frozen=True)
+class FmmInfo(MethodInfo):
+    """Extras of ``fmm``."""
+
+    grid: tuple
+    """Nodes along x and y."""
+    spacing: float
+    travel_time: float
+    """T at the start, plus the last 1.5 h to the goal at the goal's rate: fast
+    marching's own estimate of the optimal objective."""
+    geodesic_objective: float
+    """The exact objective of the traced geodesic, before polishing."""
+    polished: bool
+    refine_status: Status | None = None
+    """The polishing refiner's status (None without polishing)."""
+    refine_message: str | None = None
 
 
 def _skfmm():
@@ -122,12 +142,7 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
     Returns
     -------
     waypoints : ndarray, shape (M, 2)
-    info : dict
-        ``grid`` (nodes along x and y), ``spacing``, ``travel_time`` (T at the start,
-        plus the last 1.5 h to the goal at the goal's rate: fast marching's own
-        estimate of the optimal objective), ``geodesic_objective``
-        (the exact objective of the traced geodesic, before polishing),
-        ``polished`` and the refiner's ``refine_status``.
+    info : FmmInfo
 
     Examples
     --------
@@ -135,7 +150,7 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
     >>> from routeplan.baselines import fmm_route
     >>> scn = load_scenario("scenarios/single_radar_45.yaml")
     >>> wp, info = fmm_route(scn, grid=101)
-    >>> round(info["travel_time"], 2), round(route_exposure(wp, scn), 5)  # closed form: 0.61592
+    >>> round(info.travel_time, 2), round(route_exposure(wp, scn), 5)  # closed form: 0.61592
     (0.63, 0.61592)
     """
     xs, ys, T, h = travel_time_field(scenario, grid)
@@ -158,14 +173,13 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
     # T is measured from the circle of radius 1.5 h about the goal: add that last stretch
     rate_goal = scenario.length_price + (float(exposure_density(goal, scenario)) if scenario.threats else 0.0)
     t_start = float(t_interp(start)[0]) + 1.5 * h * rate_goal
-    info = {"grid": [len(xs), len(ys)], "spacing": float(h), "travel_time": t_start,
-            "geodesic_objective": float(objective(geo)), "polished": False}
+    info = FmmInfo((len(xs), len(ys)), float(h), t_start, float(objective(geo)), False)
     wp = geo
     if polish:
         res = refine_route(seed, scenario, obs, tol=tol, start_points=len(seed))
         limit = scenario.constraints.max_length
         too_long = limit is not None and polyline_length(geo) > limit
-        if res.objective <= info["geodesic_objective"] or (too_long and res.length <= limit):
+        if res.objective <= info.geodesic_objective or (too_long and res.length <= limit):
             wp = res.waypoints
-        info.update(polished=True, refine_status=res.status.name, refine_message=res.message)
+        info = replace(info, polished=True, refine_status=res.status, refine_message=res.message)
     return wp, info

@@ -10,6 +10,7 @@ keep-out discs are removed, and so are edges that cross them.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -18,8 +19,21 @@ from scipy.sparse.csgraph import dijkstra
 from ..core.exposure import segment_exposure
 from ..core.geometry import segments_clear
 from ..errors import InputError, NoRouteError
+from ..planning.results import MethodInfo
 
-__all__ = ["grid_route", "lattice"]
+__all__ = ["grid_route", "lattice", "GridInfo"]
+
+
+@dataclass(frozen=True)
+class GridInfo(MethodInfo):
+    """Extras of ``grid``."""
+
+    resolution: int
+    connectivity: int
+    spacing: float
+    """Lattice spacing h."""
+    nodes: int
+    edges: int
 
 _MOVES = {8: [(1, 0), (0, 1), (1, 1), (1, -1)],
           16: [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]}
@@ -63,8 +77,7 @@ def grid_route(scenario, resolution=151, connectivity=16):
     -------
     waypoints : ndarray, shape (M, 2)
         Start, the lattice nodes of the path, goal.
-    info : dict
-        ``{"resolution", "connectivity", "spacing", "nodes", "edges"}``.
+    info : GridInfo
 
     Notes
     -----
@@ -78,7 +91,7 @@ def grid_route(scenario, resolution=151, connectivity=16):
     >>> from routeplan import load_scenario
     >>> from routeplan.baselines import grid_route
     >>> wp, info = grid_route(load_scenario("scenarios/single_radar_45.yaml"), resolution=41)
-    >>> info["connectivity"], len(wp) > 2
+    >>> info.connectivity, len(wp) > 2
     (16, True)
     """
     _check(resolution, connectivity)
@@ -135,6 +148,5 @@ def grid_route(scenario, resolution=151, connectivity=16):
         path.append(int(pred[path[-1]]))
     wp = allpts[path[::-1]]
     wp[0], wp[-1] = start, goal
-    info = {"resolution": int(resolution), "connectivity": int(connectivity), "spacing": float(h),
-            "nodes": int(alive.sum()) + 2, "edges": int(len(u))}
+    info = GridInfo(int(resolution), int(connectivity), float(h), int(alive.sum()) + 2, int(len(u)))
     return wp, info

@@ -17,18 +17,32 @@ exact total exposure (+ λ · length) of the flown path.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.analytic import passive_sensor, single_radar
 from ..core.exposure import RADAR, route_exposure
-from ..core.geometry import route_is_clear
+from ..core.geometry import inside_bounds, route_is_clear
 from ..errors import InputError, NoRouteError
-from ..model import Constraints, Scenario
+from ..model import Constraints
 from ..planning.refine import refine_route
+from ..planning.results import MethodInfo
 from .straight import straight_route
 
-__all__ = ["minimax_route", "single_threat_plan"]
+__all__ = ["minimax_route", "single_threat_plan", "MinimaxInfo"]
+
+
+@dataclass(frozen=True)
+class MinimaxInfo(MethodInfo):
+    """Extras of ``minimax``."""
+
+    step: float
+    """Δl, the distance flown between decisions."""
+    steps: int
+    replans: int
+    dominant: tuple
+    """Threat ids in the order they dominated."""
 
 
 def _polar(p, site):
@@ -123,10 +137,6 @@ def _polar_plan(pos, goal, site, law, budget, n=16):
     return out
 
 
-def _inside(w, bounds):
-    return bool(np.all((w[:, 0] >= bounds[0]) & (w[:, 0] <= bounds[2]) & (w[:, 1] >= bounds[1]) & (w[:, 1] <= bounds[3])))
-
-
 def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
     """Least-exposure path from ``pos`` to ``goal`` past one threat, length <= ``budget``.
 
@@ -150,13 +160,13 @@ def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
     law = RADAR if threat.kind == "radar" else 2
     obs = scenario.obstacles
     cf = _closed_form(pos, goal, site, law)
-    if cf is not None and cf[1] <= budget and route_is_clear(cf[0], obs) and _inside(cf[0], scenario.bounds):
+    if cf is not None and cf[1] <= budget and route_is_clear(cf[0], obs) and inside_bounds(cf[0], scenario.bounds):
         return cf[0]
     pp = _polar_plan(pos, goal, site, law, budget)
-    if pp is not None and route_is_clear(pp, obs) and _inside(pp, scenario.bounds):
+    if pp is not None and route_is_clear(pp, obs) and inside_bounds(pp, scenario.bounds):
         return pp
-    sub = Scenario([threat], start=tuple(pos), goal=tuple(goal), bounds=scenario.bounds,
-                   no_fly=scenario.no_fly, constraints=Constraints(max_length=budget), name="minimax-step")
+    sub = scenario.replace(threats=[threat], start=tuple(pos), goal=tuple(goal),
+                           constraints=Constraints(max_length=budget), name="minimax-step")
     seed = warm if warm is not None else np.array([pos, goal])
     res = refine_route(seed, sub, obs, tol=1e-4, max_points=65)
     return res.waypoints
@@ -204,9 +214,7 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     -------
     waypoints : ndarray, shape (M, 2)
         The flown path: one waypoint per step (plus the plan's vertices passed).
-    info : dict
-        ``step``, ``steps``, ``replans`` and ``dominant`` (threat ids in the order they
-        dominated).
+    info : MinimaxInfo
 
     References
     ----------
@@ -221,7 +229,7 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
         raise InputError(f"length_budget must be >= 1, got {length_budget!r}")
     if not scenario.threats:
         wp, _ = straight_route(scenario)
-        return wp, {"step": dl, "steps": 0, "replans": 0, "dominant": []}
+        return wp, MinimaxInfo(dl, 0, 0, ())
     sites, powers, laws = scenario.threat_arrays()
     max_length = scenario.constraints.max_length
     plan, _ = straight_route(scenario)
@@ -249,4 +257,4 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
             pos = q
             flown.append(pos.copy())
     flown.append(goal.copy())
-    return np.array(flown), {"step": dl, "steps": steps, "replans": replans, "dominant": dominant}
+    return np.array(flown), MinimaxInfo(dl, steps, replans, tuple(dominant))

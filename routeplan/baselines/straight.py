@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core.geometry import grown_vertices, segments_clear, shortest_clear_path
 from ..errors import NoRouteError
+from ..planning.results import MethodInfo
 
-__all__ = ["straight_route"]
+__all__ = ["straight_route", "StraightInfo"]
+
+
+@dataclass(frozen=True)
+class StraightInfo(MethodInfo):
+    """Extras of ``straight``."""
+
+    visibility_nodes: int
+    """Nodes of the visibility graph searched (0 when the segment is clear)."""
 
 
 def straight_route(scenario):
@@ -25,8 +36,7 @@ def straight_route(scenario):
     Returns
     -------
     waypoints : ndarray, shape (M, 2)
-    info : dict
-        ``{"visibility_nodes": int}`` (0 when the segment is clear).
+    info : StraightInfo
 
     Raises
     ------
@@ -39,15 +49,15 @@ def straight_route(scenario):
     >>> from routeplan.baselines import straight_route
     >>> wp, info = straight_route(load_scenario("scenarios/single_radar_45.yaml"))
     >>> wp.shape, info
-    ((2, 2), {'visibility_nodes': 0})
+    ((2, 2), StraightInfo(visibility_nodes=0))
     """
     start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
     polys = scenario.obstacles
     if segments_clear(start[None], goal[None], polys)[0]:
-        return np.array([start, goal]), {"visibility_nodes": 0}
+        return np.array([start, goal]), StraightInfo(0)
     xmin, ymin, xmax, ymax = scenario.bounds
     margin = 1e-3 * max(xmax - xmin, ymax - ymin)
     path = shortest_clear_path(start, goal, polys, margin, scenario.bounds)
     if path is None:
         raise NoRouteError("obstacles separate start from goal: no straight-line route around them")
-    return path, {"visibility_nodes": 2 + len(grown_vertices(polys, margin, scenario.bounds))}
+    return path, StraightInfo(2 + len(grown_vertices(polys, margin, scenario.bounds)))

@@ -59,8 +59,8 @@ class ShootingSolution:
         Exposure ∫ sqrt(Ṙ² + R²) / R⁴ dθ (Eq. 5.10a), integrated with the ODE.
     length : float
         Path length (Eq. 5.10b).
-    lam : float
-        The Lagrange multiplier λ.
+    price : float
+        The Lagrange multiplier λ, the price of length.
     r0, rf, theta_f : float
         The problem.
     """
@@ -70,57 +70,62 @@ class ShootingSolution:
     slope: np.ndarray
     cost: float
     length: float
-    lam: float
+    price: float
     r0: float
     rf: float
     theta_f: float
+
+    @property
+    def lam(self) -> float:
+        """Alias of :attr:`price` (the name of releases before 0.2)."""
+        return self.price
 
     def points(self):
         """Cartesian points (radar at the origin, start on +x), shape (n, 2)."""
         return np.column_stack([self.radius * np.cos(self.theta), self.radius * np.sin(self.theta)])
 
 
-def _rhs(lam):
+def _rhs(price):
     def f(theta, y):
         r, rd = y[0], y[1]
         ds = np.sqrt(rd * rd + r * r)
         r4 = r ** 4
         # Eq. (5.13) with the sign of the seed's unnumbered equation before it (the printed
         # (5.7) and (5.13) drop the minus; docs/errata.md)
-        rdd = -(3 * r * r - lam * r ** 6 + 2 * rd * rd - 2 * lam * r4 * rd * rd) / (r + lam * r ** 5)
+        rdd = -(3 * r * r - price * r ** 6 + 2 * rd * rd - 2 * price * r4 * rd * rd) / (r + price * r ** 5)
         return np.array([rd, rdd, ds / r4, ds])
 
     return f
 
 
-def integrate_single_radar(r0, slope, theta_f, lam, dense=False):
+def integrate_single_radar(r0, slope, theta_f, price, dense=False):
     def small(theta, y):
         return y[0] - 1e-3 * r0
 
     def large(theta, y):
         return y[0] - 1e6 * r0
 
-    def legendre(theta, y):  # 1 + lam R^4 -> 0: the ODE is singular there (Prop. 5.3.1)
-        return 1.0 + lam * y[0] ** 4 - 1e-9 if lam < 0 else 1.0
+    def legendre(theta, y):  # 1 + price R^4 -> 0: the ODE is singular there (Prop. 5.3.1)
+        return 1.0 + price * y[0] ** 4 - 1e-9 if price < 0 else 1.0
 
     small.terminal = large.terminal = legendre.terminal = True
-    return solve_ivp(_rhs(lam), (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
+    return solve_ivp(_rhs(price), (0.0, theta_f), [r0, slope, 0.0, 0.0], method="DOP853", rtol=1e-12,
                      atol=1e-14 * r0, events=(small, large, legendre), dense_output=dense)
 
 
-def _miss(r0, rf, theta_f, lam):
+def _miss(r0, rf, theta_f, price):
     def miss(slope):
-        sol = integrate_single_radar(r0, slope, theta_f, lam)
+        sol = integrate_single_radar(r0, slope, theta_f, price)
         if sol.status == -1:  # the integrator gave up (a singular extremal)
             return -rf
-        if sol.status == 1:  # ran into the radar, off to infinity or into 1 + lam R^4 = 0
+        if sol.status == 1:  # ran into the radar, off to infinity or into 1 + price R^4 = 0
             return -rf if sol.t_events[0].size else 1e6 * r0
         return sol.y[0, -1] - rf
 
     return miss
 
 
-def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
+def shoot_single_radar(r0, rf, theta_f, price=0.0, slope_guess=None):
     """Extremal of Eq. (5.11) through the shooting method, for a given multiplier λ.
 
     Parameters
@@ -129,7 +134,7 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
         Start and goal ranges from the radar.
     theta_f : float
         Angle between them (radians), 0 < θ_f < π.
-    lam : float
+    price : float
         Lagrange multiplier λ of the length (0: the unconstrained problem, Eq. 5.5).
     slope_guess : float or None
         Starting guess of Ṙ(0) (default: the closed form's R_o cot φ when it exists,
@@ -163,9 +168,9 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
     theta_f = check_angle(theta_f, "theta_f", 0.0, math.pi)
     if theta_f == 0.0 or theta_f == math.pi:
         raise InputError("theta_f must be strictly between 0 and pi for the polar form R(theta)")
-    lam = float(lam)
-    if lam < 0 and 1.0 + lam * max(r0, rf) ** 4 < 0:
-        raise NoOptimumError(f"lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
+    price = float(price)
+    if price < 0 and 1.0 + price * max(r0, rf) ** 4 < 0:
+        raise NoOptimumError(f"lambda = {price:g} violates Legendre's condition 1 + lambda R^4 >= 0 at the end "
                              "points already (Proposition 5.3.1): no extremal is a minimum")
     if slope_guess is None:
         try:
@@ -173,7 +178,7 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
             slope_guess = r0 / math.tan(sol.phi)
         except NoOptimumError:
             slope_guess = 0.0
-    miss = _miss(r0, rf, theta_f, lam)
+    miss = _miss(r0, rf, theta_f, price)
     lo = hi = float(slope_guess)
     f_lo = f_hi = miss(lo)
     step = 0.05 * r0 + 0.05 * abs(lo)
@@ -185,18 +190,18 @@ def shoot_single_radar(r0, rf, theta_f, lam=0.0, slope_guess=None):
         step *= 1.5
     else:
         raise NoOptimumError(f"no extremal from R_o = {r0:g} to R_f = {rf:g} over {math.degrees(theta_f):g} deg "
-                             f"for lambda = {lam:g} (the shooting found no sign change)")
+                             f"for lambda = {price:g} (the shooting found no sign change)")
     slope = brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)), rtol=1e-15, maxiter=200)
-    out = integrate_single_radar(r0, slope, theta_f, lam, dense=True)
+    out = integrate_single_radar(r0, slope, theta_f, price, dense=True)
     th = np.linspace(0.0, theta_f, 401)
     y = out.sol(th)
-    if lam < 0 and np.any(1.0 + lam * y[0] ** 4 < 0):
-        raise NoOptimumError(f"the extremal for lambda = {lam:g} violates Legendre's condition 1 + lambda R^4 >= 0 "
+    if price < 0 and np.any(1.0 + price * y[0] ** 4 < 0):
+        raise NoOptimumError(f"the extremal for lambda = {price:g} violates Legendre's condition 1 + lambda R^4 >= 0 "
                              "(Proposition 5.3.1): it is not a minimum", bound=None)
-    return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), lam, r0, rf, theta_f)
+    return ShootingSolution(th, y[0], y[1], float(out.y[2, -1]), float(out.y[3, -1]), price, r0, rf, theta_f)
 
 
-def polar_field(sites, powers, laws, lam):
+def polar_field(sites, powers, laws, price):
     """G(x) = Σ α / r^k + λ and its gradient, for points x of shape (2,)."""
 
     def g(x):
@@ -204,7 +209,7 @@ def polar_field(sites, powers, laws, lam):
         r2 = (d * d).sum(axis=1)
         val = powers / r2 ** (laws / 2.0)
         grad = (-(laws * val / r2)[:, None] * d).sum(axis=0)
-        return float(val.sum()) + lam, grad
+        return float(val.sum()) + price, grad
 
     return g
 
@@ -271,9 +276,9 @@ class PolarFrame:
         c, s = math.cos(self.a0), math.sin(self.a0)
         return np.column_stack([c * x - s * y, s * x + c * y]) + self.origin
 
-    def integrate(self, slope, lam, dense=False):
+    def integrate(self, slope, price, dense=False):
         r0, local = self.r0, self.local
-        field = polar_field(local, self.powers, self.laws, float(lam))
+        field = polar_field(local, self.powers, self.laws, float(price))
 
         def small(theta, y):
             return y[0] - 1e-3 * r0
@@ -293,9 +298,9 @@ class PolarFrame:
                          method="DOP853", rtol=1e-12, atol=1e-14 * r0, events=(small, large, steep, near),
                          dense_output=dense)
 
-    def solution(self, slope, lam):
+    def solution(self, slope, price):
         """The ShootingSolution of one shot (exposure integrated without the λ term)."""
-        out = self.integrate(slope, lam, dense=True)
+        out = self.integrate(slope, price, dense=True)
         th = np.linspace(0.0, self.theta_f, 401)
         y = out.sol(th)
         field = polar_field(self.local, self.powers, self.laws, 0.0)
@@ -307,11 +312,11 @@ class PolarFrame:
 
         cost = float(solve_ivp(exposure_rate, (0.0, self.theta_f), [0.0], method="DOP853", rtol=1e-12,
                                atol=1e-16).y[0, -1])
-        return ShootingSolution(th, y[0], y[1], cost, float(out.y[3, -1]), float(lam), self.r0, self.rf,
+        return ShootingSolution(th, y[0], y[1], cost, float(out.y[3, -1]), float(price), self.r0, self.rf,
                                 self.theta_f)
 
 
-def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slope_guess=None):
+def shoot_polar(sites, powers, start, goal, origin=None, laws=None, price=0.0, slope_guess=None):
     """Extremal of ∫ (Σ α_i / r_i^k + λ) ds between two points, by shooting in polar form.
 
     The n-threat generalisation of Eqs. (5.12)–(5.13) and of the two-radar equations
@@ -328,7 +333,7 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
         Pole of the polar coordinates (default: the first site).
     laws : array_like or None
         Range exponents (default 4: radars).
-    lam : float
+    price : float
         Length price λ (Lagrange multiplier of a length constraint).
     slope_guess : float or None
         Guess of dR/dθ at the start (default: that of the straight segment).
@@ -354,7 +359,7 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
         slope_guess = frame.straight_slope()
 
     def miss(slope):
-        sol = frame.integrate(slope, lam)
+        sol = frame.integrate(slope, price)
         if sol.status != 0:
             return 1e6 * r0 if sol.status == 1 and sol.t_events[1].size else -rf
         return sol.y[0, -1] - rf
@@ -376,12 +381,12 @@ def shoot_polar(sites, powers, start, goal, origin=None, laws=None, lam=0.0, slo
         slope = hi
     else:
         slope = brentq(miss, lo, hi, xtol=1e-15 * max(1.0, abs(lo), abs(hi)), rtol=1e-15, maxiter=200)
-    return frame.solution(slope, lam)
+    return frame.solution(slope, price)
 
 
-def newton_slope_price(frame, slope, lam, length, max_iter=30):
+def newton_slope_price(frame, slope, price, length, max_iter=30):
     """Solve R(θ_f) = R_f and length = ``length`` for (Ṙ(0), λ) by Newton's method."""
-    x = np.array([slope, lam], float)
+    x = np.array([slope, price], float)
     scale = np.array([frame.rf, length])
 
     def residual(v):

@@ -27,7 +27,7 @@ from ..core.exposure import (
     exposure_density,
     route_exposure,
 )
-from ..core.geometry import route_is_clear
+from ..core.geometry import inside_bounds, route_is_clear
 from ..core.polyline import length_and_grad, polyline_length, resample
 from ..errors import InputError, NoRouteError
 
@@ -280,7 +280,7 @@ class LengthCurve:
 
     def admissible(self, w):
         """Inside the bounds and out of every no-fly zone."""
-        return _inside(w, self.scn.bounds) and route_is_clear(w, self.obs)
+        return inside_bounds(w, self.scn.bounds) and route_is_clear(w, self.obs)
 
     def trace(self, lengths):
         """Solve outward from l* through ``lengths``; returns the longest and shortest
@@ -298,8 +298,3 @@ class LengthCurve:
         """The multiplier μ at ``length``, interpolated between solved routes."""
         pts = sorted(self.samples.values(), key=lambda r: r.length)
         return float(np.interp(length, [r.length for r in pts], [r.price for r in pts]))
-
-
-def _inside(w, bounds):
-    xmin, ymin, xmax, ymax = bounds
-    return bool(np.all((w[:, 0] >= xmin) & (w[:, 0] <= xmax) & (w[:, 1] >= ymin) & (w[:, 1] <= ymax)))

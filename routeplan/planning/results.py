@@ -1,19 +1,34 @@
-"""Result objects of planners, in the vocabulary of ``scipy.optimize.OptimizeResult``.
+"""What the planning stages hand each other and return, in ``scipy.optimize``'s vocabulary.
 
-A planner never returns ``None`` or a sentinel tuple: it returns a :class:`PlanResult`
-whose ``success``/``status``/``message`` say how it went, and raises only for bad
-input (:class:`~routeplan.errors.ScenarioError`) or when no route exists
-(:class:`~routeplan.errors.NoRouteError`).
+Every result has ``success``, ``status``, ``message``, ``nit`` and ``nfev``; a
+Lagrange multiplier is always called ``price``. A planner never returns ``None`` or a
+tuple: :func:`routeplan.plan` returns a :class:`PlanResult` whose
+``success``/``status``/``message`` say how it went, and raises only for bad input
+(:class:`~routeplan.errors.InputError`, :class:`~routeplan.errors.ScenarioError`) or
+when no route exists (:class:`~routeplan.errors.NoRouteError`).
+
+The stages of ``method="refined"`` (``docs/architecture.md``)::
+
+    Roadmap --search--> Candidate --topology--> Passage --refine--> RefineResult
+         \\________________ CandidateRecord (one per candidate) ________________/
+                                       |
+                 PlanResult(info=RefinedInfo, details=PlanDetails)
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields, replace
 from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["Status", "PlanResult"]
+from ..core.exposure import route_exposure
+from ..core.polyline import polyline_length
+from .topology import topology_signature
+
+__all__ = ["Status", "StageRecord", "RefineResult", "CandidateRecord", "CandidateSummary", "RefinedInfo",
+           "PlanDetails", "PlanResult", "MethodInfo"]
 
 
 class Status(IntEnum):
@@ -25,6 +40,177 @@ class Status(IntEnum):
     """A valid route, but the method stopped at its iteration or time limit."""
     UNREFINED = 2
     """Refinement could not improve or validate the route; the seed route is returned."""
+
+
+def _plain(value):
+    """JSON-ready copy of an info field: arrays and tuples become lists."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, MethodInfo):
+        return value.to_dict()
+    if isinstance(value, Status):
+        return value.name
+    return value
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    """Base of a method's typed extras (``PlanResult.info``).
+
+    ``to_dict`` gives the fields as plain data, leaving out those that are None;
+    ``topology_entries`` what the method adds to the JSON contract's ``topology``
+    object (under the method's name, unless a subclass says otherwise).
+    """
+
+    def to_dict(self) -> dict:
+        """The fields as JSON-ready data (None fields left out)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in fields(self) if getattr(self, f.name) is not None}
+
+    def topology_entries(self, method: str) -> dict:
+        """Entries of ``PlanResult.to_dict()["topology"]`` besides the signature."""
+        return {method: self.to_dict()}
+
+
+@dataclass(frozen=True)
+class StageRecord:
+    """One resolution stage of the refiner (Eq. 5.2)."""
+
+    points: int
+    """Waypoints of the stage."""
+    objective: float
+    """Exact objective of the stage's route."""
+    valid: bool
+    """Inside the bounds and clear of every obstacle."""
+    optimizer: str
+    """How the stage's Newton iteration ended."""
+
+
+@dataclass(frozen=True, eq=False)
+class RefineResult:
+    """Outcome of :func:`routeplan.planning.refine.refine_route`."""
+
+    waypoints: np.ndarray
+    objective: float
+    exposure: float
+    length: float
+    status: Status
+    message: str
+    nit: int = 0
+    nfev: int = 0
+    stages: tuple = ()
+    """The :class:`StageRecord` of every stage, in order."""
+    error_estimate: float = math.nan
+    """Estimated relative distance of ``objective`` from the limit of ever finer
+    polylines in this topology (:func:`~routeplan.planning.refine.resolution_error`);
+    NaN when unknown."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "stages", tuple(self.stages))
+
+    @classmethod
+    def for_route(cls, w, scenario, status=Status.UNREFINED, message="refinement did not improve the seed route",
+                  nit=0, nfev=0, stages=()):
+        """A result for route ``w`` with its exact numbers on ``scenario``."""
+        e = route_exposure(w, scenario.threat_arrays())
+        ln = polyline_length(w)
+        return cls(np.asarray(w, float), e + scenario.length_price * ln, e, ln, status, message, nit, nfev, stages)
+
+    @property
+    def success(self) -> bool:
+        """True when the refiner met its tolerance."""
+        return self.status == Status.CONVERGED
+
+    @property
+    def valid_objectives(self) -> list:
+        """Objectives of the valid stages, in order (for the resolution error)."""
+        return [st.objective for st in self.stages if st.valid]
+
+
+@dataclass(frozen=True)
+class CandidateSummary(MethodInfo):
+    """One candidate topology in ``RefinedInfo.candidates`` (and in the JSON contract)."""
+
+    signature: tuple
+    roadmap_objective: float
+    criterion: tuple
+    """The Sec. 6.3 criterion of each go-between passage (dicts)."""
+    pruned: bool
+    refined_objective: float | None
+    """Objective after the last refinement it received; None when pruned."""
+    chosen: bool
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out["refined_objective"] = self.refined_objective  # null for pruned candidates
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateRecord:
+    """Everything the ``refined`` pipeline learnt about one candidate topology."""
+
+    candidate: object
+    """The roadmap route (:class:`~routeplan.planning.search.Candidate`)."""
+    passages: tuple = ()
+    """Its :class:`~routeplan.planning.topology.Passage` list, with the criterion."""
+    pruned: bool = False
+    coarse: RefineResult | None = None
+    """Refined once at the coarse resolution (every kept candidate)."""
+    raced: RefineResult | None = None
+    """Its last stage in the finalists' race, if it ran."""
+    refined: RefineResult | None = None
+    """Refined to full resolution (the finalists)."""
+    chosen: bool = False
+
+    @property
+    def best(self) -> RefineResult | None:
+        """The most refined result it has."""
+        return self.refined or self.raced or self.coarse
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """Its most refined route (the roadmap route when pruned)."""
+        return self.best.waypoints if self.best is not None else self.candidate.waypoints
+
+    def runs(self):
+        """Its refiner results, coarse to full."""
+        return [r for r in (self.coarse, self.raced, self.refined) if r is not None]
+
+    def summary(self) -> CandidateSummary:
+        """The record as it enters :class:`RefinedInfo`."""
+        best = self.best
+        return CandidateSummary(
+            signature=tuple(self.candidate.signature), roadmap_objective=self.candidate.objective,
+            criterion=tuple(p.to_dict() for p in self.passages if p.ratio is not None), pruned=self.pruned,
+            refined_objective=None if best is None else best.objective, chosen=self.chosen,
+        )
+
+
+@dataclass(frozen=True)
+class RefinedInfo(MethodInfo):
+    """Extras of ``method="refined"``: the roadmap and every candidate topology."""
+
+    roadmap: MethodInfo
+    """The roadmap's size (:class:`~routeplan.planning.roadmap.RoadmapInfo`)."""
+    candidates: tuple
+    """A :class:`CandidateSummary` per candidate, best roadmap objective first."""
+    pruned: int
+    kept: int
+
+    def topology_entries(self, method: str) -> dict:
+        return self.to_dict()
+
+
+@dataclass(frozen=True, eq=False)
+class PlanDetails:
+    """What ``plan(..., keep_details=True)`` keeps for plots and studies (not in JSON)."""
+
+    roadmap: object = None
+    """The :class:`~routeplan.planning.roadmap.Roadmap`, or None for a baseline."""
+    candidates: tuple = ()
+    """A :class:`CandidateRecord` per candidate topology (``refined`` only)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,14 +233,18 @@ class PlanResult:
     objective : float
         ``exposure + λ · length``.
     per_threat_exposure : dict of str to float
-    topology : dict
-        Topology signature and candidate bookkeeping (planner specific).
+    signature : tuple
+        The route's topology signature (:func:`~routeplan.planning.topology.topology_signature`).
+    info : MethodInfo or None
+        The method's typed extras (:class:`RefinedInfo`, the roadmap's or a baseline's).
     timings : dict of str to float
         Seconds per stage (``roadmap_s``, ``search_s``, ``refine_s``, ``total_s``).
     nit, nfev : int
         Iterations and objective evaluations of the refiner (0 if none).
     verification : Verification or None
         The global check of ``plan(..., verify=True)`` (:mod:`routeplan.verify`).
+    details : PlanDetails or None
+        Filled by ``plan(..., keep_details=True)``; not part of :meth:`to_dict`.
     """
 
     scenario: str
@@ -66,16 +256,35 @@ class PlanResult:
     length: float
     objective: float
     per_threat_exposure: dict = field(default_factory=dict)
-    topology: dict = field(default_factory=dict)
+    signature: tuple = ()
+    info: MethodInfo | None = None
     timings: dict = field(default_factory=dict)
     nit: int = 0
     nfev: int = 0
     verification: object = None
+    details: PlanDetails | None = field(default=None, repr=False)
 
     def __post_init__(self):
         wp = np.array(self.waypoints, dtype=float)
         wp.setflags(write=False)
         object.__setattr__(self, "waypoints", wp)
+
+    @classmethod
+    def from_waypoints(cls, scenario, method, waypoints, status, message, *, info=None, timings=None, nit=0,
+                       nfev=0):
+        """A result whose numbers (exposure, length, objective, signature) are recomputed
+        exactly from ``waypoints`` on ``scenario``."""
+        wp = np.asarray(waypoints, float)
+        per = route_exposure(wp, scenario, per_threat=True) if scenario.threats else np.zeros(0)
+        exposure = route_exposure(wp, scenario) if scenario.threats else 0.0
+        length = polyline_length(wp)
+        sig = tuple(tuple(s) for s in topology_signature(wp, scenario.threat_arrays()[0]))
+        return cls(
+            scenario=scenario.name, method=method, status=status, message=message, waypoints=wp,
+            exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
+            per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, per)}, signature=sig,
+            info=info, timings=dict(timings or {}), nit=nit, nfev=nfev,
+        )
 
     @property
     def success(self) -> bool:
@@ -86,8 +295,20 @@ class PlanResult:
         """
         return self.status == Status.CONVERGED
 
+    def with_details(self, details):
+        """The same result with :attr:`details` set."""
+        return replace(self, details=details)
+
+    @property
+    def topology(self) -> dict:
+        """The JSON contract's ``topology`` object: the signature and the method's extras."""
+        out = {"signature": [list(s) for s in self.signature]}
+        if self.info is not None:
+            out.update(self.info.topology_entries(self.method))
+        return out
+
     def to_dict(self) -> dict:
-        """The JSON contract of ``routeplan plan --json`` (see DESIGN.md)."""
+        """The JSON contract of ``routeplan plan --json`` (``docs/architecture.md``)."""
         return {
             "scenario": self.scenario,
             "method": self.method,

@@ -29,7 +29,7 @@ Every edge weight is the exact exposure of the edge from all threats
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
@@ -38,12 +38,29 @@ from scipy.spatial import QhullError, Voronoi, cKDTree
 from ..core.exposure import segment_exposure
 from ..core.geometry import polygons_of, rings, segments_clear
 from ..errors import NoRouteError
+from .results import MethodInfo
 
 __all__ = ["Roadmap", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
 
 NODE_TOLERANCE = 1e-9
 """Roadmap nodes closer than this share of the field's extent are one node."""
 _RING_SITES = 24
+@dataclass(frozen=True)
+class RoadmapInfo(MethodInfo):
+    """Size of a roadmap (``PlanResult.info`` of method ``roadmap``)."""
+
+    voronoi_vertices: int
+    sentinels: int
+    """Sentinel sites on the rings around the field (:func:`sentinel_rings`)."""
+    spacing: float
+    """The field's spacing (:func:`field_spacing`)."""
+    nodes: int
+    edges: int
+
+    def topology_entries(self, method: str) -> dict:
+        return {"roadmap": self.to_dict()}
+
+
 @dataclass
 class Roadmap:
     """The roadmap graph.
@@ -67,7 +84,7 @@ class Roadmap:
     start: int
     goal: int
     length_price: float
-    info: dict = field(default_factory=dict)
+    info: RoadmapInfo | None = None
 
     def path_points(self, nodes):
         """Waypoints (K, 2) of a node path."""
@@ -259,8 +276,8 @@ def build_roadmap(scenario, visibility_neighbours=8):
     if not nx.has_path(graph, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
     return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
-                   info={"voronoi_vertices": len(vor.vertices), "sentinels": len(sentinels),
-                         "spacing": spacing, "nodes": graph.number_of_nodes(), "edges": graph.number_of_edges()})
+                   info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, graph.number_of_nodes(),
+                                    graph.number_of_edges()))
 
 
 def _add_ridges(vor, n_real, box, tol, add_edge):

@@ -34,6 +34,7 @@ from ...errors import (
     ScenarioError,
 )
 from ...model import RouteplanWarning
+from ...planning.results import RefinedInfo
 from .generate import GenerationError, generate_scenario, scenario_digest
 from .spec import StudySpec
 from .storage import ResultsDir
@@ -98,13 +99,13 @@ def _method_row(scn, method, timeout):
     except Exception as exc:  # a bug or a bad option value: recorded, the study goes on
         row.update(status="crashed", message=f"{type(exc).__name__}: {exc}")
     else:
-        topo = res.topology or {}
+        refined = res.info if isinstance(res.info, RefinedInfo) else None
         row.update(
             converged=bool(res.success), message=res.message, exposure=float(res.exposure),
             length=float(res.length), objective=float(res.objective), n_waypoints=len(res.waypoints),
             nit=int(res.nit), nfev=int(res.nfev),
-            candidates=len(topo["candidates"]) if "candidates" in topo else None,
-            kept=topo.get("kept"), pruned=topo.get("pruned"),
+            candidates=len(refined.candidates) if refined else None,
+            kept=refined.kept if refined else None, pruned=refined.pruned if refined else None,
         )
     row["time_s"] = time.perf_counter() - t0
     return row

@@ -31,7 +31,6 @@ Schema::
 from __future__ import annotations
 
 import hashlib
-import inspect
 import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -247,14 +246,14 @@ def _method_issues(doc, spec_methods, source):
         if m.name not in METHODS:
             issues.append((f"methods[{i}].name", f"unknown method {m.name!r}; choose from {', '.join(sorted(METHODS))}"))
             continue
-        allowed = [p for p in inspect.signature(METHODS[m.name]).parameters if p != "scenario"] + ["verify"]
+        allowed = [name for name, *_ in METHODS[m.name].options.describe()] + ["verify"]
         for opt, value in m.options.items():
             if opt not in allowed:
                 issues.append((f"methods[{i}].options.{opt}",
                                f"unknown option for {m.name}; it takes {', '.join(allowed) or 'no options'}"))
                 continue
             try:
-                check_option(opt, value)
+                check_option(opt, value, m.name if opt != "verify" else None)
             except InputError as exc:
                 issues.append((f"methods[{i}].options.{opt}", str(exc)))
         if m.key in seen:

@@ -1,0 +1,362 @@
+"""One resolution stage of the direct method: damped Newton on the exact objective.
+
+The objective ``exposure + price · length`` (+ an obstacle penalty) of a polyline's
+interior waypoints is exact (closed-form segment exposure, Eq. 5.1) and so is its
+gradient; its Hessian is block-tridiagonal, assembled from finite differences of the
+exact per-segment gradients (:func:`banded_hessian`). :func:`newton_stage` takes damped,
+bound-projected Newton steps on it (seed Sec. 5.2; :mod:`routeplan.planning.refine`
+runs the stages).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import LinAlgError, solveh_banded
+
+from ..core.exposure import (
+    assemble_route_grad,
+    route_exposure,
+    route_exposure_and_grad,
+    segment_exposure_grad_arrays,
+    threat_arrays,
+)
+from ..core.geometry import nearest_on_boundary
+from ..core.polyline import length_and_grad
+
+__all__ = ["Objective", "NewtonResult", "newton_stage", "banded_hessian", "tangent_shift",
+           "NEWTON_LIMIT", "NEWTON_SOFT", "NEWTON_STUCK"]
+
+
+class Objective:
+    """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
+
+    def __init__(self, scenario, start, goal, obstacles, penalty_weight, price=None):
+        self.all_threats = self.threats = threat_arrays(scenario)
+        self.price = scenario.length_price if price is None else price
+        self.start, self.goal = start, goal
+        self.obstacles = obstacles
+        self.mu = penalty_weight
+        self.nfev = 0
+        self.far = None
+
+    def full(self, x):
+        return np.vstack([self.start, x.reshape(-1, 2), self.goal])
+
+    def split_far_field(self, w, share):
+        """Linearise the threats that contribute little on route ``w`` (one stage).
+
+        The threats of least exposure along ``w`` that together contribute at most
+        ``share`` of the total enter the stage's objective through their exact value
+        and gradient at ``w`` only; the others are evaluated exactly at every step. Each stage re-linearises, and every
+        reported number is recomputed with all threats.
+        """
+        sites, powers, laws = self.all_threats
+        self.threats, self.far = self.all_threats, None
+        if share <= 0 or len(sites) < 50:
+            return
+        per = route_exposure(w, self.all_threats, per_threat=True)
+        order = np.argsort(per)
+        far = np.zeros(len(per), bool)
+        far[order[np.cumsum(per[order]) <= share * per.sum()]] = True
+        if far.sum() < 0.1 * len(sites):
+            return
+        far_th = (sites[far], powers[far], laws[far])
+        e0, g0 = route_exposure_and_grad(w, far_th)
+        self.far = (w.copy(), e0, g0)
+        near = ~far
+        self.threats = (sites[near], powers[near], laws[near])
+
+    def __call__(self, x):
+        self.nfev += 1
+        w = self.full(x)
+        if not np.all(np.isfinite(w)):
+            return 1e300, np.zeros_like(x)
+        val, ga, gb = segment_exposure_grad_arrays(w[:-1], w[1:], *self.threats)
+        self._last = (w, ga, gb)
+        e, g = assemble_route_grad(w, val, ga, gb)
+        if not math.isfinite(e):
+            return 1e300, np.zeros_like(x)
+        if self.far is not None:
+            w0, e0, g0 = self.far
+            e += e0 + float(((w - w0) * g0).sum())
+            g = g + g0
+        ln, gl = length_and_grad(w)
+        f = e + self.price * ln
+        g = g + self.price * gl
+        if self.obstacles and self.mu > 0:
+            pen, gp = self._penalty(w)
+            f += pen
+            g += gp
+        return f, g[1:-1].ravel()
+
+    def segment_hessians(self, w, step):
+        """Hessian of every segment's exposure + λ · length, shape (E, 4, 4) over (a, b).
+
+        Exposure part by forward differences of the exact per-segment gradients: moving
+        every other waypoint at once moves exactly one end of each segment, so the
+        4 columns of all segments come from 4 gradient evaluations (plus the one at
+        ``w``, usually cached from the last objective call). Length part exact:
+        ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L.
+        """
+        sites, powers, laws = self.threats
+        last = getattr(self, "_last", None)
+        if last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
+            ga0, gb0 = last[1], last[2]
+        else:
+            _, ga0, gb0 = segment_exposure_grad_arrays(w[:-1], w[1:], sites, powers, laws)
+            self.nfev += 1
+        n_seg = len(w) - 1
+        rows = np.arange(n_seg)
+        hs = np.empty((n_seg, 4, 4))
+        with np.errstate(invalid="ignore", over="ignore"):  # a non-finite Hessian stops the stage (Newton)
+            for parity in (0, 1):
+                moved_a = rows % 2 == parity  # segment j starts at waypoint j
+                for c in (0, 1):
+                    wp = w.copy()
+                    wp[parity::2, c] += step
+                    _, ga, gb = segment_exposure_grad_arrays(wp[:-1], wp[1:], sites, powers, laws)
+                    self.nfev += 1
+                    col = np.where(moved_a, c, 2 + c)
+                    hs[rows, :2, col] = (ga - ga0) / step
+                    hs[rows, 2:, col] = (gb - gb0) / step
+            hs = 0.5 * (hs + hs.transpose(0, 2, 1))
+        if self.price:
+            d = np.diff(w, axis=0)
+            ln = np.hypot(d[:, 0], d[:, 1])
+            ok = ln > 0
+            u = np.divide(d, ln[:, None], out=np.zeros_like(d), where=ok[:, None])
+            proj = np.eye(2)[None] - u[:, :, None] * u[:, None, :]
+            proj *= np.divide(self.price, ln, out=np.zeros_like(ln), where=ok)[:, None, None]
+            hs[:, :2, :2] += proj
+            hs[:, 2:, 2:] += proj
+            hs[:, :2, 2:] -= proj
+            hs[:, 2:, :2] -= proj
+        return hs
+
+    def penalty_curvature(self, w):
+        """2 μ on waypoints inside an obstacle (the penalty's curvature), else None."""
+        if not self.obstacles or self.mu <= 0:
+            return None
+        import shapely
+
+        inside = np.zeros(len(w), bool)
+        for poly in self.obstacles:
+            inside |= shapely.contains_xy(poly, w[:, 0], w[:, 1])
+        return 2.0 * self.mu * inside if inside.any() else None
+
+    def _penalty(self, w):
+        """μ · squared distance to the boundary of every vertex and segment sample inside an obstacle.
+
+        Samples at 1/4, 1/2 and 3/4 of each segment keep segments, not only waypoints,
+        out of the obstacles; their gradient goes to the segment's ends by the
+        interpolation weights.
+        """
+        import shapely
+
+        pen, grad = 0.0, np.zeros_like(w)
+        a, b = w[:-1], w[1:]
+        for t in (0.0, 0.25, 0.5, 0.75):
+            pts = (1.0 - t) * a + t * b
+            for poly in self.obstacles:
+                inside = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+                if t == 0.0:
+                    inside[0] = False  # the start is fixed
+                if not inside.any():
+                    continue
+                q = pts[inside]
+                v = q - nearest_on_boundary(q, poly)
+                pen += self.mu * float((v * v).sum())
+                idx = np.flatnonzero(inside)
+                np.add.at(grad, idx, 2.0 * self.mu * (1.0 - t) * v)
+                np.add.at(grad, idx + 1, 2.0 * self.mu * t * v)
+        return pen, grad
+
+
+
+def banded_hessian(obj, x, step):
+    """Finite-difference Hessian of the objective in symmetric banded (upper) form.
+
+    The objective is a sum over segments, so waypoint i couples only with i - 1 and
+    i + 1: the Hessian is block-tridiagonal with half-bandwidth 3 in the variables
+    (x0, y0, x1, y1, ...). It is assembled from the 4 × 4 Hessian of every segment
+    (:meth:`Objective.segment_hessians`), the obstacle penalty adding its curvature
+    2 μ on the waypoints inside an obstacle.
+    """
+    w = obj.full(x)
+    hs = obj.segment_hessians(w, step)  # (E, 4, 4) over (ax, ay, bx, by)
+    m = x.shape[0]
+    # waypoint i (variable block q = i - 1) is the end b of segment i - 1 and the start a of segment i
+    diag = hs[:-1, 2:, 2:] + hs[1:, :2, :2]  # (m, 2, 2)
+    off = hs[1:-1, :2, 2:]  # (m - 1, 2, 2): rows of waypoint i, columns of waypoint i + 1
+    pen = obj.penalty_curvature(w)
+    if pen is not None:
+        diag[:, 0, 0] += pen[1:-1]
+        diag[:, 1, 1] += pen[1:-1]
+    ab = np.zeros((4, 2 * m))
+    ab[3, 0::2] = diag[:, 0, 0]
+    ab[3, 1::2] = diag[:, 1, 1]
+    ab[2, 1::2] = 0.5 * (diag[:, 0, 1] + diag[:, 1, 0])
+    ab[2, 2::2] = off[:, 1, 0]
+    ab[1, 2::2] = off[:, 0, 0]
+    ab[1, 3::2] = off[:, 1, 1]
+    ab[0, 3::2] = off[:, 0, 1]
+    return ab
+
+
+
+def tangent_shift(ab, w, gamma):
+    """Stiffen the Newton model along the route: add ``gamma`` · c_i · t_i t_iᵀ per waypoint.
+
+    Sliding a waypoint along the route (tangent t_i) barely changes the objective, so
+    the Hessian is nearly singular there and plain Newton steps slide waypoints far
+    along the route, through threats, and back. Each waypoint's 2 × 2 diagonal block
+    gets ``gamma`` times its own curvature across the route, c_i = n_iᵀ H_ii n_i, along
+    t_i. The objective is unchanged; only the step is. ``ab`` is the upper banded
+    Hessian of :func:`banded_hessian` (modified in place), ``w`` the full polyline.
+    """
+    t = w[2:] - w[:-2]
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+    nx, ny = -t[:, 1], t[:, 0]
+    hxx, hyy, hxy = ab[-1, 0::2], ab[-1, 1::2], ab[-2, 1::2]
+    c = gamma * np.maximum(nx * nx * hxx + ny * ny * hyy + 2.0 * nx * ny * hxy, 0.0)
+    ab[-1, 0::2] += c * t[:, 0] ** 2
+    ab[-1, 1::2] += c * t[:, 1] ** 2
+    ab[-2, 1::2] += c * t[:, 0] * t[:, 1]
+NEWTON_LIMIT = "Newton: iteration limit"
+NEWTON_SOFT = "Newton: stage gain below the stage tolerance"
+NEWTON_STUCK = "Newton: no descent step"
+
+
+
+@dataclass(frozen=True, eq=False)
+class NewtonResult:
+    """Outcome of :func:`newton_stage`."""
+
+    waypoints: np.ndarray
+    """The full polyline, start and goal included."""
+    objective: float
+    """The stage's objective (with the penalty and the linearised far field)."""
+    nit: int
+    message: str
+
+
+def _free_system(ab, x, g, lo, hi):
+    """Remove the variables held at a bound by the gradient from the Newton system (in place).
+
+    Returns the gradient with those components zeroed, and the diagonal scale used for
+    their rows.
+    """
+    diag_scale = float(np.max(np.abs(ab[-1]))) or 1.0
+    xv, gv = x.ravel(), g.copy()
+    lov, hiv = np.tile(lo, len(x)), np.tile(hi, len(x))
+    active = np.flatnonzero(((xv <= lov) & (gv > 0)) | ((xv >= hiv) & (gv < 0)))
+    for v in active:
+        for k in range(ab.shape[0]):
+            ab[-1 - k, v] = 0.0
+            if v + k < ab.shape[1]:
+                ab[-1 - k, v + k] = 0.0
+        ab[-1, v] = diag_scale
+    gv[active] = 0.0
+    return gv, diag_scale
+
+
+def _damped_step(ab, gv, damping, diag_scale):
+    """Solve (H + damping I) p = −g, damping 4x harder after each failed factorisation.
+
+    Returns ``(p, damping)``; ``p`` is None when the Hessian is not finite or cannot be
+    damped into a positive definite matrix (80 tries span 48 decades).
+    """
+    if not (np.all(np.isfinite(ab)) and np.isfinite(diag_scale)):
+        return None, damping
+    for _ in range(80):
+        try:
+            damped = ab.copy()
+            damped[-1] += damping
+            p = solveh_banded(damped, -gv, lower=False, check_finite=False)
+        except (LinAlgError, ValueError):
+            damping = max(4.0 * damping, 1e-10 * diag_scale)
+            continue
+        return (p if np.all(np.isfinite(p)) else None), damping
+    return None, damping
+
+
+def _line_search(obj, x, p, f, slope, lo, hi, tries=30):
+    """Backtracking (Armijo) along ``p``, projected onto the bounds: (t, x, f, g) or None."""
+    t = 1.0
+    for _ in range(tries):
+        xn = np.clip(x + t * p, lo, hi)
+        fn, gn = obj(xn.ravel())
+        if fn <= f + 1e-4 * t * min(slope, 0.0):
+            return t, xn, fn, gn
+        t *= 0.5
+    return None
+
+
+def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):
+    """Damped Newton on the banded Hessian, projected onto the bounds.
+
+    A handful of iterations reach the tolerance where L-BFGS needs thousands. The
+    model is stiffened along the route (:func:`tangent_shift`) by ``gamma``, which
+    shrinks after every full step and grows after a step had to be shortened, so
+    steps move waypoints across the route (where the objective is decided) at Newton
+    speed and along it only as far as the model can be trusted.
+
+    Converged when a full, undamped step gains less than ``ftol`` (relative). After
+    ``soft_iters`` steps it also stops once a step gains less than ``soft_ftol``: an
+    intermediate resolution stage only has to warm-start the next one.
+
+    Returns
+    -------
+    NewtonResult
+    """
+    xmin, ymin, xmax, ymax = scenario.bounds
+    lo, hi = np.array([xmin, ymin]), np.array([xmax, ymax])
+    x = w0[1:-1].copy()
+    f, g = obj(x.ravel())
+    step = 1e-7 * scenario.field_frame[1]
+    damping, nit, message = 0.0, 0, NEWTON_LIMIT
+    ab0, age, small = None, 0, 0
+    for nit in range(1, maxiter + 1):
+        # the Hessian changes slowly near the optimum: reuse it for a few full steps
+        if ab0 is None or age >= hessian_reuse:
+            ab0, age = banded_hessian(obj, x, step), 0
+        age += 1
+        ab = ab0.copy()
+        tangent_shift(ab, obj.full(x.ravel()), gamma)
+        gv, diag_scale = _free_system(ab, x, g, lo, hi)
+        p, damping = _damped_step(ab, gv, damping, diag_scale)
+        if p is None:
+            message = NEWTON_STUCK  # the Hessian overflowed or cannot be damped into shape
+            break
+        p = p.reshape(-1, 2)
+        found = _line_search(obj, x, p, f, float(gv @ p.ravel()), lo, hi)
+        if found is None:
+            if age > 1:  # a stale Hessian: refresh before damping harder
+                ab0 = None
+                continue
+            damping = max(10.0 * damping, 1e-6 * diag_scale)
+            if damping > 1e12 * diag_scale:
+                message = NEWTON_STUCK
+                break
+            continue
+        t, xn, fn, gn = found
+        if t == 1.0:
+            damping *= 0.3
+            gamma = max(0.3 * gamma, 1e-4)
+        else:  # the model was far off: damp harder (Levenberg-Marquardt), stiffen, refresh
+            damping = max(10.0 * damping, 1e-2 * diag_scale)
+            gamma = min(10.0 * gamma, 10.0)
+            ab0 = None
+        gain = abs(f - fn) / max(abs(fn), 1e-300)
+        x, f, g = xn, fn, gn
+        if gain <= ftol and t == 1.0 and damping <= 1e-6 * diag_scale:
+            message = "Newton: relative reduction below tolerance"
+            break
+        small = small + 1 if gain <= soft_ftol else 0
+        if soft_iters is not None and nit >= soft_iters and small and (t == 1.0 or small >= 3):
+            message = NEWTON_SOFT
+            break
+    return NewtonResult(obj.full(x.ravel()), f, nit, message)

@@ -1,0 +1,235 @@
+"""The ``refined`` and ``roadmap`` methods as a sequence of stage functions.
+
+``refined`` (seed Chapters V-VI)::
+
+    build_roadmap ─▶ candidates ─▶ screen ─▶ refine_coarse ─▶ race_finalists ─▶ PlanResult
+      Roadmap       [Candidate]  [CandidateRecord] (each stage returns new records)
+
+1. :func:`~routeplan.planning.roadmap.build_roadmap`: the Voronoi roadmap, exact edge costs;
+2. :func:`candidates`: the k best distinct topologies (and tighter seeds of far detours);
+3. :func:`screen`: the go-around / go-between criterion on each passage (Sec. 6.3);
+4. :func:`refine_coarse`: every kept candidate refined at one coarse resolution (Sec. 5.2);
+5. :func:`race_finalists`: the best few race by successive halving, the winner goes to
+   full resolution.
+
+Every number of the returned :class:`~routeplan.planning.results.PlanResult` is
+recomputed exactly from its waypoints.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import NoRouteError
+from .options import RefinedOptions, RoadmapOptions
+from .refine import refine_route, resolution_error
+from .results import CandidateRecord, PlanDetails, PlanResult, RefinedInfo, Status
+from .roadmap import build_roadmap
+from .search import distinct_routes, shortest_route
+from .topology import evaluate_passages, passages
+
+__all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists"]
+
+
+def _timings(marks):
+    """Seconds per stage from ``perf_counter`` marks (roadmap, search, topology, refine)."""
+    names = ("roadmap_s", "search_s", "topology_s", "refine_s")
+    out = {n: 0.0 for n in names}
+    for n, a, b in zip(names, marks, marks[1:]):
+        out[n] = b - a
+    out["total_s"] = time.perf_counter() - marks[0]
+    return out
+
+
+def plan_roadmap(scenario, options=RoadmapOptions()):
+    """The least-weight roadmap route (method ``roadmap``)."""
+    marks = [time.perf_counter()]
+    rm = build_roadmap(scenario)
+    marks.append(time.perf_counter())
+    nodes = shortest_route(rm, options.algorithm)
+    marks.append(time.perf_counter())
+    return PlanResult.from_waypoints(scenario, "roadmap", rm.path_points(nodes), Status.CONVERGED,
+                                     "least-weight roadmap route", info=rm.info, timings=_timings(marks),
+                                     ).with_details(PlanDetails(rm, ()))
+
+
+def candidates(rm, scenario, k, algorithm, tighter=0.75):
+    """The k best distinct topologies of the roadmap, and tighter seeds of them.
+
+    The least-weight roadmap route of a topology can be a far detour that the roadmap
+    prices cheaply (with λ = 0 a detour to the edge of a large operating area costs
+    about the go-around exposure) but from which no local refinement comes back. So
+    when some candidate leaves the field's box by more than a quarter of the field's
+    extent, the roadmap is searched a second time with every edge's length priced higher, by
+    κ = (best roadmap objective) / |goal − start|, the objective per unit of straight
+    distance; a route found that way joins the candidates when its topology is new,
+    or when it is shorter than ``tighter`` times every candidate of its topology.
+
+    Returns
+    -------
+    list of Candidate
+        Sorted by roadmap objective.
+    """
+    sites = scenario.threat_arrays()[0]
+    cands = distinct_routes(rm, sites, k=k, algorithm=algorithm)
+    kappa = cands[0].objective / max(float(np.hypot(*(scenario.goal - scenario.start))), 1e-300)
+    if not (kappa > 0 and math.isfinite(kappa)) or not _any_far(cands, scenario):
+        return cands
+    by_sig = {}
+    for c in cands:
+        by_sig.setdefault(c.signature, []).append(c)
+    for t in distinct_routes(rm, sites, k=k, algorithm=algorithm, extra_price=kappa, max_searches=2 * k):
+        same = by_sig.setdefault(t.signature, [])
+        if all(t.length < tighter * c.length for c in same):
+            same.append(t)
+            cands.append(t)
+    return sorted(cands, key=lambda c: c.objective)
+
+
+def _any_far(cands, scenario, share=0.25):
+    """Does some candidate leave the field's box by more than ``share`` of its extent?"""
+    centre, extent = scenario.field_frame
+    lo, hi = scenario.field_box
+    half = 0.5 * (hi - lo)
+    out = max(float(np.max(np.abs(c.waypoints - centre) - half)) for c in cands)
+    return out > share * extent
+
+
+def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
+    """One :class:`CandidateRecord` per candidate, with its passages and pruning decision.
+
+    A candidate is pruned when some go-between passage's criterion says going around
+    is cheaper (ratio > 1, Sec. 6.3). The criterion weighs one pair of threats alone;
+    the roadmap has already priced the ways around that pair among all the threats.
+    So the roadmap's best candidate is never pruned (on random_field_20 it is the
+    optimum, with D = 1.69 and 1.97). A Monte Carlo study
+    (scenarios/studies/pruning.yaml) found the optimum pruned on 3 of 100 20-radar
+    fields; each time its roadmap route was within 17 % of the best roadmap route.
+    Candidates within ``prune_margin`` of the best are kept whatever the criterion says.
+    """
+    best = min((c.objective for c in cands), default=math.inf)
+    records = []
+    for c in cands:
+        ps = tuple(evaluate_passages(passages(rm, c.nodes), scenario))
+        dominated = any(p.ratio is not None and p.ratio > 1.0 for p in ps)
+        protected = c.objective <= (1.0 + prune_margin) * best
+        records.append(CandidateRecord(c, ps, pruned=prune and dominated and not protected))
+    return records
+
+
+def refine_coarse(records, scenario, tol, coarse_points):
+    """Every kept candidate refined by one stage at ``coarse_points``, so that they compare alike."""
+    obs = scenario.obstacles
+    return [r if r.pruned else replace(r, coarse=refine_route(r.candidate.waypoints, scenario, obs, tol=tol,
+                                                              max_points=coarse_points, start_points=coarse_points))
+            for r in records]
+
+
+def _rivals(records, finalists, margin):
+    """Indices of the coarse candidates that race: the best, and those within ``margin`` (at most ``finalists``)."""
+    ranked = sorted((i for i, r in enumerate(records) if r.coarse is not None), key=lambda i: records[i].coarse.objective)
+    if not ranked:
+        return []
+    bar = records[ranked[0]].coarse.objective * (1.0 + margin)
+    return [i for n, i in enumerate(ranked[:finalists]) if n == 0 or records[i].coarse.objective <= bar]
+
+
+def _race(records, alive, scenario, tol, max_points):
+    """Successive halving among the rivals ``alive``; returns (records, survivors, histories).
+
+    Each round doubles every rival's waypoints by one refiner stage, and a rival stays
+    only while its estimated limit (its objective less twice its estimated resolution
+    error, :func:`~routeplan.planning.refine.resolution_error`) could still beat the
+    best objective reached, which refinement never raises. The schedule is fixed, so
+    the race ends whatever the stages return, below the full resolution (that is for
+    the survivors only).
+    """
+    obs = scenario.obstacles
+    current = {i: records[i].coarse for i in alive}
+    history = {i: list(records[i].coarse.valid_objectives) for i in alive}
+    n_next = max(len(current[i].waypoints) for i in alive)
+    while len(alive) > 1:
+        n_next = 2 * n_next - 1
+        if n_next > max(max_points // 4, 65):
+            break
+        for i in alive:
+            step = refine_route(current[i].waypoints, scenario, obs, tol=tol, start_points=n_next, max_points=n_next)
+            if step.objective <= current[i].objective:
+                current[i] = step
+                history[i] += step.valid_objectives
+            records[i] = replace(records[i], raced=current[i])
+        best_f = min(current[i].objective for i in alive)
+
+        def limit(i):
+            return current[i].objective * (1.0 - 2.0 * min(resolution_error(history[i]), 0.5))
+
+        alive = [i for i in alive if current[i].objective == best_f or limit(i) < best_f]
+    return current, alive, history
+
+
+def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03):
+    """Refine the best coarse candidates to full resolution; the records, with the winner chosen.
+
+    A coarse route's objective can be a few per cent above its topology's optimum, more
+    for routes that turn around many threats (a 20-radar field had its optimum 0.06 %
+    behind at 17 points and 1.3 % ahead at full resolution). So the coarse candidates
+    within ``margin`` of the best (at most ``finalists``) race by successive halving
+    (:func:`_race`); the last rival standing goes on to full resolution, a lone coarse
+    winner at once.
+
+    Returns
+    -------
+    records : list of CandidateRecord
+    best : int or None
+        Index of the chosen record; None when no candidate was refined.
+    """
+    records = list(records)
+    alive = _rivals(records, finalists, margin)
+    if not alive:
+        return records, None
+    current, alive, history = _race(records, alive, scenario, tol, max_points)
+    best = None
+    for i in alive:
+        warm = current[i]
+        res = refine_route(warm.waypoints, scenario, scenario.obstacles, tol=tol, max_points=max_points,
+                           prior=history[i])
+        records[i] = replace(records[i], refined=res if res.objective <= warm.objective else warm)
+        if best is None or records[i].refined.objective < records[best].refined.objective:
+            best = i
+    records[best] = replace(records[best], chosen=True)
+    return records, best
+
+
+def plan_refined(scenario, options=RefinedOptions()):
+    """The whole pipeline (method ``refined``): the stages above, in order.
+
+    Raises
+    ------
+    NoRouteError
+        When every candidate violates the length limit or the no-fly zones.
+    """
+    o = options
+    marks = [time.perf_counter()]
+    rm = build_roadmap(scenario)
+    marks.append(time.perf_counter())
+    cands = candidates(rm, scenario, o.k, o.algorithm)
+    marks.append(time.perf_counter())
+    records = screen(rm, scenario, cands, o.prune, o.prune_margin)
+    marks.append(time.perf_counter())
+    records = refine_coarse(records, scenario, o.tol, o.coarse_points)
+    records, best = race_finalists(records, scenario, o.tol, o.max_points, o.finalists, o.finalist_margin)
+    marks.append(time.perf_counter())
+    if best is None or not math.isfinite(records[best].refined.objective):
+        raise NoRouteError("no feasible route: every candidate violates the length limit or the no-fly zones")
+    won = records[best].refined
+    info = RefinedInfo(roadmap=rm.info, candidates=tuple(r.summary() for r in records),
+                       pruned=sum(r.pruned for r in records), kept=sum(not r.pruned for r in records))
+    nit = sum(run.nit for r in records for run in r.runs())
+    nfev = sum(run.nfev for r in records for run in r.runs())
+    res = PlanResult.from_waypoints(scenario, "refined", won.waypoints, won.status, won.message, info=info,
+                                    timings=_timings(marks), nit=nit, nfev=nfev)
+    return res.with_details(PlanDetails(rm, tuple(records)))
