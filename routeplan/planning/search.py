@@ -25,7 +25,7 @@ from .topology import topology_signature
 __all__ = ["Candidate", "shortest_route", "distinct_routes"]
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Candidate:
     """A roadmap route and its bookkeeping."""
 
@@ -53,8 +53,8 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
     ----------
     roadmap : Roadmap
     algorithm : {"astar", "dijkstra"}
-    weight : str
-        Edge attribute to minimise.
+    weight : str or callable
+        Edge attribute to minimise, or ``weight(u, v, data)`` (as networkx takes it).
     extra_price : float
         Length price already in ``weight`` beyond the roadmap's λ (keeps A*'s
         heuristic as tight as it is admissible).
@@ -112,11 +112,14 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
     """
     if k < 1:
         raise InputError("k must be >= 1")
-    g = roadmap.graph
-    nx.set_edge_attributes(g, {e: d["weight"] + extra_price * d["length"] for e, d in g.edges.items()},
-                           "search_weight")
+    # the search's own weights, raised along every route found; the roadmap is not touched
+    search = {(min(u, v), max(u, v)): d["weight"] + extra_price * d["length"] for u, v, d in roadmap.graph.edges(data=True)}
+
+    def weight(u, v, _data):
+        return search[(u, v) if u < v else (v, u)]
+
     found = {}
-    first = shortest_route(roadmap, algorithm, weight="search_weight", extra_price=extra_price)
+    first = shortest_route(roadmap, algorithm, weight=weight, extra_price=extra_price)
     best = _candidate(roadmap, first, sites)
     found[best.signature] = best
     nodes = first
@@ -124,12 +127,10 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
         if len(found) >= k:
             break
         for u, v in zip(nodes, nodes[1:]):
-            g.edges[u, v]["search_weight"] *= penalty
-        nodes = shortest_route(roadmap, algorithm, weight="search_weight", extra_price=extra_price)
+            search[(u, v) if u < v else (v, u)] *= penalty
+        nodes = shortest_route(roadmap, algorithm, weight=weight, extra_price=extra_price)
         cand = _candidate(roadmap, nodes, sites)
         old = found.get(cand.signature)
         if old is None or (cand.objective + extra_price * cand.length < old.objective + extra_price * old.length):
             found[cand.signature] = cand
-    for _, _, d in g.edges(data=True):
-        d.pop("search_weight", None)
     return sorted(found.values(), key=lambda c: c.objective)

@@ -19,7 +19,7 @@ going around the pair beats going between them, for that pair alone.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -84,7 +84,7 @@ def winding_numbers(loop, points):
     return wind
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Passage:
     """A run of a route along the equidistant locus of threats ``i`` and ``j``."""
 
@@ -145,34 +145,36 @@ def passages(roadmap, node_path):
 
 
 def evaluate_passages(found, scenario):
-    """Evaluate the Sec. 6.3 criterion on each passage (in place); returns the list.
+    """The Sec. 6.3 criterion on each passage: new passages with ``between``, ``ratio``
+    and ``decision`` set (the inputs are not changed).
 
     Passages that do not cross the segment between the two sites, or whose threats are
     of different kinds, get ``ratio = None``.
     """
     sites, powers, laws = scenario.threat_arrays()
-    for ps in found:
-        p, q = sites[ps.i], sites[ps.j]
-        ps.between = _crosses(ps.points, p, q)
-        if not ps.between or laws[ps.i] != laws[ps.j] or laws[ps.i] != 4:
-            continue
-        wi, wj = powers[ps.i], powers[ps.j]
-        if math.isclose(wi, wj, rel_tol=1e-9):
-            a = 0.5 * math.dist(p, q)
-            mid = 0.5 * (p + q)
-            e = np.array([-(q - p)[1], (q - p)[0]]) / (2 * a)
-            xa, xb = float((ps.entry - mid) @ e), float((ps.exit - mid) @ e)
-            ratio = float(two_radar.decision_ratio(math.atan(abs(xa) / a), math.atan(abs(xb) / a)))
-        else:
-            circ = two_radar.apollonius_circle(p, q, wi / wj, wj)
+    return [_evaluated(ps, sites, powers, laws) for ps in found]
 
-            def onto(x, circ=circ):
-                v = x - circ.center
-                n = math.hypot(*v)
-                return circ.center + circ.radius * v / n if n > 0 else circ.point(circ.between_angle)
 
-            dec = two_radar.apollonius_decision(p, q, wi / wj, onto(ps.entry), onto(ps.exit), wj, tol=1e-9)
-            ratio = float(dec.ratio)
-        ps.ratio = ratio
-        ps.decision = "between" if ratio < 1.0 else "around"
-    return found
+def _evaluated(ps, sites, powers, laws):
+    """One passage with its criterion (Lemma 6.3.1; Apollonius circles for unequal powers)."""
+    p, q = sites[ps.i], sites[ps.j]
+    between = _crosses(ps.points, p, q)
+    if not between or laws[ps.i] != laws[ps.j] or laws[ps.i] != 4:
+        return replace(ps, between=between)
+    wi, wj = powers[ps.i], powers[ps.j]
+    if math.isclose(wi, wj, rel_tol=1e-9):
+        a = 0.5 * math.dist(p, q)
+        mid = 0.5 * (p + q)
+        e = np.array([-(q - p)[1], (q - p)[0]]) / (2 * a)
+        xa, xb = float((ps.entry - mid) @ e), float((ps.exit - mid) @ e)
+        ratio = float(two_radar.decision_ratio(math.atan(abs(xa) / a), math.atan(abs(xb) / a)))
+    else:
+        circ = two_radar.apollonius_circle(p, q, wi / wj, wj)
+
+        def onto(x):
+            v = x - circ.center
+            n = math.hypot(*v)
+            return circ.center + circ.radius * v / n if n > 0 else circ.point(circ.between_angle)
+
+        ratio = float(two_radar.apollonius_decision(p, q, wi / wj, onto(ps.entry), onto(ps.exit), wj, tol=1e-9).ratio)
+    return replace(ps, between=between, ratio=ratio, decision="between" if ratio < 1.0 else "around")
