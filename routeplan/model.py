@@ -439,12 +439,20 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
     if check_ids:
         issues += duplicate_id_issues([None if t is None else t[0] for t in threats], "threats")
         issues += duplicate_id_issues([None if z is None else z[0] for z in no_fly], "no_fly")
-    # start / goal
     if start is not None and goal is not None and np.array_equal(start, goal):
         issues.append(("goal", "goal is the same point as start"))
     endpoints = [(name, p) for name, p in (("start", start), ("goal", goal)) if p is not None]
-    # threats
-    by_pos = {}
+    issues += _threat_issues(threats, start, goal, endpoints)
+    issues += _bounds_issues(bounds, endpoints)
+    issues += _no_fly_issues(no_fly, endpoints)
+    issues += _constraint_issues(constraints, start, goal)
+    issues += _scale_issues(endpoints, threats, no_fly, bounds)
+    return issues
+
+
+def _threat_issues(threats, start, goal, endpoints):
+    """Kinds, powers, keep-out radii and positions of the threats, and the endpoints near them."""
+    issues, by_pos = [], {}
     for i, item in enumerate(threats):
         if item is None:
             continue
@@ -467,32 +475,46 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
                            f"{kind} {tid!r} is at the same position as {by_pos[key][1]} "
                            f"{threats[j][0]!r} (threats[{j}]); sites of different kinds cannot share a position"))
         by_pos.setdefault(key, (i, kind))
-        for name, p in endpoints:
-            dist = float(np.hypot(*(p - pos)))
-            if dist == 0.0:
-                issues.append((name, f"{name} is on threat {tid!r} (threats[{i}]): its exposure would be infinite"))
-            elif start is not None and goal is not None and dist < NEAR_SITE_LIMIT * float(np.hypot(*(goal - start))):
-                issues.append((name, f"{name} is {dist:.3g} from threat {tid!r} (threats[{i}]), less than "
-                                     f"{NEAR_SITE_LIMIT:g} of the start-goal distance: its exposure (about "
-                                     "1/distance^3) is beyond what can be planned; move it or give the threat a "
-                                     "keep_out"))
-            elif keep is not None and dist <= keep:
-                issues.append((name, f"{name} is inside the keep-out radius {keep:g} of threat {tid!r} "
-                                     f"(threats[{i}], distance {dist:.6g})"))
-    # bounds
-    if bounds is not None:
-        b = np.asarray(bounds, dtype=float)
-        if b.shape != (4,) or not np.all(np.isfinite(b)):
-            issues.append(("bounds", "bounds must be [xmin, ymin, xmax, ymax] of finite numbers"))
-        elif not (b[0] < b[2] and b[1] < b[3]):
-            issues.append(("bounds", f"bounds need xmin < xmax and ymin < ymax, got {list(map(float, b))}"))
-        else:
-            for name, p in endpoints:
-                if not (b[0] <= p[0] <= b[2] and b[1] <= p[1] <= b[3]):
-                    issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is outside bounds {list(map(float, b))}"))
-    # no-fly zones
+        issues += _near_site_issues(endpoints, start, goal, i, tid, pos, keep)
+    return issues
+
+
+def _near_site_issues(endpoints, start, goal, i, tid, pos, keep):
+    """Endpoints on threat ``i``, too near it to plan, or inside its keep-out radius."""
+    issues = []
+    for name, p in endpoints:
+        dist = float(np.hypot(*(p - pos)))
+        if dist == 0.0:
+            issues.append((name, f"{name} is on threat {tid!r} (threats[{i}]): its exposure would be infinite"))
+        elif start is not None and goal is not None and dist < NEAR_SITE_LIMIT * float(np.hypot(*(goal - start))):
+            issues.append((name, f"{name} is {dist:.3g} from threat {tid!r} (threats[{i}]), less than "
+                                 f"{NEAR_SITE_LIMIT:g} of the start-goal distance: its exposure (about "
+                                 "1/distance^3) is beyond what can be planned; move it or give the threat a "
+                                 "keep_out"))
+        elif keep is not None and dist <= keep:
+            issues.append((name, f"{name} is inside the keep-out radius {keep:g} of threat {tid!r} "
+                                 f"(threats[{i}], distance {dist:.6g})"))
+    return issues
+
+
+def _bounds_issues(bounds, endpoints):
+    """The bounds' shape and order, and endpoints outside them."""
+    if bounds is None:
+        return []
+    b = np.asarray(bounds, dtype=float)
+    if b.shape != (4,) or not np.all(np.isfinite(b)):
+        return [("bounds", "bounds must be [xmin, ymin, xmax, ymax] of finite numbers")]
+    if not (b[0] < b[2] and b[1] < b[3]):
+        return [("bounds", f"bounds need xmin < xmax and ymin < ymax, got {list(map(float, b))}")]
+    return [(name, f"{name} ({p[0]:g}, {p[1]:g}) is outside bounds {list(map(float, b))}")
+            for name, p in endpoints if not (b[0] <= p[0] <= b[2] and b[1] <= p[1] <= b[3])]
+
+
+def _no_fly_issues(no_fly, endpoints):
+    """Invalid no-fly polygons, and endpoints inside one."""
     from shapely.geometry import Point, Polygon
 
+    issues = []
     for i, item in enumerate(no_fly):
         if item is None:
             continue
@@ -502,20 +524,24 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
             issues.append((f"no_fly[{i}].polygon", f"no-fly zone {zid!r} {problem}"))
             continue
         shape = Polygon(np.asarray(poly, float))
-        for name, p in endpoints:
-            if shape.covers(Point(p)):
-                issues.append((name, f"{name} ({p[0]:g}, {p[1]:g}) is inside no-fly zone {zid!r} (no_fly[{i}])"))
-    # constraints
-    if constraints is not None:
-        if constraints.max_length is not None and start is not None and goal is not None:
-            direct = float(np.hypot(*(goal - start)))
-            if constraints.max_length < direct:
-                issues.append(("constraints.max_length",
-                               f"max_length {constraints.max_length:g} is shorter than the straight line "
-                               f"from start to goal ({direct:.6g}): no route can meet it"))
-        if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
-            issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
-    issues += _scale_issues(endpoints, threats, no_fly, bounds)
+        issues += [(name, f"{name} ({p[0]:g}, {p[1]:g}) is inside no-fly zone {zid!r} (no_fly[{i}])")
+                   for name, p in endpoints if shape.covers(Point(p))]
+    return issues
+
+
+def _constraint_issues(constraints, start, goal):
+    """A max_length shorter than the straight line; a length price that is not finite and >= 0."""
+    if constraints is None:
+        return []
+    issues = []
+    if constraints.max_length is not None and start is not None and goal is not None:
+        direct = float(np.hypot(*(goal - start)))
+        if constraints.max_length < direct:
+            issues.append(("constraints.max_length",
+                           f"max_length {constraints.max_length:g} is shorter than the straight line "
+                           f"from start to goal ({direct:.6g}): no route can meet it"))
+    if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
+        issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
     return issues
 
 

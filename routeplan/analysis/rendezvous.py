@@ -24,9 +24,11 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
+from ..baselines import straight_route
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from ..model import Constraints
+from ..planner import plan
 from ..planning.fixed_length import LengthCurve
 
 __all__ = ["rendezvous", "RendezvousResult", "VehicleRoute"]
@@ -161,12 +163,22 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
     >>> [round(v.optimal_length, 3) for v in res.vehicles]
     [1.323, 1.188]
     """
-    from ..baselines import straight_route
-    from ..planner import plan
-
     lam = problem.constraints.length_price
-    vehicles, curves, ranges, alone = problem.vehicles, [], [], []
-    for v in vehicles:
+    curves, ranges, alone = _length_curves(problem, points, tol)
+    common = _common_range(problem.vehicles, curves, ranges, samples)
+    L = _common_length(curves, common, lam)
+    out = [_vehicle_route(v, c, r, a, L) for v, c, r, a in zip(problem.vehicles, curves, ranges, alone)]
+    total = sum(o.exposure for o in out)
+    return RendezvousResult(problem.name, float(L), float(total), float(total + lam * sum(o.length for o in out)),
+                            (float(common[0]), float(common[1])), tuple(out))
+
+
+def _length_curves(problem, points, tol):
+    """Each vehicle's exposure-against-length curve J_i(L), its feasible length range
+    (from the straight line to its fuel limit) and its unconstrained optimum (l*, J*)."""
+    lam = problem.constraints.length_price
+    curves, ranges, alone = [], [], []
+    for v in problem.vehicles:
         scn = problem.scenario(v).replace(constraints=Constraints(None, lam))
         limit = problem.scenario(v).constraints.max_length
         res = plan(scn, tol=min(tol, 1e-6))
@@ -174,6 +186,12 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
         curves.append(LengthCurve(scn, res.waypoints, points))
         alone.append((curves[-1].l_star, curves[-1].optimum.exposure))
         ranges.append([shortest, limit if limit is not None else math.inf])
+    return curves, ranges, alone
+
+
+def _common_range(vehicles, curves, ranges, samples):
+    """The lengths every vehicle can fly with a minimum (Prop. 6.2.1); ``ranges`` narrowed in place
+    to where each curve's minima exist. NoRouteError when they do not overlap."""
     opt = [c.l_star for c in curves]
     lo_all, hi_all = min(opt), max(opt)
     span = max(hi_all - lo_all, 0.02 * hi_all)
@@ -189,6 +207,11 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
     if common[0] > common[1]:
         detail = "; ".join(f"{v.id}: [{r[0]:.6g}, {r[1]:.6g}]" for v, r in zip(vehicles, ranges))
         raise NoRouteError(f"no common length (Prop. 6.2.1): the vehicles' length ranges do not overlap: {detail}")
+    return common
+
+
+def _common_length(curves, common, lam):
+    """The common length L minimising Σ (J_i(L) + λ L): where Σ (λ − μ_i(L)) = 0 (Eq. 6.5)."""
     lo = max(common[0], max(min(c.samples) for c in curves))
     hi = min(common[1], min(max(c.samples) for c in curves))
 
@@ -196,32 +219,30 @@ def rendezvous(problem, points=257, samples=15, tol=1e-6):
         return sum(lam - c.price_at(length) for c in curves)
 
     if slope(lo) >= 0:
-        L = lo
-    elif slope(hi) <= 0:
-        L = hi
-    else:
-        L = brentq(slope, lo, hi, xtol=1e-14)
-        for _ in range(3):  # exact routes near L make the interpolated slope exact there
-            for c in curves:
-                c.solve(L)
-            L_new = brentq(slope, lo, hi, xtol=1e-14)
-            if abs(L_new - L) <= 1e-12 * L:
-                break
-            L = L_new
-    out = []
-    for v, c, r, (l_star, j_star) in zip(vehicles, curves, ranges, alone):
-        route = c.solve(L)
-        if route is None:  # pragma: no cover - L lies inside every traced range
-            raise NoRouteError(f"vehicle {v.id!r}: no minimum of length {L:.10g}")
-        w = route.waypoints
-        pts = sorted(c.samples.values(), key=lambda s: s.length)
-        out.append(VehicleRoute(
-            v.id, l_star, j_star, (float(r[0]), float(r[1])), route.length, route.exposure, route.price,
-            np.asarray(w), np.array([s.length for s in pts]), np.array([s.exposure for s in pts]),
-            np.array([s.price for s in pts])))
-    total = sum(o.exposure for o in out)
-    return RendezvousResult(problem.name, float(L), float(total), float(total + lam * sum(o.length for o in out)),
-                            (float(common[0]), float(common[1])), tuple(out))
+        return lo
+    if slope(hi) <= 0:
+        return hi
+    L = brentq(slope, lo, hi, xtol=1e-14)
+    for _ in range(3):  # exact routes near L make the interpolated slope exact there
+        for c in curves:
+            c.solve(L)
+        L_new = brentq(slope, lo, hi, xtol=1e-14)
+        if abs(L_new - L) <= 1e-12 * L:
+            break
+        L = L_new
+    return L
+
+
+def _vehicle_route(v, c, r, alone, L):
+    """Vehicle ``v``'s route of length L and its curve's samples."""
+    l_star, j_star = alone
+    route = c.solve(L)
+    if route is None:  # pragma: no cover - L lies inside every traced range
+        raise NoRouteError(f"vehicle {v.id!r}: no minimum of length {L:.10g}")
+    pts = sorted(c.samples.values(), key=lambda s: s.length)
+    return VehicleRoute(v.id, l_star, j_star, (float(r[0]), float(r[1])), route.length, route.exposure, route.price,
+                        np.asarray(route.waypoints), np.array([s.length for s in pts]),
+                        np.array([s.exposure for s in pts]), np.array([s.price for s in pts]))
 
 
 def _limit(curve, reached, failed):

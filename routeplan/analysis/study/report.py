@@ -172,8 +172,6 @@ def write_report(results_dir, out=None):
     dict
         ``{"report", "figures", "summary"}`` (paths and the per-method summary as a dict).
     """
-    from . import figures
-
     rd = ResultsDir(results_dir)
     df = read_results(results_dir)
     manifest = rd.manifest()
@@ -183,22 +181,34 @@ def write_report(results_dir, out=None):
     summary = method_summary(df, methods)
     summary.to_csv(out / "summary.csv")
     slopes = runtime_slopes(df)
-    pairs = pruning_pairs(manifest)
+    prune = {f"{a} vs {b}": pruning_summary(pruning_table(df, a, b)) for a, b in pruning_pairs(manifest)}
+    figs = _write_figures(df, manifest, methods, slopes, out)
+    (out / "report.md").write_text(_report_text(df, manifest, methods, summary, slopes, prune, figs))
+    data = {"summary": json.loads(summary.to_json(orient="index")), "runtime_slopes": slopes, "pruning": prune}
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    return {"report": str(out / "report.md"), "figures": [str(out / n) for n in figs], "summary": data}
+
+
+def _write_figures(df, manifest, methods, slopes, out):
+    """The report's figures written to ``out``; their file names."""
+    from . import figures
+
     figs = {}
     ratios = with_ratios(df)
     figs["ratio_distribution.png"] = figures.ratio_distribution(ratios, methods)
-    varied = df["n_threats"].nunique() > 1
-    if varied:
+    if df["n_threats"].nunique() > 1:
         figs["ratio_vs_threats.png"] = figures.ratio_vs_threats(ratios, methods)
     figs["runtime_vs_threats.png"] = figures.runtime_vs_threats(df, methods, slopes)
-    prune = {}
-    for a, b in pairs:
-        table = pruning_table(df, a, b)
-        prune[f"{a} vs {b}"] = pruning_summary(table)
-        figs[f"pruning_{a}_vs_{b}.png"] = figures.pruning_tradeoff(table, a, b)
+    for a, b in pruning_pairs(manifest):
+        figs[f"pruning_{a}_vs_{b}.png"] = figures.pruning_tradeoff(pruning_table(df, a, b), a, b)
     for name, fig in figs.items():
         fig.savefig(out / name, dpi=120, bbox_inches="tight")
         figures.close(fig)
+    return list(figs)
+
+
+def _report_text(df, manifest, methods, summary, slopes, prune, figs):
+    """The Markdown of ``report.md``."""
     n_trials = df["trial"].nunique() if len(df) else 0
     lines = [
         f"# Study `{manifest['study']}`",
@@ -235,7 +245,4 @@ def write_report(results_dir, out=None):
                   f"{_fmt(s['worst_lost'])}); it found a better route on {s['gained_gt_1e-6']:.1%}. Median time "
                   f"saved {_fmt(s['median_time_saved_s'])} s (time ratio {_fmt(s['median_time_ratio'])}).", ""]
     lines += ["## Figures", ""] + [f"![{name[:-4]}]({name})" for name in figs] + [""]
-    (out / "report.md").write_text("\n".join(lines))
-    data = {"summary": json.loads(summary.to_json(orient="index")), "runtime_slopes": slopes, "pruning": prune}
-    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
-    return {"report": str(out / "report.md"), "figures": [str(out / n) for n in figs], "summary": data}
+    return "\n".join(lines)
