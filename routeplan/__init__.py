@@ -21,7 +21,7 @@ prescribed length), :mod:`routeplan.pareto` (exposure against length) and
 :mod:`routeplan.study` (Monte Carlo studies; extra ``[study]``).
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 import importlib
 import importlib.abc

@@ -19,7 +19,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from . import __version__
+from .version import __version__
 from .errors import (
     InputError,
     NoOptimumError,
@@ -473,7 +473,7 @@ def _study_modules():
 @_guard
 def study_run(
     file: Annotated[Path, typer.Argument(help="Study YAML file.", show_default=False)],
-    out: Annotated[Path, typer.Option(help="Results directory (manifest.json and results/*.parquet).")],
+    out: Annotated[Path, typer.Option(help="Results directory (_manifest.json and results/*.parquet).")],
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: every core).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue DIR: skip finished trials.")] = False,
     scheduler: Annotated[str | None, typer.Option(
@@ -508,7 +508,7 @@ def study_run(
 def study_report(
     results: Annotated[Path, typer.Argument(help="Results directory of `routeplan study run`.",
                                             show_default=False)],
-    out: Annotated[Path | None, typer.Option(help="Report directory (default: RESULTS/report).")] = None,
+    out: Annotated[Path | None, typer.Option(help="Report directory (default: RESULTS/_report).")] = None,
 ):
     """Summaries and figures of a study: report.md, summary.csv/json, PNGs."""
     _study_modules()

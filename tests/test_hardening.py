@@ -190,13 +190,13 @@ def test_a_directory_being_written_is_refused(study_file, tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["study", "run", str(study_file), "--out", str(out), "--workers", "1"]) == 0
     capsys.readouterr()
-    before = json.loads((out / "manifest.json").read_text())
+    before = json.loads((out / "_manifest.json").read_text())
     with ResultsDir(out).locked():
         assert main(["study", "run", str(study_file), "--out", str(out), "--resume", "--trials", "6"]) == 2
         err = capsys.readouterr().err
         assert "another study run" in err and f"pid {os.getpid()}" in err
     # refused before it touched anything: no resumption logged, no rows
-    assert json.loads((out / "manifest.json").read_text()) == before
+    assert json.loads((out / "_manifest.json").read_text()) == before
     assert len(read_results(out)) == 8
     # released (as when its holder dies): the same command goes through
     assert main(["study", "run", str(study_file), "--out", str(out), "--resume", "--trials", "6"]) == 0
@@ -222,12 +222,12 @@ def test_a_damaged_part_is_named_and_resume_says_how_to_recover(study_file, tmp_
     assert main(["study", "run", str(study_file), "--out", str(out), "--workers", "1"]) == 0
     part = sorted((out / "results").glob("part-*.parquet"))[1]
     part.write_bytes(part.read_bytes()[:40])  # truncated, as by a full disk
-    before = json.loads((out / "manifest.json").read_text())
+    before = json.loads((out / "_manifest.json").read_text())
     capsys.readouterr()
     assert main(["study", "run", str(study_file), "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err
     assert part.name in err and "move it aside" in err
-    assert json.loads((out / "manifest.json").read_text())["resumed"] == before["resumed"]
+    assert json.loads((out / "_manifest.json").read_text())["resumed"] == before["resumed"]
     assert main(["study", "report", str(out)]) == 2
     os.replace(part, str(part) + ".damaged")  # as the message says
     assert main(["study", "run", str(study_file), "--out", str(out), "--resume", "--workers", "1"]) == 0

@@ -137,7 +137,7 @@ def test_cli_pareto_exact(tmp_path, capsys):
 
 def test_two_ship_rendezvous_reproduces_sec_6_2(ships):
     s1, s2 = ships.vehicles
-    # individual optima: closed forms with the true geometry (DESIGN erratum: ship 2 is
+    # individual optima: closed forms with the true geometry (erratum, docs/errata.md: ship 2 is
     # R_o = 1, R_f = 1.5, theta_f = 35 deg, not R_f = 1.5 cos 10 deg)
     assert s1.optimal_length == pytest.approx(single_radar(1.0, 1.0, TH45).length, rel=1e-5)
     assert s2.optimal_length == pytest.approx(single_radar(1.0, 1.5, math.radians(35)).length, rel=1e-5)

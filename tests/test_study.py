@@ -178,6 +178,26 @@ def test_reference_table_is_tidy(reference):
     assert len(raw) == 60 and sorted(raw.columns) == sorted(COLUMNS)
 
 
+def test_the_results_directory_reads_as_one_table_with_its_report(reference, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    write_report(run)  # into run/_report, which pyarrow skips like _manifest.json and .lock
+    assert (run / "_manifest.json").exists() and (run / "_report" / "report.md").exists()
+    whole = pd.read_parquet(run)  # the directory itself, as a user reads it
+    assert len(whole) == len(read_results(run)) == 60 and sorted(whole.columns) == sorted(COLUMNS)
+
+
+def test_a_directory_with_the_old_manifest_name_still_reads(reference, tmp_path):
+    import shutil
+
+    run = tmp_path / "old"
+    shutil.copytree(reference, run)
+    (run / "_manifest.json").rename(run / "manifest.json")
+    pd.testing.assert_frame_equal(read_results(run), read_results(reference))
+
+
 def test_rows_reprice_exactly(reference, small_study):
     from routeplan import plan
 

@@ -6,6 +6,18 @@ and for any threat field (:func:`polar_with_length`), started from the direct me
 of :mod:`routeplan.planning.fixed_length` (and, for a field, from the planner's route).
 This module also re-exports the solvers, so that ``routeplan.shooting`` is the one
 place to import shooting from.
+
+For a prescribed length the multiplier is found by an outer root search on the
+extremal's length (monotone in λ, Fig. 5.8), in log λ for λ > 0, every shot
+warm-started from the previous one (continuation in λ). ``scipy.integrate.solve_bvp``
+with λ as a free parameter was tried first: from a short starting path it exceeded its
+mesh on long loops (θ_f = 130°, l = 12.67), where the continuation in λ converges.
+
+Existence (Sec. 5.3.2.1): lengths below |AB| are impossible (Remark 5.3.1); for
+θ_f < 60° lengths beyond the unconstrained optimum l* need λ < 0 (the path loiters),
+bounded by Legendre's condition 1 + λ R⁴ ≥ 0 (Proposition 5.3.1). There the direct
+method gives λ and the initial slope, and Newton's method on (Ṙ(0), λ) polishes both;
+an extremal that violates Legendre's condition raises :class:`NoOptimumError`.
 """
 
 from __future__ import annotations

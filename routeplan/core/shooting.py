@@ -15,19 +15,9 @@ which is :math:`\ddot R = -3R - 2\dot R^2/R` for :math:`\lambda = 0` (the first 
 its unnumbered equation before (5.12) is right (``docs/errata.md``). For a given λ the missing initial slope
 :math:`\dot R(0)` is found by shooting: ``scipy.integrate.solve_ivp`` (DOP853, exposure
 and length integrated alongside as extra states) inside a bracketing root finder
-(``scipy.optimize.brentq``) on :math:`R(\theta_f) - R_f`. For a prescribed length l the
-multiplier is found by an outer root search on the extremal's length (monotone in λ,
-Fig. 5.8), in log λ for λ > 0, with every shot warm-started from the previous one
-(continuation in λ). ``scipy.integrate.solve_bvp`` with λ as a free parameter was tried
-first: from a short starting path it exceeded its mesh on long loops (θ_f = 130°,
-l = 12.67), where the continuation in λ converges.
-
-Existence (Sec. 5.3.2.1): lengths below |AB| are impossible (Remark 5.3.1); for
-θ_f < 60° lengths beyond the unconstrained optimum l* need λ < 0, bounded by Legendre's
-condition :math:`1 + \lambda R^4 \ge 0` (Proposition 5.3.1). A λ that violates it at the
-end points is reported as :class:`NoOptimumError`; other loitering extremals (λ < 0)
-are not supported yet (``NotImplementedError``): their shooting runs into the
-singularity :math:`1 + \lambda R^4 = 0` of the ODE.
+(``scipy.optimize.brentq``) on :math:`R(\theta_f) - R_f`. :class:`PolarFrame` and
+:func:`shoot_polar` do the same for any threat field, in polar form about an origin.
+The multiplier for a prescribed length is found in :mod:`routeplan.analysis.shooting`.
 """
 
 from __future__ import annotations

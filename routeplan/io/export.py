@@ -37,7 +37,7 @@ def jsonable(obj):
 
 
 def to_json(result, indent=2):
-    """The ``routeplan plan --json`` object (DESIGN.md contract) as a string.
+    """The ``routeplan plan --json`` object (the contract of docs/architecture.md) as a string.
 
     Indented, with one ``[x, y]`` waypoint per line.
     """

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .storage import ResultsDir, read_results
+from .storage import REPORT, ResultsDir, read_results
 
 __all__ = ["method_summary", "with_ratios", "pruning_pairs", "pruning_table", "pruning_summary", "runtime_slopes", "write_report"]
 
@@ -165,7 +165,7 @@ def write_report(results_dir, out=None):
     ----------
     results_dir : str or os.PathLike
     out : str or os.PathLike or None
-        Default: ``results_dir/report``.
+        Default: ``results_dir/_report`` (pyarrow skips it).
 
     Returns
     -------
@@ -175,7 +175,7 @@ def write_report(results_dir, out=None):
     rd = ResultsDir(results_dir)
     df = read_results(results_dir)
     manifest = rd.manifest()
-    out = Path(out) if out is not None else rd.path / "report"
+    out = Path(out) if out is not None else rd.path / REPORT
     out.mkdir(parents=True, exist_ok=True)
     methods = [m for m in manifest["methods"] if m in set(df["method"])]
     summary = method_summary(df, methods)

@@ -2,13 +2,17 @@
 
 ::
 
-    DIR/manifest.json            the study (config and its hash), root seed, routeplan
+    DIR/_manifest.json           the study (config and its hash), root seed, routeplan
                                  version, start time, resumptions
     DIR/results/part-*.parquet   one file per finished batch of trials
+    DIR/_report/                 ``routeplan study report DIR`` (Markdown, CSV, JSON, PNG)
     DIR/.lock                    held (flock) by the run writing the directory
 
-``pandas.read_parquet("DIR/results")`` reads every part as one tidy table, one row per
-(trial, method); :func:`read_results` does the same and sorts the rows. A part is
+``pandas.read_parquet("DIR")`` reads every part as one tidy table, one row per
+(trial, method): pyarrow skips the names that start with ``_`` or ``.``.
+:func:`read_results` does the same and sorts the rows. A directory written before
+the manifest was renamed (``DIR/manifest.json``) is read as it is, and renamed on
+``--resume``. A part is
 written under a hidden temporary name and renamed, so a killed run leaves only whole
 parts (pyarrow skips names that start with a dot).
 """
@@ -22,10 +26,15 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ... import __version__
+from ...version import __version__
 from ...errors import ScenarioError, ScenarioIssue
 
-__all__ = ["COLUMNS", "STATUSES", "ResultsDir", "read_results"]
+__all__ = ["COLUMNS", "STATUSES", "MANIFEST", "REPORT", "ResultsDir", "read_results"]
+
+MANIFEST = "_manifest.json"
+"""The manifest's name in a results directory (pyarrow skips it)."""
+REPORT = "_report"
+"""The default report directory in a results directory (pyarrow skips it)."""
 
 STATUSES = ("ok", "no_route", "invalid", "timeout", "crashed")
 
@@ -62,7 +71,8 @@ class ResultsDir:
     def __init__(self, path):
         self.path = Path(path)
         self.parts = self.path / "results"
-        self.manifest_path = self.path / "manifest.json"
+        self.manifest_path = self.path / MANIFEST
+        self.legacy_manifest_path = self.path / "manifest.json"
 
     @contextmanager
     def locked(self):
@@ -98,9 +108,10 @@ class ResultsDir:
 
     def manifest(self):
         """The manifest as a dict (``None`` when there is none)."""
-        if not self.manifest_path.exists():
-            return None
-        return json.loads(self.manifest_path.read_text())
+        for path in (self.manifest_path, self.legacy_manifest_path):
+            if path.exists():
+                return json.loads(path.read_text())
+        return None
 
     def open(self, spec, resume):
         """Create the directory, or check that a resumed one holds the same study.
@@ -145,6 +156,7 @@ class ResultsDir:
         tmp = self.path / ".manifest.json.tmp"
         tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
         os.replace(tmp, self.manifest_path)
+        self.legacy_manifest_path.unlink(missing_ok=True)
 
     def finished_trials(self):
         """Trials that have rows in a part file."""
@@ -209,7 +221,7 @@ def read_results(path):
     rd = ResultsDir(path)
     manifest = rd.manifest()
     if manifest is None:
-        raise ScenarioError([ScenarioIssue("", "no study results here (manifest.json is missing)", str(path))])
+        raise ScenarioError([ScenarioIssue("", f"no study results here ({MANIFEST} is missing)", str(path))])
     parts = rd.part_files()
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype="object") for c in COLUMNS})
