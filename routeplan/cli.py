@@ -39,6 +39,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help text is plain: "[fmm]" is an extra's name, not markup
 )
 analytic_app = typer.Typer(help="Closed-form solutions of the seed (Hebert 2001).", no_args_is_help=True)
 app.add_typer(analytic_app, name="analytic")
@@ -202,7 +203,7 @@ def _parse_options(pairs, method):
     return out
 
 
-_PLAN_EPILOG = "Method options (--option NAME=VALUE):\n\n" + option_table().replace("\n", "\n\n")
+_PLAN_EPILOG = "Method options (--option NAME=VALUE; --k and --prune are refined's):\n\n" + option_table()
 
 
 @app.command(epilog=_PLAN_EPILOG)

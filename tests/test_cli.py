@@ -80,6 +80,33 @@ def test_plan_bad_options_exit_2(capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
+def test_method_options_from_the_command_line(capsys):
+    radar = "scenarios/single_radar_45.yaml"
+    assert main(["plan", radar, "--method", "grid", "--option", "resolution=41", "-o", "connectivity=8", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["topology"]["grid"]["resolution"] == 41
+    assert main(["plan", radar, "-o", "tol=1e-6", "-o", "algorithm=dijkstra", "--k", "3", "--no-prune"]) == 0
+    capsys.readouterr()
+    for args, says in [(["-o", "bogus=1"], "unknown option for method 'refined'"),
+                       (["-o", "tol=2"], "option tol must be a number in (0, 1), got 2"),
+                       (["-o", "tol"], "write NAME=VALUE"), (["--k", "0"], "option k must be a positive integer"),
+                       (["--method", "grid", "--k", "3"], "unknown option(s) k for method 'grid'"),
+                       (["-o", "resolution=[1, 2]", "--method", "grid"], "a single number")]:
+        assert main(["plan", radar, *args]) == 2, args
+        err = capsys.readouterr().err
+        assert says in err and "Traceback" not in err, (args, err)
+
+
+def test_plan_help_lists_every_option_of_every_method(capsys):
+    from routeplan.planning.options import OPTIONS
+
+    assert main(["plan", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for method, cls in OPTIONS.items():
+        assert f"{method}:" in text
+        for name, default, _, _ in cls.describe():
+            assert f"{name}={default!r}" in text, (method, name)
+
+
 def test_plan_walled_off_goal_exits_3(tmp_path, capsys):
     path = tmp_path / "walled.yaml"
     path.write_text(

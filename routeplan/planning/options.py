@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["MethodOptions", "RefinedOptions", "RoadmapOptions", "StraightOptions", "MinimaxOptions", "GridOptions",
-           "FmmOptions", "OPTIONS", "option_table"]
+           "FmmOptions", "OPTIONS", "option_table", "option_markdown"]
 
 
 def _is_int(v):
@@ -163,13 +163,30 @@ OPTIONS = {"refined": RefinedOptions, "roadmap": RoadmapOptions, "straight": Str
 """Each method's options class."""
 
 
+def _domain_note(help_text, domain):
+    """The domain, unless the help already names it."""
+    return "" if domain.strip("'") in help_text or domain in help_text else f" [{domain}]"
+
+
 def option_table(methods=None):
-    """Plain-text table of every method's options (for ``--help`` and the docs)."""
-    lines = []
+    """Plain text, one paragraph per method, of every option with its default and domain
+    (the epilog of ``routeplan plan --help``)."""
+    out = []
     for name, cls in OPTIONS.items():
         if methods is not None and name not in methods:
             continue
         rows = cls.describe()
-        lines.append(f"{name}: " + (", ".join(f"{n}={d!r}" for n, d, _, _ in rows) if rows else "(no options)"))
-        lines.extend(f"    {n}: {h} ({dom})" for n, _, dom, h in rows)
+        items = "; ".join(f"{n}={d!r} - {h}{_domain_note(h, dom)}" for n, d, dom, h in rows)
+        out.append(f"{name}: {items or 'no options'}.")
+    return "\n\n".join(out)
+
+
+def option_markdown():
+    """A Markdown table of every method's options (``docs/architecture.md`` holds it verbatim)."""
+    lines = ["| method | option | default | domain | meaning |", "|---|---|---|---|---|"]
+    for name, cls in OPTIONS.items():
+        rows = cls.describe() or [("–", "–", "–", "no options")]
+        for n, d, dom, h in rows:
+            default = f"`{d!r}`" if n != "–" else "–"
+            lines.append(f"| `{name}` | {'`' + n + '`' if n != '–' else '–'} | {default} | {dom} | {h} |")
     return "\n".join(lines)
