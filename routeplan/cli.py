@@ -365,13 +365,13 @@ def pareto(
     front = exposure_vs_length(scn, values)
     if as_json:
         typer.echo(_dumps({"scenario": scn.name, "front": [
-            {"max_length": p.max_length, "exposure": p.exposure, "length": p.length, "status": p.status.lower(),
+            {"max_length": p.max_length, "exposure": p.exposure, "length": p.length, "status": p.status.name.lower(),
              "waypoints": p.waypoints.tolist()} for p in front]}))
     else:
         typer.echo(f"{scn.name}: least exposure by length limit")
         typer.echo(f"{'max_length':>12} {'length':>12} {'exposure':>14}  status")
         for p in front:
-            typer.echo(f"{p.max_length:>12.6g} {p.length:>12.8g} {p.exposure:>14.10g}  {p.status.lower()}")
+            typer.echo(f"{p.max_length:>12.6g} {p.length:>12.8g} {p.exposure:>14.10g}  {p.status.name.lower()}")
     if plot is not None:
         from .plotting import plot_front
 

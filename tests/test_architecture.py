@@ -152,3 +152,26 @@ def test_no_reference_to_a_design_file_outside_the_repository():
 def test_old_module_paths_still_import(old):
     new = importlib.import_module("routeplan").MOVED_MODULES[old]
     assert importlib.import_module(old) is importlib.import_module(new)
+
+
+DOCS = PACKAGE.parent / "docs" / "architecture.md"
+
+
+def test_architecture_doc_holds_the_option_table():
+    from routeplan.planning.options import option_markdown
+
+    assert option_markdown() in DOCS.read_text(), "regenerate the table: routeplan.planning.options.option_markdown()"
+
+
+def test_architecture_doc_names_every_module():
+    text = DOCS.read_text()
+    missing = []
+    for name, (path, is_pkg, _) in MODULES.items():
+        rel = path.relative_to(PACKAGE).with_suffix("")
+        short = str(rel.parent) if is_pkg else str(rel)
+        if short in (".",) or short.startswith("analysis/study") or short.startswith("core/analytic"):
+            continue  # the package and the two subpackages are named as a whole
+        leaf = short.split("/")[-1]
+        if f"`{short}`" not in text and f"`{leaf}`" not in text and leaf not in text:
+            missing.append(short)
+    assert not missing, f"docs/architecture.md does not name: {missing}"

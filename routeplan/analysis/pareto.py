@@ -23,6 +23,7 @@ import numpy as np
 from ..core.exposure import route_exposure
 from ..core.polyline import polyline_length
 from ..errors import InputError, NoRouteError
+from ..planning.results import Status
 from ..model import Constraints
 from ..planning.refine import refine_route
 
@@ -40,16 +41,22 @@ class ParetoPoint:
     exposure, length : float
         Exact exposure and length of the route found (length <= max_length).
     waypoints : ndarray, shape (M, 2)
-    status, message : str
-        The refiner's status name and message.
+    status : Status
+        The refiner's status.
+    message : str
     """
 
     max_length: float
     exposure: float
     length: float
     waypoints: np.ndarray
-    status: str
+    status: Status
     message: str
+
+    @property
+    def success(self) -> bool:
+        """True when the refiner met its tolerance."""
+        return self.status == Status.CONVERGED
 
 
 def _checked_lengths(scenario, lengths):
@@ -107,12 +114,12 @@ def exposure_vs_length(scenario, lengths, tol=1e-5):
             max_length=lengths[i], length_price=scenario.length_price))
         if warm is None:
             res = plan(limited)
-            wp, status, message = res.waypoints, res.status.name, res.message
+            wp, status, message = res.waypoints, res.status, res.message
         else:
             r = refine_route(warm, limited, obs, tol=tol)
             if not math.isfinite(r.objective) or r.length > lengths[i] * (1 + 1e-9):
                 raise NoRouteError(f"no route within length {lengths[i]:g} found from the previous one")
-            wp, status, message = r.waypoints, r.status.name, r.message
+            wp, status, message = r.waypoints, r.status, r.message
         out[i] = ParetoPoint(lengths[i], route_exposure(wp, scenario) if scenario.threats else 0.0,
                              polyline_length(wp), np.asarray(wp), status, message)
         warm = wp

@@ -30,6 +30,7 @@ from ..core.exposure import (
 from ..core.geometry import inside_bounds, route_is_clear
 from ..core.polyline import length_and_grad, polyline_length, resample
 from ..errors import InputError, NoRouteError
+from .results import Status
 
 __all__ = ["FixedLengthResult", "fixed_length_route", "LengthCurve"]
 
@@ -45,8 +46,8 @@ class FixedLengthResult:
         Exact, from the waypoints.
     price : float
         The multiplier μ (dJ/dℓ = −μ; negative when the route loiters).
-    converged : bool
-        Newton's method met its tolerance.
+    status : Status
+        ``CONVERGED`` when Newton's method met its tolerance, else ``ITERATION_LIMIT``.
     minimum : bool
         Legendre's condition G + μ > 0 holds along the route (Prop. 5.3.1) and the
         reduced Hessian is positive definite: a local minimum.
@@ -57,9 +58,19 @@ class FixedLengthResult:
     exposure: float
     length: float
     price: float
-    converged: bool
+    status: Status
     minimum: bool
     nit: int
+
+    @property
+    def success(self) -> bool:
+        """True when Newton's method met its tolerance."""
+        return self.status == Status.CONVERGED
+
+    @property
+    def converged(self) -> bool:
+        """Alias of :attr:`success`."""
+        return self.success
 
 
 def _normals(w):
@@ -206,8 +217,8 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
             break
     w = off.points(s)
     minimum = converged and _is_minimum(off, s, mu, h, w, threats)
-    return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(mu), converged,
-                             bool(minimum), nit)
+    return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(mu),
+                             Status.CONVERGED if converged else Status.ITERATION_LIMIT, bool(minimum), nit)
 
 
 def _is_minimum(off, s, mu, h, w, threats):
