@@ -21,12 +21,12 @@ prescribed length), :mod:`routeplan.pareto` (exposure against length) and
 :mod:`routeplan.study` (Monte Carlo studies; extra ``[study]``).
 """
 
-from .version import __version__
-
 import importlib
 import importlib.abc
 import importlib.util
 import sys
+
+from .version import __version__
 
 # Module paths of releases before the layered layout (docs/architecture.md), kept as
 # aliases for one release: ``import routeplan.exposure`` gives routeplan.core.exposure.

@@ -19,7 +19,6 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from .version import __version__
 from .errors import (
     InputError,
     NoOptimumError,
@@ -29,6 +28,7 @@ from .errors import (
 )
 from .model import RouteplanWarning
 from .planning.options import OPTIONS, RefinedOptions, option_table
+from .version import __version__
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_NO_ROUTE"]
 

@@ -16,6 +16,7 @@ from functools import cached_property
 import numpy as np
 
 from .core.geometry import keep_out_polygon, obstacle_union
+from .core.polyline import polyline_length
 from .errors import InputError, ScenarioError, ScenarioIssue
 
 __all__ = [
@@ -305,7 +306,7 @@ class Route:
     @property
     def length(self) -> float:
         """Euclidean length."""
-        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum())
+        return polyline_length(self.waypoints)
 
     def exposure(self, threats) -> float:
         """Exact exposure to ``threats`` (see :func:`routeplan.exposure.route_exposure`)."""

@@ -23,9 +23,9 @@ import numpy as np
 from ..core.exposure import route_exposure
 from ..core.polyline import polyline_length
 from ..errors import InputError, NoRouteError
-from ..planning.results import Status
 from ..model import Constraints
 from ..planning.refine import refine_route
+from ..planning.results import Status
 
 __all__ = ["ParetoPoint", "exposure_vs_length", "exposure_at_length"]
 

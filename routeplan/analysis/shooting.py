@@ -30,6 +30,7 @@ from scipy.optimize import brentq
 
 from ..core.analytic.checks import check_angle, check_positive
 from ..core.analytic.single_radar import single_radar
+from ..core.polyline import polyline_length
 from ..core.shooting import (
     PolarFrame,
     ShootingSolution,
@@ -235,7 +236,7 @@ def polar_with_length(sites, powers, start, goal, length, origin=None, laws=None
     # the planner's route within the length (the direct method with the length price):
     # at the length when the limit binds, else the unconstrained optimum, continued from there
     route = plan(scn.replace(constraints=Constraints(max_length=length)), tol=1e-7).waypoints
-    l0 = float(np.hypot(*np.diff(route, axis=0).T).sum())
+    l0 = polyline_length(route)
     direct = _direct_guess(scn, route, l0, length, points)
     x = newton_slope_price(frame, frame.slope_of(direct.waypoints), direct.price, length)
     if x is None:

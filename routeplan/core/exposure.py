@@ -70,6 +70,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..errors import InputError
+from .polyline import polyline_length
 from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA, horner
 
 __all__ = [
@@ -747,8 +748,7 @@ def route_exposure_grad(waypoints, threats):
 
 def route_length(waypoints):
     """Euclidean length of a polyline, shape (M, 2) → float."""
-    pts = _route_points(waypoints)
-    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    return polyline_length(_route_points(waypoints))
 
 
 def exposure_density(points, threats):

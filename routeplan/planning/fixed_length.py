@@ -23,9 +23,9 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from ..core.exposure import (
-    route_exposure_and_grad_arrays,
     exposure_density,
     route_exposure,
+    route_exposure_and_grad_arrays,
 )
 from ..core.geometry import inside_bounds, route_is_clear
 from ..core.polyline import length_and_grad, polyline_length, resample
@@ -98,7 +98,7 @@ class _Offsets:
         ln, gl = length_and_grad(w)
         return e, ln, (g * self.nv).sum(1)[1:-1], (gl * self.nv).sum(1)[1:-1]
 
-    def hessian(self, s, mu, h):
+    def hessian(self, s, price, h):
         """Tridiagonal Hessian of J + μL in s (banded storage, 3 × n)."""
         n = len(s)
         ab = np.zeros((3, n))
@@ -107,7 +107,7 @@ class _Offsets:
             e[c::3] = h
             gp = self.grads(s + e)
             gm = self.grads(s - e)
-            d = ((gp[2] + mu * gp[3]) - (gm[2] + mu * gm[3])) / (2 * h)
+            d = ((gp[2] + price * gp[3]) - (gm[2] + price * gm[3])) / (2 * h)
             idx = np.arange(c, n, 3)
             ab[1, idx] = d[idx]
             up = idx[idx >= 1]
@@ -176,19 +176,19 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     e, ln, gj, gl = off.grads(s)
     glgl = float(gl @ gl)
     if price is not None:
-        mu = float(price)
+        price = float(price)
     else:  # least squares; a straight seed has no length gradient across it
-        mu = -float(gj @ gl) / glgl if glgl > 0 else 0.0
+        price = -float(gj @ gl) / glgl if glgl > 0 else 0.0
     h = 1e-6 * ln / n
     converged, nit = False, 0
 
     def residual(e_, ln_, gj_, gl_, mu_):
         return float(np.linalg.norm(gj_ + mu_ * gl_) / max(abs(e_), 1e-300) * ln_ + abs(ln_ - length) / length)
 
-    res = residual(e, ln, gj, gl, mu)
+    res = residual(e, ln, gj, gl, price)
     for nit in range(1, maxiter + 1):
-        ab = off.hessian(s, mu, h)
-        r = gj + mu * gl
+        ab = off.hessian(s, price, h)
+        r = gj + price * gl
         c = ln - length
         try:
             u = solve_banded((1, 1), ab, r)
@@ -198,35 +198,35 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
         denom = gl @ v
         if not np.isfinite(denom) or denom == 0:
             break
-        dmu = (c - gl @ u) / denom
-        ds = -u - dmu * v
+        dprice = (c - gl @ u) / denom
+        ds = -u - dprice * v
         t = 1.0
         for _ in range(30):  # shorten the step until the optimality residual drops
-            s_new, mu_new = s + t * ds, mu + t * dmu
+            s_new, price_new = s + t * ds, price + t * dprice
             e_n, ln_n, gj_n, gl_n = off.grads(s_new)
-            res_n = residual(e_n, ln_n, gj_n, gl_n, mu_new)
+            res_n = residual(e_n, ln_n, gj_n, gl_n, price_new)
             if np.isfinite(res_n) and (res_n < res or res_n < 1e-13):
                 break
             t *= 0.5
         else:
             break
         step = float(np.abs(t * ds).max())
-        s, mu, e, ln, gj, gl, res = s_new, mu_new, e_n, ln_n, gj_n, gl_n, res_n
+        s, price, e, ln, gj, gl, res = s_new, price_new, e_n, ln_n, gj_n, gl_n, res_n
         if step <= tol * ln and abs(ln - length) <= tol * length:
             converged = True
             break
     w = off.points(s)
-    minimum = converged and _is_minimum(off, s, mu, h, w, threats)
-    return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(mu),
+    minimum = converged and _is_minimum(off, s, price, h, w, threats)
+    return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(price),
                              Status.CONVERGED if converged else Status.ITERATION_LIMIT, bool(minimum), nit)
 
 
-def _is_minimum(off, s, mu, h, w, threats):
+def _is_minimum(off, s, price, h, w, threats):
     """Legendre's condition along the route and a positive-definite reduced Hessian."""
     mid = 0.5 * (w[1:] + w[:-1])
-    if (exposure_density(mid, threats) + mu).min() <= 0:
+    if (exposure_density(mid, threats) + price).min() <= 0:
         return False
-    ab = off.hessian(s, mu, h)
+    ab = off.hessian(s, price, h)
     n = ab.shape[1]
     dense = np.diag(ab[1]) + np.diag(ab[0, 1:], 1) + np.diag(ab[2, :-1], -1)
     gl = off.grads(s)[3]

@@ -38,7 +38,7 @@ class Objective:
         self.price = scenario.length_price if price is None else price
         self.start, self.goal = start, goal
         self.obstacles = obstacles
-        self.mu = penalty_weight
+        self.penalty_weight = penalty_weight
         self.nfev = 0
         self.far = None
 
@@ -86,7 +86,7 @@ class Objective:
         ln, gl = length_and_grad(w)
         f = e + self.price * ln
         g = g + self.price * gl
-        if self.obstacles and self.mu > 0:
+        if self.obstacles and self.penalty_weight > 0:
             pen, gp = self._penalty(w)
             f += pen
             g += gp
@@ -138,14 +138,14 @@ class Objective:
 
     def penalty_curvature(self, w):
         """2 μ on waypoints inside an obstacle (the penalty's curvature), else None."""
-        if not self.obstacles or self.mu <= 0:
+        if not self.obstacles or self.penalty_weight <= 0:
             return None
         import shapely
 
         inside = np.zeros(len(w), bool)
         for poly in self.obstacles:
             inside |= shapely.contains_xy(poly, w[:, 0], w[:, 1])
-        return 2.0 * self.mu * inside if inside.any() else None
+        return 2.0 * self.penalty_weight * inside if inside.any() else None
 
     def _penalty(self, w):
         """μ · squared distance to the boundary of every vertex and segment sample inside an obstacle.
@@ -168,10 +168,10 @@ class Objective:
                     continue
                 q = pts[inside]
                 v = q - nearest_on_boundary(q, poly)
-                pen += self.mu * float((v * v).sum())
+                pen += self.penalty_weight * float((v * v).sum())
                 idx = np.flatnonzero(inside)
-                np.add.at(grad, idx, 2.0 * self.mu * (1.0 - t) * v)
-                np.add.at(grad, idx + 1, 2.0 * self.mu * t * v)
+                np.add.at(grad, idx, 2.0 * self.penalty_weight * (1.0 - t) * v)
+                np.add.at(grad, idx + 1, 2.0 * self.penalty_weight * t * v)
         return pen, grad
 
 

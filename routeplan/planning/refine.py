@@ -25,7 +25,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.exposure import route_exposure
-from ..core.geometry import nearest_on_boundary, route_is_clear, segments_clear, shortest_clear_path
+from ..core.geometry import (
+    nearest_on_boundary,
+    route_is_clear,
+    segments_clear,
+    shortest_clear_path,
+)
 from ..core.polyline import polyline_length, resample
 from .length_limit import meet_length_limit
 from .newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
@@ -107,7 +112,7 @@ def _feasible_stage(obj, w, scenario, obstacles, newton):
     nit, w_opt = res.nit, res.waypoints
     ok = route_is_clear(w_opt, obstacles)
     for _ in range(3 if not ok else 0):
-        obj.mu *= 10.0
+        obj.penalty_weight *= 10.0
         res = newton_stage(obj, w_opt, scenario, **newton)
         nit, w_opt = nit + res.nit, res.waypoints
         ok = route_is_clear(w_opt, obstacles)

@@ -26,8 +26,8 @@ from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ...version import __version__
 from ...errors import ScenarioError, ScenarioIssue
+from ...version import __version__
 
 __all__ = ["COLUMNS", "STATUSES", "MANIFEST", "REPORT", "ResultsDir", "read_results"]
 
