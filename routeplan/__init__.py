@@ -1,24 +1,30 @@
 """routeplan: air-vehicle routes that minimise exact exposure to radars and passive sensors.
 
+The package is a pipeline in layers (``docs/architecture.md``): :mod:`routeplan.core`
+(numerics on arrays) → :mod:`routeplan.model` → :mod:`routeplan.io` →
+:mod:`routeplan.planning` (stages and their types) → :mod:`routeplan.baselines` →
+:mod:`routeplan.planner` → :mod:`routeplan.analysis` → plotting and the CLI.
+
 Public API
 ----------
 load_scenario, loads_scenario, scenario_from_dict
-    Read and validate scenarios (YAML schema version 1).
+    Read and validate scenarios (YAML schema version 1; :mod:`routeplan.io.scenario`).
 Scenario, Threat, NoFlyZone, Constraints, Route
     The immutable model.
 route_exposure, route_exposure_grad, segment_exposure
-    Exact closed-form exposure kernels (:mod:`routeplan.exposure`).
+    Exact closed-form exposure kernels (:mod:`routeplan.core.exposure`).
 analytic
-    The seed's closed-form solutions (:mod:`routeplan.analytic`).
-plan, compare
-    Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`),
-    and the baselines side by side.
+    The seed's closed-form solutions (:mod:`routeplan.core.analytic`).
+plan, compare, PlanResult, PlanDetails, Comparison, Status
+    Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`,
+    :mod:`routeplan.planning.pipeline`), and the baselines side by side.
 load_rendezvous, Rendezvous, Vehicle
-    Isochronous rendezvous problems (Sec. 6.2; solved by :mod:`routeplan.rendezvous`).
+    Isochronous rendezvous problems (Sec. 6.2; solved by :mod:`routeplan.analysis.rendezvous`).
 
-Also: :mod:`routeplan.shooting` (Sec. 5.3), :mod:`routeplan.fixed_length` (routes of
-prescribed length), :mod:`routeplan.pareto` (exposure against length) and
-:mod:`routeplan.study` (Monte Carlo studies; extra ``[study]``).
+Also: :mod:`routeplan.analysis.shooting` (Sec. 5.3), :mod:`routeplan.planning.fixed_length`
+(routes of prescribed length), :mod:`routeplan.analysis.pareto` (exposure against length)
+and :mod:`routeplan.analysis.study` (Monte Carlo studies; extra ``[study]``). The module
+paths of earlier releases (:data:`MOVED_MODULES`) still import.
 """
 
 import importlib
