@@ -40,6 +40,11 @@ class RouteplanWarning(UserWarning):
     """A scenario was accepted after an automatic repair (e.g. merged coincident sites)."""
 
 
+def _is_number(v):
+    """A real number, not a bool (True is no power)."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _frozen_array(x, name, shape_tail=(2,)):
     """``x`` as a read-only float array whose last axis is (x, y); InputError naming ``name``."""
     try:
@@ -78,7 +83,17 @@ class Threat:
 
     def __post_init__(self):
         object.__setattr__(self, "position", _frozen_array(self.position, "position"))
+        if self.position.shape != (2,) or not np.all(np.isfinite(self.position)):
+            raise InputError(f"threat {self.id!r}: position must be [x, y] of finite numbers, got {self.position}")
+        if not (_is_number(self.power) and math.isfinite(self.power) and self.power > 0):
+            raise InputError(f"threat {self.id!r}: power must be a finite number > 0, got {self.power!r}")
         object.__setattr__(self, "power", float(self.power))
+        if self.kind not in THREAT_KINDS:
+            raise InputError(f"threat {self.id!r}: kind must be one of {THREAT_KINDS}, got {self.kind!r}")
+        if self.keep_out is not None and not (_is_number(self.keep_out) and math.isfinite(self.keep_out)
+                                              and self.keep_out > 0):
+            raise InputError(f"threat {self.id!r}: keep_out must be None or a finite number > 0, "
+                             f"got {self.keep_out!r}")
 
     @property
     def law(self) -> int:
@@ -130,6 +145,13 @@ class Constraints:
 
     max_length: float | None = None
     length_price: float = 0.0
+
+    def __post_init__(self):
+        if self.max_length is not None and not (_is_number(self.max_length) and math.isfinite(self.max_length)
+                                                and self.max_length > 0):
+            raise InputError(f"max_length must be None or a finite number > 0, got {self.max_length!r}")
+        if not (_is_number(self.length_price) and math.isfinite(self.length_price) and self.length_price >= 0):
+            raise InputError(f"length_price must be a finite number >= 0, got {self.length_price!r}")
 
 
 def default_bounds(points, margin_fraction=0.5):

@@ -395,10 +395,14 @@ def test_deliberate_errors_derive_from_routeplan_error():
 
 
 def test_power_zero_through_the_api_is_refused():
-    with pytest.raises(ScenarioError, match="power"):
+    with pytest.raises(InputError, match="power"):
         Scenario([Threat("R", (0, 0), 0.0)], (1, 0), (0, 1))
-    with pytest.raises(ScenarioError, match="length_price"):
+    with pytest.raises(InputError, match="length_price"):
         Scenario([Threat("R", (0, 0))], (1, 0), (0, 1), constraints=Constraints(length_price=-1.0))
+    with pytest.raises(InputError, match="power"):  # a copy is checked like the original
+        import dataclasses
+
+        dataclasses.replace(Threat("R", (0, 0)), power=0.0)
 
 
 def test_unknown_tags_and_wrong_shapes_are_input_errors(tmp_path, capsys):

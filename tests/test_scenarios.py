@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from routeplan import Constraints, NoFlyZone, Scenario, ScenarioError, Threat, load_scenario, loads_scenario
+from routeplan import Constraints, InputError, NoFlyZone, Scenario, ScenarioError, Threat, load_scenario, loads_scenario
 from routeplan.model import RouteplanWarning, default_bounds
 from routeplan.io.scenario import scenario_from_dict
 
@@ -135,9 +135,9 @@ def test_coincident_same_kind_sites_merge_with_warning():
 def test_python_api_validation_and_immutability():
     t = Threat("R", (0.0, 0.0))
     with pytest.raises(ScenarioError) as info:
-        Scenario([t, Threat("R", (1, 1), power=-1.0)], start=(0, 0), goal=(0, 0))
+        Scenario([t, Threat("R", (1, 1))], start=(0, 0), goal=(0, 0))
     fields = {i.field for i in info.value.issues}
-    assert {"threats[1].id", "threats[1].power", "goal", "start"} <= fields
+    assert {"threats[1].id", "goal", "start"} <= fields
     scn = Scenario([Threat("R", (1.0, 1.0))], start=(0, 0), goal=(3, 2),
                    no_fly=[NoFlyZone("Z", [[2, -1], [2.5, -1], [2.5, 0.5]])], constraints=Constraints(length_price=0.5))
     with pytest.raises(ValueError):
@@ -148,6 +148,27 @@ def test_python_api_validation_and_immutability():
     assert sites.shape == (1, 2) and laws.tolist() == [4]
     assert scn.bounds == default_bounds([[0, 0], [3, 2], [1, 1], [2, -1], [2.5, -1], [2.5, 0.5]])
     assert scn.replace(name="b").name == "b"
+
+
+@pytest.mark.parametrize("build, says", [
+    (lambda: Threat("R", (0, 0), power=0.0), "power must be a finite number > 0, got 0.0"),
+    (lambda: Threat("R", (0, 0), power=-1), "power must be a finite number > 0"),
+    (lambda: Threat("R", (0, 0), power=float("nan")), "power must be a finite number > 0"),
+    (lambda: Threat("R", (0, 0), power=True), "power must be a finite number > 0"),
+    (lambda: Threat("R", (0, 0), kind="sonar"), "kind must be one of ('radar', 'passive'), got 'sonar'"),
+    (lambda: Threat("R", (0, 0), keep_out=0.0), "keep_out must be None or a finite number > 0"),
+    (lambda: Threat("R", (0, 0), keep_out=float("inf")), "keep_out must be None or a finite number > 0"),
+    (lambda: Threat("R", (float("nan"), 0)), "position must be [x, y] of finite numbers"),
+    (lambda: Threat("R", (0, 0, 0)), "position must be [x, y]"),
+    (lambda: Constraints(max_length=float("nan")), "max_length must be None or a finite number > 0"),
+    (lambda: Constraints(max_length=0.0), "max_length must be None or a finite number > 0"),
+    (lambda: Constraints(length_price=-0.1), "length_price must be a finite number >= 0"),
+    (lambda: Constraints(length_price=float("inf")), "length_price must be a finite number >= 0"),
+])
+def test_every_model_field_is_checked_where_it_is_built(build, says):
+    with pytest.raises(InputError) as info:
+        build()
+    assert says in str(info.value)
 
 
 def test_scenario_from_dict_and_defaults():
