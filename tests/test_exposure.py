@@ -183,3 +183,52 @@ def test_exposure_density():
     assert g[0] == pytest.approx(1 / 16 + 2 / 4.25)
     assert g[1] == pytest.approx(1 + 2 / 0.25)
     assert math.isinf(ex.exposure_density([0.0, 0.0], ([[0, 0]], [1.0], [4])))
+
+
+# --- passive sensors inside scenarios: the law must reach the numbers -------------------
+
+def _polyline_reference(waypoints, threat):
+    """Exposure of a polyline to one threat by 40-digit quadrature, segment by segment."""
+    law = {"radar": 4, "passive": 2}[threat.kind]
+    return threat.power * sum(float(reference_segment_exposure(a, b, threat.position, law))
+                              for a, b in zip(waypoints[:-1], waypoints[1:]))
+
+
+def test_a_passive_threat_in_a_scenario_uses_the_inverse_square_law():
+    from routeplan import Scenario, Threat, route_exposure
+
+    scn = Scenario([Threat("P", (0.5, 1.0), 2.0, "passive"), Threat("R", (2.0, -1.0), 0.5, "radar")],
+                   start=(0, 0), goal=(3, 0))
+    assert scn.threat_arrays()[2].tolist() == [2, 4]
+    w = np.array([[0.0, 0.0], [1.0, 0.4], [2.2, 0.1], [3.0, 0.0]])
+    per = route_exposure(w, scn, per_threat=True)
+    for t, value in zip(scn.threats, per):
+        assert value == pytest.approx(_polyline_reference(w, t), rel=1e-13), t.kind
+    # one segment at distance 1 from the sensor: arctan form, 2 * (pi/4 + pi/4) / 1 for power 2
+    one = Scenario([Threat("P", (0, 1), 2.0, "passive")], start=(-1, 0), goal=(1, 0))
+    assert route_exposure([[-1, 0], [1, 0]], one) == pytest.approx(math.pi, rel=1e-15)
+
+
+@pytest.mark.parametrize("theta_deg", [60, 100, 150])
+def test_planning_past_one_passive_sensor_reaches_theorem_4_2_1(theta_deg):
+    from routeplan import Scenario, Threat, plan
+    from routeplan.core.analytic import passive_sensor
+
+    th = math.radians(theta_deg)
+    exact = passive_sensor(1.0, 1.5, th)
+    scn = Scenario([Threat("P", (0, 0), kind="passive")], (1.0, 0.0), (1.5 * math.cos(th), 1.5 * math.sin(th)),
+                   bounds=(-10, -10, 10, 10))  # the 150° path reaches r = 4.84
+    res = plan(scn)
+    assert res.success
+    # observed 2e-6 .. 4.4e-6 above the closed form (the polyline's resolution error)
+    assert exact.cost * (1 - 1e-9) <= res.exposure <= exact.cost * (1 + 3e-5)
+
+
+def test_mixed_radar_passive_plan_reports_each_law_exactly():
+    from routeplan import load_scenario, plan
+
+    scn = load_scenario("scenarios/mixed_radar_passive.yaml")
+    res = plan(scn, max_points=65)
+    for t in scn.threats:
+        assert res.per_threat_exposure[t.id] == pytest.approx(_polyline_reference(res.waypoints, t), rel=1e-12)
+    assert res.exposure == pytest.approx(sum(res.per_threat_exposure.values()), rel=1e-14)

@@ -6,7 +6,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from routeplan import Scenario, Threat, load_scenario
+from routeplan import Scenario, Threat, load_scenario, plan
 from routeplan.core.analytic import single_radar
 from routeplan.core.exposure import route_exposure, segment_exposure
 from routeplan.core.polyline import resample
@@ -106,3 +106,95 @@ def test_resample_keeps_ends_and_spreads_evenly():
     r = resample(w, 9)
     np.testing.assert_array_equal(r[[0, -1]], w[[0, -1]])
     np.testing.assert_allclose(np.hypot(*np.diff(r, axis=0).T), 0.5, rtol=1e-12)
+
+
+# --- pruning (Sec. 6.3) pinned where it must and must not drop a candidate ---------------
+
+def _screened(name, **kw):
+    from routeplan.planning.pipeline import candidates, screen
+    from routeplan.planning.roadmap import build_roadmap
+
+    scn = load_scenario(f"scenarios/{name}.yaml")
+    rm = build_roadmap(scn)
+    cands = candidates(rm, scn, 8, "astar")
+    return cands, screen(rm, scn, cands, **kw)
+
+
+def _dominated(rec):
+    return any(p.ratio is not None and p.ratio > 1.0 for p in rec.passages)
+
+
+def test_pruning_drops_exactly_the_dominated_candidates_beyond_the_margin():
+    cands, recs = _screened("random_field_20", prune=True, prune_margin=0.0)
+    best = min(c.objective for c in cands)
+    assert [r.pruned for r in recs] == [_dominated(r) and r.candidate.objective > best for r in recs]
+    assert sum(r.pruned for r in recs) == 5
+    top = min(recs, key=lambda r: r.candidate.objective)
+    assert _dominated(top) and not top.pruned  # the roadmap's best is never pruned, even when dominated
+    kept_ratios = [p.ratio for r in recs if not r.pruned for p in r.passages if p.ratio is not None]
+    assert any(0.6 < v < 1.0 for v in kept_ratios)  # go-between passages (ratio < 1) do not prune
+
+
+def test_prune_margin_protects_candidates_close_to_the_best():
+    cands, tight = _screened("random_field_20", prune=True, prune_margin=0.0)
+    _, wide = _screened("random_field_20", prune=True, prune_margin=0.35)
+    best = min(c.objective for c in cands)
+    protected = [t.pruned and not w.pruned for t, w in zip(tight, wide)]
+    assert sum(protected) == 1  # the dominated candidate at 1.331 x best
+    assert all(w.candidate.objective <= 1.35 * best for w, p in zip(wide, protected) if p)
+    _, off = _screened("random_field_20", prune=False, prune_margin=0.0)
+    assert not any(r.pruned for r in off)
+
+
+@pytest.mark.parametrize("name, pruned", [("random_field_20", 5), ("two_radars_offset", 1), ("unequal_pair", 1),
+                                          ("single_radar_45", 0), ("no_fly_corridor", 0)])
+def test_the_plan_reports_what_pruning_did(name, pruned):
+    res = plan(load_scenario(f"scenarios/{name}.yaml"), max_points=65)
+    assert res.info.pruned == pruned and res.info.kept == len(res.info.candidates) - pruned
+    assert sum(c.pruned for c in res.info.candidates) == pruned
+    assert sum(c.chosen for c in res.info.candidates) == 1
+
+
+# --- roadmap structure ------------------------------------------------------------------
+
+BUNDLED = ["minimax_trap", "mixed_radar_passive", "no_fly_corridor", "random_field_20", "single_radar_130",
+           "single_radar_45", "two_radars_bisector", "two_radars_offset", "unequal_pair"]
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_roadmap_has_the_bounds_boundary_and_the_sentinel_corridors(name):
+    from routeplan.planning.roadmap import build_roadmap
+
+    scn = load_scenario(f"scenarios/{name}.yaml")
+    rm = build_roadmap(scn)
+    xmin, ymin, xmax, ymax = scn.bounds
+    tol = 1e-9 * max(xmax - xmin, ymax - ymin)
+    pos = rm.positions
+    along = sum(d["length"] for u, v, d in rm.graph.edges(data=True)
+                if any(abs(pos[u][k] - c) <= tol and abs(pos[v][k] - c) <= tol
+                       for k, c in ((0, xmin), (0, xmax), (1, ymin), (1, ymax))))
+    assert along == pytest.approx(2 * (xmax - xmin + ymax - ymin), rel=1e-12)  # the whole perimeter
+    lo, hi = scn.field_box
+    outside = np.any((pos < lo - tol) | (pos > hi + tol), axis=1)
+    assert rm.info.sentinels >= 24 and outside.sum() >= 24  # corridors around the field
+    for u, v, d in rm.graph.edges(data=True):  # every weight is its exact exposure + λ length
+        assert d["weight"] == pytest.approx(d["exposure"] + scn.length_price * d["length"], rel=1e-15)
+        assert d["length"] == pytest.approx(float(np.hypot(*(pos[u] - pos[v]))), rel=1e-15)
+
+
+# Roadmap optima of the bundled scenarios (least-weight roadmap route, exact edge costs).
+# Pinned: a change of the roadmap's geometry (lost boundary edges, sentinels, links) moves
+# them, by 13 % for the mutants that dropped the sentinel ring.
+ROADMAP_OPTIMA = {
+    "minimax_trap": 2.3795167567410416, "mixed_radar_passive": 2.0891046312191857,
+    "no_fly_corridor": 3.0021707304426504, "random_field_20": 22.256953490629975,
+    "single_radar_130": 0.703973931107614, "single_radar_45": 0.6715004850008939,
+    "two_radars_bisector": 10.727354483874294, "two_radars_offset": 10.360702774749804,
+    "unequal_pair": 5.466404594382076,
+}
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_roadmap_optimum_of_each_bundled_scenario_is_pinned(name):
+    res = plan(load_scenario(f"scenarios/{name}.yaml"), method="roadmap")
+    assert res.objective == pytest.approx(ROADMAP_OPTIMA[name], rel=1e-9)
