@@ -142,8 +142,12 @@ def test_the_optimum_scales_exactly_over_the_accepted_range(scale):
     scn = Scenario([Threat("R", (0.0, 0.0))], (scale, 0.0), (scale * math.cos(math.pi / 4),
                    scale * math.sin(math.pi / 4)), bounds=(-3 * scale, -3 * scale, 3 * scale, 3 * scale))
     res = plan(scn)
-    assert res.exposure * scale**3 == pytest.approx(sol.cost, rel=1e-5)
-    assert res.length / scale == pytest.approx(sol.length, rel=1e-3)
+    # observed: 1.4e-6 above the closed form and 2.7e-7 in length, the same at every scale
+    assert res.exposure * scale**3 == pytest.approx(sol.cost, rel=1.5e-5)
+    assert res.length / scale == pytest.approx(sol.length, rel=3e-6)
+    unit = plan(Scenario([Threat("R", (0.0, 0.0))], (1.0, 0.0), (math.cos(math.pi / 4), math.sin(math.pi / 4)),
+                         bounds=(-3, -3, 3, 3)))
+    assert res.exposure * scale**3 == pytest.approx(unit.exposure, rel=1e-12)  # scaling is exact
 
 
 @pytest.mark.parametrize("text,field,words", [

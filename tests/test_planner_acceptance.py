@@ -37,11 +37,12 @@ def test_two_equal_radars_between_or_around(theta_deg):
     d = two_radar.decision_ratio(th, th)
     crosses = LineString(res.waypoints).intersects(LineString([(0, 0.5), (0, -0.5)]))
     if d < 1:
-        assert crosses
-        assert res.exposure == pytest.approx(two_radar.bisector_cost(th, th), rel=1e-3)
+        assert crosses  # the straight segment along the bisector: exact
+        assert res.exposure == pytest.approx(two_radar.bisector_cost(th, th), rel=1e-13)
     else:
-        assert not crosses
-        assert res.exposure == pytest.approx(two_radar.around_cost(th, th), rel=1e-3)
+        assert not crosses  # around: observed 1.6e-6 and 5.3e-6 above the closed form (polyline resolution)
+        exact = two_radar.around_cost(th, th)
+        assert exact * (1 - 1e-12) <= res.exposure <= exact * (1 + 5e-5)
 
 
 def test_two_radars_offset_goes_around():

@@ -120,7 +120,7 @@ def test_single_radar_optimum_whatever_the_bounds(r0, rf, theta, half):
     res = plan(scn)
     assert res.exposure == pytest.approx(sol.cost, rel=TOL)  # Thm 3.3.1
     assert res.exposure >= sol.cost * (1 - 1e-12)  # no polyline beats the optimum
-    assert res.length == pytest.approx(sol.length, rel=2e-3)
+    assert res.length == pytest.approx(sol.length, rel=1.5e-3)  # worst observed 1.6e-4
     assert res.success
 
 

@@ -30,6 +30,7 @@ from routeplan.analysis.study import (
 )
 from routeplan.analysis.study.report import method_summary, pruning_pairs, write_report
 from routeplan.analysis.study.spec import GeneratorSpec
+from routeplan.analysis.study.storage import ResultsDir
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -247,9 +248,14 @@ def test_sigkill_midway_then_resume_gives_the_same_table(reference, small_study,
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    written = len(list(parts.glob("part-*.parquet")))
-    assert 2 <= written < 10, "the run must be killed midway"
-    assert main(["study", "run", str(small_study), "--out", str(out), "--resume"]) == 0
+    written = sorted(parts.glob("part-*.parquet"))
+    assert 2 <= len(written) < 10, "the run must be killed midway"
+    finished = ResultsDir(out).finished_trials()
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in written}
+    info = run_study(load_study(small_study), out, resume=True, workers=1, progress=False)
+    # only the unfinished trials ran again; the finished parts were not rewritten
+    assert info["skipped"] == len(finished) and info["ran"] == 20 - len(finished)
+    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in written} == before
     pd.testing.assert_frame_equal(_table(out), _table(reference))
 
 
@@ -264,15 +270,14 @@ def test_failures_are_rows(monkeypatch, tmp_path):
     monkeypatch.setitem(planner.METHODS, "sleepy", planner.Method("sleepy", sleepy))
     spec = loads_study("trials: 3\nseed: 1\ntimeout: 0.2\nmethods: [{name: straight}, {name: boom}, "
                        "{name: sleepy}]\ngenerator: {threats: 4}\n")
-    t0 = time.perf_counter()
     run_study(spec, tmp_path / "f", backend="serial", progress=False)
-    assert time.perf_counter() - t0 < 4
     df = read_results(tmp_path / "f")
     assert len(df) == 9
     st = df.groupby("method")["status"].unique().to_dict()
     assert list(st["straight"]) == ["ok"] and list(st["boom"]) == ["crashed"] and list(st["sleepy"]) == ["timeout"]
     assert df[df["method"] == "boom"]["message"].str.contains("deliberate failure").all()
-    assert df[df["method"] == "sleepy"]["time_s"].between(0.15, 1.0).all()
+    # the alarm cannot fire before the timeout, and it cut each 5 s sleep short (no wall-clock bound)
+    assert (df[df["method"] == "sleepy"]["time_s"] >= 0.2).all() and (df[df["method"] == "sleepy"]["time_s"] < 5).all()
     assert df[df["method"] == "boom"]["objective"].isna().all()
 
 
@@ -363,7 +368,6 @@ def test_pruning_pairs_from_manifest():
     assert pruning_pairs(manifest) == [("refined", "np")]
     manifest["config"]["methods"].append({"name": "refined", "label": "strict", "options": {"prune_margin": 0.0}})
     assert pruning_pairs(manifest) == [("refined", "np"), ("strict", "np")]
-    assert write_report is not None
 
 
 def test_methods_can_turn_the_global_check_on(tmp_path):

@@ -28,7 +28,14 @@ def test_around_cost_is_the_rest_of_the_line():
     left = route_exposure([[-a * math.tan(to), 0.0], [-far, 0.0]], _pair(a))
     right = route_exposure([[far, 0.0], [a * math.tan(tf), 0.0]], _pair(a))
     assert tr.around_cost(to, tf, a) == pytest.approx(left + right, rel=1e-9)
-    assert tr.bisector_cost(to, tf, a) + tr.around_cost(to, tf, a) == pytest.approx(math.pi / a**3)
+    # and by quadrature of the two rays to infinity (around_cost is defined as pi / a^3 less
+    # the bisector cost, so that identity alone would restate it)
+    def rate(x):
+        return 2.0 / (x * x + a * a) ** 2
+
+    rays = quad(rate, -np.inf, -a * math.tan(to), epsabs=0, epsrel=1e-13)[0] + \
+        quad(rate, a * math.tan(tf), np.inf, epsabs=0, epsrel=1e-13)[0]
+    assert tr.around_cost(to, tf, a) == pytest.approx(rays, rel=1e-11)
 
 
 def test_lemma_6_3_1_and_decision_ratio():
