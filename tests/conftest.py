@@ -45,3 +45,28 @@ def scenario_paths():
 def rng_for(name):
     """A reproducible generator per test (seeded by name)."""
     return np.random.default_rng(sum(map(ord, name)))
+
+
+def pixels_of(png, colour, tol=0.06):
+    """How many pixels of a PNG are within ``tol`` (per RGB channel, 0..1) of ``colour``.
+
+    Figure tests check what is drawn (a route's colour on the image), not the file size:
+    an empty plot is a valid PNG of 9 kB.
+    """
+    import matplotlib.colors as mcolors
+    import matplotlib.image as mimage
+    import numpy as np
+
+    img = mimage.imread(str(png))[..., :3]
+    rgb = np.array(mcolors.to_rgb(colour))
+    return int(np.all(np.abs(img - rgb) <= tol, axis=-1).sum())
+
+
+def coloured_pixels(png, spread=0.2):
+    """Pixels of a PNG that are neither white, grey nor black (RGB channels differ by > ``spread``):
+    data drawn in colour. Axes, ticks and text alone give 0."""
+    import matplotlib.image as mimage
+    import numpy as np
+
+    img = mimage.imread(str(png))[..., :3]
+    return int(((img.max(axis=-1) - img.min(axis=-1)) > spread).sum())

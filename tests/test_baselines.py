@@ -12,7 +12,7 @@ from routeplan.baselines import grid_route, minimax_route, straight_route
 from routeplan.cli import main
 from routeplan.core.geometry import route_is_clear
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, pixels_of
 
 BASELINES = ["straight", "minimax", "grid", "fmm"]
 
@@ -111,7 +111,9 @@ def test_compare_cli_table_json_and_plot(tmp_path, capsys):
                  "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     assert "refined" in out and "straight" in out and "obj/best" in out
-    assert png.stat().st_size > 10_000
+    # the three routes are on the picture, in their methods' colours
+    # (refined alone draws 0 green pixels of route, 200 of markers; with grid's route 650)
+    assert pixels_of(png, "tab:blue") > 300 and pixels_of(png, "tab:green") > 400
     assert main(["compare", "scenarios/two_radars_offset.yaml", "--methods", "refined,straight", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     rows = {r["method"]: r for r in data["methods"]}

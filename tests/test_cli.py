@@ -9,7 +9,7 @@ import pytest
 
 from routeplan.cli import main
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, pixels_of
 from .test_scenarios import BROKEN
 
 
@@ -67,7 +67,7 @@ def test_plan_json_contract_exports_and_plot(tmp_path, capsys):
     assert data["exposure"] == pytest.approx(0.615920, rel=2e-5)
     feat = json.loads(geo.read_text())["features"][0]
     assert feat["geometry"]["type"] == "LineString" and feat["properties"]["exposure"] == data["exposure"]
-    assert png.stat().st_size > 10_000
+    assert pixels_of(png, "#00c0ff") > 300  # the route is drawn (its colour), not just axes
     assert main(["plan", "scenarios/single_radar_45.yaml", "--method", "roadmap", "--export", str(csv_path)]) == 0
     rows = csv_path.read_text().splitlines()
     assert rows[0] == "x,y,cumulative_length,cumulative_exposure" and len(rows) >= 3

@@ -19,7 +19,7 @@ from routeplan.analysis.rendezvous import rendezvous
 from routeplan.io.scenario import load_rendezvous, loads_rendezvous, loads_scenario
 from routeplan.analysis.shooting import polar_with_length, single_radar_with_length
 
-from .conftest import RENDEZVOUS, ROOT
+from .conftest import RENDEZVOUS, ROOT, pixels_of
 
 TH45 = math.radians(45.0)
 SHIPS = ROOT / "scenarios" / "rendezvous_two_ships.yaml"
@@ -129,7 +129,7 @@ def test_cli_pareto_exact(tmp_path, capsys):
     assert out["exact"] and [p["status"] for p in out["points"]] == ["ok", "ok"]
     assert out["points"][0]["price"] > 0 > out["points"][1]["price"]  # 1.5 > l*: loitering
     assert out["points"][1]["length"] == pytest.approx(1.5, rel=1e-12)
-    assert png.stat().st_size > 10_000
+    assert pixels_of(png, "tab:blue") > 100 and pixels_of(png, "tab:orange") > 20  # the curve and the loitering point
     assert main(["pareto", str(path), "--lengths", "0.5", "--exact"]) == 2
 
 
@@ -172,7 +172,7 @@ def test_rendezvous_json_contract(tmp_path, capsys):
         assert v["length"] == pytest.approx(out["common_length"], rel=1e-10)
         assert v["length_range"][0] < v["optimal_length"]
     assert [v["id"] for v in out["vehicles"]] == ["ship1", "ship2"]
-    assert png.stat().st_size > 20_000
+    assert pixels_of(png, "C0") > 200 and pixels_of(png, "C1") > 200  # both ships' routes and curves
 
 
 def test_disjoint_length_ranges_are_reported_prop_6_2_1(tmp_path, capsys):

@@ -32,6 +32,8 @@ from routeplan.analysis.study.report import method_summary, pruning_pairs, write
 from routeplan.analysis.study.spec import GeneratorSpec
 from routeplan.analysis.study.storage import ResultsDir
 
+from .conftest import coloured_pixels
+
 ROOT = Path(__file__).resolve().parent.parent
 
 SMALL = """\
@@ -348,7 +350,7 @@ def test_report_writes_markdown_tables_and_figures(reference, tmp_path, capsys):
     md = (rd / "report.md").read_text()
     for fig in ("ratio_distribution.png", "ratio_vs_threats.png", "runtime_vs_threats.png",
                 "pruning_prune_vs_no_prune.png"):
-        assert (rd / fig).stat().st_size > 10_000
+        assert coloured_pixels(rd / fig) > 300, fig  # data drawn in the methods' colours, not empty axes
         assert f"]({fig})" in md
     summary = pd.read_csv(rd / "summary.csv", index_col="method")
     df = read_results(reference)
