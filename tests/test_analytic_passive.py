@@ -43,3 +43,25 @@ def test_cost_below_go_around_and_heading():
 def test_invalid_angle(theta):
     with pytest.raises(ValueError, match="theta_f"):
         passive_sensor(1, 1, theta)
+
+
+def test_solution_details_against_the_geometry():
+    import dataclasses
+
+    s = passive_sensor(1.0, 1.5, math.radians(100))
+    pts = s.points()
+    assert pts.shape == (201, 2) and s.points(2).shape == (2, 2)
+    th = math.radians(100)
+    assert tuple(pts[0]) == (1.0, 0.0) and tuple(pts[-1]) == (1.5 * math.cos(th), 1.5 * math.sin(th))  # exact ends
+    # φ is the angle between the path and the radial direction at the start (Eq. 4.31)
+    fine = s.points(200_001)
+    d = fine[1] - fine[0]
+    assert math.atan2(d[1], d[0]) == pytest.approx(s.phi, abs=1e-4)
+    # going around: radial legs to infinity cost 1/R_o + 1/R_f (the far arc costs nothing)
+    far = 1e9
+    legs = route_exposure([[1.0, 0.0], [far, 0.0], [far * math.cos(th), far * math.sin(th)], list(pts[-1])], PASSIVE)
+    assert s.go_around_cost == pytest.approx(legs, rel=1e-8)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.cost = 0.0
+    with pytest.raises(ValueError, match="n must be"):
+        s.points(1)
