@@ -38,7 +38,7 @@ def test_rigid_motion_invariance(route, sites, angle, shift):
     moved = lambda x: np.asarray(x, float) @ rot.T + np.asarray(shift)  # noqa: E731
     base = route_exposure(route, th)
     got = route_exposure(moved(route), (moved(th[0]), th[1], th[2]))
-    assert np.isclose(got, base, rtol=1e-9)
+    assert np.isclose(got, base, rtol=1e-9, atol=0)
 
 
 @given(routes, site_sets, st.floats(0.1, 10))
@@ -49,7 +49,7 @@ def test_scaling_law(route, sites, scale):
         th = _threats(pts, [1.0] * len(pts), [law] * len(pts))
         base = route_exposure(route, th)
         got = route_exposure(np.asarray(route) * scale, (th[0] * scale, th[1], th[2]))
-        assert np.isclose(got, base * scale**power, rtol=1e-10)
+        assert np.isclose(got, base * scale**power, rtol=1e-10, atol=0)
 
 
 @given(routes, site_sets, st.floats(0.01, 100))
@@ -58,7 +58,7 @@ def test_linear_in_power_and_reversal_symmetric(route, sites, factor):
     assume(_clear(route, pts, 1e-3) and len(set(route)) == len(route))
     th = _threats(pts, [s[1] for s in sites], [s[2] for s in sites])
     base = route_exposure(route, th)
-    assert np.isclose(route_exposure(route, (th[0], th[1] * factor, th[2])), base * factor, rtol=1e-12)
-    assert np.isclose(route_exposure(route[::-1], th), base, rtol=1e-12)
+    assert np.isclose(route_exposure(route, (th[0], th[1] * factor, th[2])), base * factor, rtol=1e-12, atol=0)
+    assert np.isclose(route_exposure(route[::-1], th), base, rtol=1e-12, atol=0)
     per = route_exposure(route, th, per_threat=True)
-    assert np.isclose(per.sum(), base, rtol=1e-12)
+    assert np.isclose(per.sum(), base, rtol=1e-12, atol=0)
