@@ -51,7 +51,7 @@ TESTS = {
     "routeplan/core/geometry.py": ["tests/test_baselines.py", *_FAST_PLANNER],
     "routeplan/core/polyline.py": ["tests/test_exposure.py", *_FAST_PLANNER],
     "routeplan/model.py": ["tests/test_scenarios.py", "tests/test_exposure.py"],
-    "routeplan/planning/topology.py": _FAST_PLANNER,
+    "routeplan/planning/topology.py": ["tests/test_topology.py", *_FAST_PLANNER],
     "routeplan/planning/roadmap.py": _FAST_PLANNER,
     "routeplan/planning/search.py": _FAST_PLANNER,
     "routeplan/planning/refine.py": [*_FAST_PLANNER, "tests/test_baselines.py"],
@@ -239,11 +239,12 @@ def main():
         r = run_module(module, tests, args.sample, args.jobs, args.seed)
         print(f"{module:<42} {r['sites']:>8} {r['run']:>5} {r['killed']:>7} {r['score']:>7.1%} {r['clean_s']:>8.1f}",
               flush=True)
-        lines += [f"{module}:{line}: {what}" for line, what in r["survivors"]]
-    if args.out:
-        Path(args.out).write_text("\n".join(lines) + "\n")
-    for line in lines:
-        print("survived:", line)
+        found = [f"{module}:{line}: {what}" for line, what in sorted(r["survivors"])]
+        for line in found:
+            print("    survived:", line, flush=True)
+        lines += found
+        if args.out:
+            Path(args.out).write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..core.analytic import two_radar
 
-__all__ = ["topology_signature", "winding_numbers", "Passage", "passages", "evaluate_passages"]
+__all__ = ["topology_signature", "winding_numbers", "crosses_segment", "Passage", "passages", "evaluate_passages"]
 
 
 def topology_signature(waypoints, sites):
@@ -102,7 +102,7 @@ class Passage:
                 "between": self.between, "ratio": self.ratio, "decision": self.decision}
 
 
-def _crosses(poly, p, q):
+def crosses_segment(poly, p, q):
     """Does polyline ``poly`` cross the open segment p-q?"""
     a, b = poly[:-1], poly[1:]
 
@@ -158,7 +158,7 @@ def evaluate_passages(found, scenario):
 def _evaluated(ps, sites, powers, laws):
     """One passage with its criterion (Lemma 6.3.1; Apollonius circles for unequal powers)."""
     p, q = sites[ps.i], sites[ps.j]
-    between = _crosses(ps.points, p, q)
+    between = crosses_segment(ps.points, p, q)
     if not between or laws[ps.i] != laws[ps.j] or laws[ps.i] != 4:
         return replace(ps, between=between)
     wi, wj = powers[ps.i], powers[ps.j]

@@ -1,0 +1,143 @@
+"""Topology signatures, passages and the Sec. 6.3 criterion against independent references.
+
+Winding numbers are checked against the summed turning angle (atan2), crossings against
+shapely, passages against the roadmap's edges, and the criterion on each passage against
+the two-radar closed forms called directly.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString
+
+from routeplan import Scenario, Threat, load_scenario
+from routeplan.core.analytic import two_radar
+from routeplan.planning.pipeline import candidates
+from routeplan.planning.roadmap import build_roadmap
+from routeplan.planning.topology import (
+    Passage,
+    crosses_segment,
+    evaluate_passages,
+    passages,
+    topology_signature,
+    winding_numbers,
+)
+
+
+def _winding_by_angles(loop, p):
+    """Σ of the signed angles subtended by the loop's edges at ``p``, over 2π."""
+    v = np.asarray(loop, float) - p
+    ang = np.arctan2(v[:, 1], v[:, 0])
+    d = np.diff(ang)
+    d = (d + np.pi) % (2 * np.pi) - np.pi
+    return int(round(d.sum() / (2 * np.pi)))
+
+
+def _random_loop(rng, n):
+    pts = rng.normal(size=(n, 2)) * rng.uniform(0.3, 3.0)
+    return np.vstack([pts, pts[:1]])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_winding_numbers_agree_with_the_turning_angle(seed):
+    rng = np.random.default_rng(seed)
+    loop = _random_loop(rng, int(rng.integers(3, 12)))
+    loop = np.vstack([loop, loop[1:]])  # go round twice: windings of 2 and -2 appear
+    pts = rng.uniform(-4, 4, size=(400, 2))
+    got = winding_numbers(loop, pts)
+    want = np.array([_winding_by_angles(loop, p) for p in pts])
+    assert np.array_equal(got, want)
+    assert np.abs(want).max() >= 2 or not want.any()
+
+
+def test_winding_of_squares_in_both_directions_and_degenerate_loops():
+    ccw = np.array([[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]], float)
+    pts = np.array([[1, 1], [3, 1], [1, 3], [-1, -1], [1.0, 0.5]])
+    assert winding_numbers(ccw, pts).tolist() == [1, 0, 0, 0, 1]
+    assert winding_numbers(ccw[::-1], pts).tolist() == [-1, 0, 0, 0, -1]
+    assert winding_numbers(np.array([[0, 0], [1, 1]], float), pts).tolist() == [0] * 5  # no area
+    assert winding_numbers(ccw, np.empty((0, 2))).shape == (0,)
+
+
+def test_signature_sign_and_order():
+    sites = np.array([[0.5, 0.2], [2.5, -0.2], [9.0, 9.0]])
+    above = [[0, 0], [0.5, 1], [1.5, 0], [2.5, -1], [3, 0]]  # over site 0, under site 1
+    assert topology_signature(above, sites) == ((0, -1), (1, 1))
+    reverse = topology_signature(above[::-1], sites)
+    assert reverse == ((0, 1), (1, -1))  # reversed route: every winding changes sign
+    assert topology_signature(above, np.empty((0, 2))) == ()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_crossing_of_the_segment_between_two_sites_agrees_with_shapely(seed):
+    rng = np.random.default_rng(100 + seed)
+    p, q = np.array([0.0, -0.5]), np.array([0.0, 0.5])
+    hits = 0
+    for _ in range(300):  # random polylines: touching cases have probability zero
+        poly = rng.uniform(-1.5, 1.5, size=(int(rng.integers(2, 6)), 2))
+        want = LineString(poly).intersects(LineString([p, q]))
+        assert crosses_segment(poly, p, q) == want, poly
+        hits += want
+    assert 30 < hits < 270
+    # touching the segment's ends is no crossing of the open segment
+    assert not crosses_segment(np.array([[-1.0, 0.5], [0.0, 0.5], [1.0, 0.9]]), p, q)
+
+
+def test_passages_follow_the_roadmap_edges_between_one_pair():
+    scn = load_scenario("scenarios/random_field_20.yaml")
+    rm = build_roadmap(scn)
+    for c in candidates(rm, scn, 8, "astar"):
+        found = passages(rm, c.nodes)
+        pairs = [rm.graph.edges[u, v].get("sites") for u, v in zip(c.nodes, c.nodes[1:])]
+        pairs = [p if p is not None and p[1] >= 0 else None for p in pairs]
+        runs = [p for k, p in enumerate(pairs) if p is not None and (k == 0 or pairs[k - 1] != p)]
+        assert [(ps.i, ps.j) for ps in found] == [tuple(p) for p in runs]
+        for ps in found:
+            assert np.array_equal(ps.entry, ps.points[0]) and np.array_equal(ps.exit, ps.points[-1])
+            assert ps.ratio is None and ps.decision is None and not ps.between
+
+
+def _pair_scenario(powers):
+    return Scenario([Threat("N", (0.0, 0.5), powers[0]), Threat("S", (0.0, -0.5), powers[1])],
+                    start=(-2.0, 0.0), goal=(2.0, 0.0))
+
+
+@pytest.mark.parametrize("xa,xb", [(-0.2, 0.3), (-0.6, 0.6), (-1.2, 0.2)])
+def test_criterion_of_an_equal_pair_is_lemma_6_3_1(xa, xb):
+    scn = _pair_scenario((1.0, 1.0))
+    pts = np.array([[xa, 0.0], [0.5 * (xa + xb), 0.0], [xb, 0.0]])
+    ps = Passage(0, 1, pts[0], pts[-1], False, points=pts)
+    (out,) = evaluate_passages([ps], scn)
+    want = two_radar.decision_ratio(math.atan(abs(xa) / 0.5), math.atan(abs(xb) / 0.5))
+    assert out.between and out.ratio == pytest.approx(float(want), rel=1e-14)
+    assert out.decision == ("between" if want < 1 else "around")
+    assert ps.ratio is None and not ps.between  # the input is not changed
+
+
+def test_criterion_of_an_unequal_pair_uses_the_apollonius_circle():
+    scn = _pair_scenario((4.0, 1.0))
+    circ = two_radar.apollonius_circle(np.array([0.0, 0.5]), np.array([0.0, -0.5]), 4.0, 1.0)
+    a, b = circ.point(circ.between_angle - 0.3), circ.point(circ.between_angle + 0.2)
+    pts = np.array([a * 1.02 + 0.0, 0.5 * (a + b), b * 0.98])  # near, not on, the circle
+    ps = Passage(0, 1, pts[0], pts[-1], False, points=pts)
+    (out,) = evaluate_passages([ps], scn)
+
+    def onto(x):
+        v = x - circ.center
+        return circ.center + circ.radius * v / np.hypot(*v)
+
+    want = two_radar.apollonius_decision(np.array([0.0, 0.5]), np.array([0.0, -0.5]), 4.0, onto(pts[0]),
+                                         onto(pts[-1]), 1.0, tol=1e-9).ratio
+    assert out.between and out.ratio == pytest.approx(float(want), rel=1e-12)
+
+
+def test_no_criterion_off_the_segment_or_for_mixed_kinds():
+    scn = _pair_scenario((1.0, 1.0))
+    off = np.array([[1.0, 0.1], [1.5, 0.0], [2.0, -0.1]])  # beside the pair, not between
+    (out,) = evaluate_passages([Passage(0, 1, off[0], off[-1], False, points=off)], scn)
+    assert not out.between and out.ratio is None and out.decision is None
+    mixed = Scenario([Threat("N", (0.0, 0.5)), Threat("S", (0.0, -0.5), kind="passive")], (-2.0, 0.0), (2.0, 0.0))
+    on = np.array([[-0.2, 0.0], [0.3, 0.0]])
+    (out,) = evaluate_passages([Passage(0, 1, on[0], on[-1], False, points=on)], mixed)
+    assert out.between and out.ratio is None  # the criterion is for two radars
