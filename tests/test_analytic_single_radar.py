@@ -126,3 +126,36 @@ def test_theta_zero_is_the_radial_segment():
 def test_invalid_input(args):
     with pytest.raises(ValueError):
         single_radar(*args)
+
+
+def test_go_around_and_radial_costs_by_the_exact_kernel():
+    from routeplan.core.analytic.single_radar import go_around_cost, straight_radial_cost
+    from routeplan.core.exposure import route_exposure
+
+    radar = ([[0.0, 0.0]], [1.0], [4])
+    th, far = deg(70), 1e6  # out to infinity, round, and in: the far arc costs ~ theta / far^3
+    legs = route_exposure([[1.0, 0.0], [far, 0.0], [far * math.cos(th), far * math.sin(th)],
+                           [1.5 * math.cos(th), 1.5 * math.sin(th)]], radar)
+    assert go_around_cost(1.0, 1.5) == pytest.approx(legs, rel=1e-12)
+    assert straight_radial_cost(0.7, 2.0) == pytest.approx(route_exposure([[0.7, 0.0], [2.0, 0.0]], radar), rel=1e-14)
+    for r0, rf in ((0.7, 2.0), (2.0, 0.7)):  # theta_f = 0: the radial segment, outwards or inwards
+        s = single_radar(r0, rf, 0.0)
+        assert s.cost == pytest.approx(straight_radial_cost(r0, rf), rel=1e-15) and s.length == abs(rf - r0)
+        assert s.phi == (0.0 if rf > r0 else math.pi) and s.r_max == max(r0, rf)
+        assert s.points(5)[:, 1].tolist() == [0.0] * 5 and s.points(5)[-1, 0] == rf
+        with pytest.raises(ValueError, match="radial segment"):
+            s.radius(0.1)
+
+
+def test_points_shape_exact_ends_and_immutability():
+    import dataclasses
+
+    s = single_radar(1.0, 1.5, deg(40))
+    pts = s.points()
+    assert pts.shape == (201, 2) and s.points(2).shape == (2, 2)
+    assert tuple(pts[0]) == (1.0, 0.0) and tuple(pts[-1]) == (1.5 * math.cos(deg(40)), 1.5 * math.sin(deg(40)))
+    assert not np.array_equal(pts[1], pts[0]) and not np.array_equal(pts[-2], pts[-1])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.cost = 0.0
+    with pytest.raises(ValueError, match="n must be"):
+        s.points(1)
