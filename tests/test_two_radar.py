@@ -109,3 +109,68 @@ def test_invalid_inputs():
         tr.apollonius_decision((0, 0), (1, 0), 2.0, (5, 5), (1, 1))
     with pytest.raises(ValueError):
         tr.bisector_cost(0.1, 0.2, a=0)
+
+
+@pytest.mark.parametrize("alpha, p2_power", [(1.5, 2.5), (0.4, 3.0), (6.0, 0.5)])
+def test_arc_cost_of_any_pair_and_powers_against_quadrature(alpha, p2_power):
+    # radars off the axes (the circle's frame is rotated), powers other than 1, alpha on both sides of 1
+    p1, p2 = np.array([0.4, -0.3]), np.array([-0.5, 0.9])
+    circ = tr.apollonius_circle(p1, p2, alpha, p2_power)
+    w1, w2 = alpha * p2_power, p2_power
+
+    def density(t):
+        x = circ.center + circ.radius * np.array([math.cos(t), math.sin(t)])
+        return (w1 / np.hypot(*(x - p1)) ** 4 + w2 / np.hypot(*(x - p2)) ** 4) * circ.radius
+
+    for a0, a1 in [(0.2, 1.7), (2.9, 6.0), (5.5, 7.0)]:
+        ref, _ = quad(density, a0, a1, epsabs=0, epsrel=1e-13, limit=400)
+        assert tr.apollonius_arc_cost(circ, a0, a1) == pytest.approx(ref, rel=1e-10)
+    # the weak radar's power is the one that scales the arc costs
+    assert circ.weak_power == pytest.approx(min(w1, w2), rel=1e-15)
+
+
+def test_decision_with_arcs_across_angle_zero_and_points_off_the_circle():
+    alpha = 3.0
+    for phi in np.linspace(0.0, 2 * math.pi, 9)[:-1]:  # the pair turned: between_angle sweeps past 0
+        p2 = (math.cos(phi), math.sin(phi))
+        circ = tr.apollonius_circle((0, 0), p2, alpha)
+        mid = circ.between_angle
+        a, b = circ.point(mid - 0.05), circ.point(mid + 0.05)
+        dec = tr.apollonius_decision((0, 0), p2, alpha, a, b)
+        ccw = tr.apollonius_arc_cost(circ, mid - 0.05, mid + 0.05)
+        cw = tr.apollonius_arc_cost(circ, mid + 0.05, mid - 0.05)
+        assert dec.between_cost == pytest.approx(ccw, rel=1e-12)  # the short arc passes between
+        assert dec.around_cost == pytest.approx(cw, rel=1e-12) and dec.decision == "between"
+        # given the other way round, the same arcs
+        back = tr.apollonius_decision((0, 0), p2, alpha, b, a)
+        assert back.between_cost == pytest.approx(ccw, rel=1e-12) and back.around_cost == pytest.approx(cw, rel=1e-12)
+    # the arc between the radars is the one through between_angle, even when it is the longer one
+    circ = tr.apollonius_circle((0, 0), (1, 0), alpha)
+    mid = circ.between_angle
+    dec = tr.apollonius_decision((0, 0), (1, 0), alpha, circ.point(mid + 2.5), circ.point(mid - 2.5))
+    assert dec.between_cost == pytest.approx(tr.apollonius_arc_cost(circ, mid - 2.5, mid + 2.5), rel=1e-12)
+    assert dec.decision == "around" and dec.ratio > 1
+    off = circ.center + 1.001 * circ.radius * np.array([math.cos(mid), math.sin(mid)])
+    with pytest.raises(ValueError, match="not on the Apollonius circle"):
+        tr.apollonius_decision((0, 0), (1, 0), alpha, off, circ.point(mid + 0.1))
+    near = circ.center + (1 + 5e-7) * circ.radius * np.array([math.cos(mid), math.sin(mid)])
+    tr.apollonius_decision((0, 0), (1, 0), alpha, near, circ.point(mid + 0.1))  # within the default 1e-6
+
+
+def test_results_are_floats_for_scalars_arrays_for_arrays_and_frozen():
+    import dataclasses
+
+    assert type(tr.decision_ratio(0.3, 0.3)) is float and type(tr.bisector_cost(0.3, 0.3)) is float
+    arr = tr.decision_ratio(np.array([0.3, 0.5]), np.array([0.3, 0.5]))
+    assert isinstance(arr, np.ndarray) and arr.shape == (2,) and arr[0] < 1 < arr[1]
+    pair = ([[0.0, 0.5], [0.0, -0.5]], [1.0, 1.0], [4, 4])  # the default a = 1/2
+    far = 1e7
+    rays = route_exposure([[-0.5 * math.tan(0.3), 0.0], [-far, 0.0]], pair) + \
+        route_exposure([[far, 0.0], [0.5 * math.tan(0.4), 0.0]], pair)
+    assert tr.around_cost(0.3, 0.4) == pytest.approx(rays, rel=1e-9)
+    circ = tr.apollonius_circle((0, 0), (1, 0), 2.0)
+    dec = tr.apollonius_decision((0, 0), (1, 0), 2.0, circ.point(circ.between_angle - 0.1),
+                                 circ.point(circ.between_angle + 0.1))
+    for obj in (circ, dec):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            obj.radius = 0.0 if obj is circ else None
