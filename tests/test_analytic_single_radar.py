@@ -137,6 +137,9 @@ def test_go_around_and_radial_costs_by_the_exact_kernel():
     legs = route_exposure([[1.0, 0.0], [far, 0.0], [far * math.cos(th), far * math.sin(th)],
                            [1.5 * math.cos(th), 1.5 * math.sin(th)]], radar)
     assert go_around_cost(1.0, 1.5) == pytest.approx(legs, rel=1e-12)
+    legs = route_exposure([[0.8, 0.0], [far, 0.0], [far * math.cos(th), far * math.sin(th)],
+                           [1.5 * math.cos(th), 1.5 * math.sin(th)]], radar)
+    assert go_around_cost(0.8, 1.5) == pytest.approx(legs, rel=1e-12)  # (r0 = 1 hides a wrong power of r0)
     assert straight_radial_cost(0.7, 2.0) == pytest.approx(route_exposure([[0.7, 0.0], [2.0, 0.0]], radar), rel=1e-14)
     for r0, rf in ((0.7, 2.0), (2.0, 0.7)):  # theta_f = 0: the radial segment, outwards or inwards
         s = single_radar(r0, rf, 0.0)

@@ -155,6 +155,14 @@ def test_decision_with_arcs_across_angle_zero_and_points_off_the_circle():
         tr.apollonius_decision((0, 0), (1, 0), alpha, off, circ.point(mid + 0.1))
     near = circ.center + (1 + 5e-7) * circ.radius * np.array([math.cos(mid), math.sin(mid)])
     tr.apollonius_decision((0, 0), (1, 0), alpha, near, circ.point(mid + 0.1))  # within the default 1e-6
+    beyond = circ.center + (1 + 1.5e-6) * circ.radius * np.array([math.cos(mid), math.sin(mid)])
+    with pytest.raises(ValueError, match="not on the Apollonius circle"):
+        tr.apollonius_decision((0, 0), (1, 0), alpha, beyond, circ.point(mid + 0.1))
+    # a counter-clockwise arc of almost the whole circle that passes between the radars
+    a, b = circ.point(mid + 0.05), circ.point(mid + 0.04)
+    long_way = tr.apollonius_decision((0, 0), (1, 0), alpha, a, b)
+    assert long_way.between_cost == pytest.approx(tr.apollonius_arc_cost(circ, mid + 0.05, mid + 0.04), rel=1e-12)
+    assert long_way.around_cost == pytest.approx(tr.apollonius_arc_cost(circ, mid + 0.04, mid + 0.05), rel=1e-12)
 
 
 def test_results_are_floats_for_scalars_arrays_for_arrays_and_frozen():
