@@ -60,6 +60,23 @@ def test_winding_of_squares_in_both_directions_and_degenerate_loops():
     assert winding_numbers(ccw, np.empty((0, 2))).shape == (0,)
 
 
+def test_winding_counts_a_vertex_at_the_points_height_once():
+    diamond = np.array([[0, 0], [2, 1], [0, 2], [-2, 1], [0, 0]], float)  # vertices at y = 1 beside the point
+    pts = np.array([[0.0, 1.0], [-1.0, 1.0], [1.9, 1.0], [3.0, 1.0], [-3.0, 1.0], [0.0, 0.0], [0.0, 2.0]])
+    want = [_winding_by_angles(diamond, p) for p in pts[:5]]
+    assert winding_numbers(diamond, pts[:5]).tolist() == want == [1, 1, 1, 0, 0]
+    assert winding_numbers(diamond[::-1], pts[:5]).tolist() == [-1, -1, -1, 0, 0]
+    flat = np.array([[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]], float)  # horizontal edges at the point's height
+    assert winding_numbers(flat, np.array([[1.0, 1.0], [3.0, 0.0], [-1.0, 2.0]])).tolist() == [1, 0, 0]
+
+
+def test_a_polyline_along_the_segment_does_not_cross_it():
+    p, q = np.array([0.0, -0.5]), np.array([0.0, 0.5])
+    assert not crosses_segment(np.array([[0.0, -0.2], [0.0, 0.3]]), p, q)  # collinear, inside
+    assert not crosses_segment(np.array([[0.0, -0.2], [0.0, 0.3], [0.0, 0.9]]), p, q)
+    assert crosses_segment(np.array([[-1.0, 0.0], [0.0, 0.0], [1.0, 0.1]]), p, q)  # through a vertex on it
+
+
 def test_signature_sign_and_order():
     sites = np.array([[0.5, 0.2], [2.5, -0.2], [9.0, 9.0]])
     above = [[0, 0], [0.5, 1], [1.5, 0], [2.5, -1], [3, 0]]  # over site 0, under site 1
@@ -105,19 +122,25 @@ def _pair_scenario(powers):
 
 @pytest.mark.parametrize("xa,xb", [(-0.2, 0.3), (-0.6, 0.6), (-1.2, 0.2)])
 def test_criterion_of_an_equal_pair_is_lemma_6_3_1(xa, xb):
-    scn = _pair_scenario((1.0, 1.0))
-    pts = np.array([[xa, 0.0], [0.5 * (xa + xb), 0.0], [xb, 0.0]])
+    # a pair in general position (half-distance a = 0.7, midpoint off the origin, tilted)
+    p, q = np.array([0.3, 0.9]), np.array([0.9, -0.3])
+    a = 0.5 * float(np.hypot(*(q - p)))
+    mid = 0.5 * (p + q)
+    along = np.array([(q - p)[1], -(q - p)[0]]) / (2 * a)  # the unit bisector direction
+    scn = Scenario([Threat("N", p), Threat("S", q)], start=mid - 3 * along, goal=mid + 3 * along)
+    pts = mid + np.outer([xa, 0.5 * (xa + xb), xb], along)
     ps = Passage(0, 1, pts[0], pts[-1], False, points=pts)
     (out,) = evaluate_passages([ps], scn)
-    want = two_radar.decision_ratio(math.atan(abs(xa) / 0.5), math.atan(abs(xb) / 0.5))
-    assert out.between and out.ratio == pytest.approx(float(want), rel=1e-14)
+    want = two_radar.decision_ratio(math.atan(abs(xa) / a), math.atan(abs(xb) / a))
+    assert out.between and out.ratio == pytest.approx(float(want), rel=1e-13)
     assert out.decision == ("between" if want < 1 else "around")
     assert ps.ratio is None and not ps.between  # the input is not changed
 
 
-def test_criterion_of_an_unequal_pair_uses_the_apollonius_circle():
-    scn = _pair_scenario((4.0, 1.0))
-    circ = two_radar.apollonius_circle(np.array([0.0, 0.5]), np.array([0.0, -0.5]), 4.0, 1.0)
+@pytest.mark.parametrize("half", [0.5, 0.15])
+def test_criterion_of_an_unequal_pair_uses_the_apollonius_circle(half):
+    scn = Scenario([Threat("N", (0.0, half), 4.0), Threat("S", (0.0, -half), 1.0)], (-2.0, 0.0), (2.0, 0.0))
+    circ = two_radar.apollonius_circle(np.array([0.0, half]), np.array([0.0, -half]), 4.0, 1.0)
     a, b = circ.point(circ.between_angle - 0.3), circ.point(circ.between_angle + 0.2)
     pts = np.array([a * 1.02 + 0.0, 0.5 * (a + b), b * 0.98])  # near, not on, the circle
     ps = Passage(0, 1, pts[0], pts[-1], False, points=pts)
@@ -127,7 +150,7 @@ def test_criterion_of_an_unequal_pair_uses_the_apollonius_circle():
         v = x - circ.center
         return circ.center + circ.radius * v / np.hypot(*v)
 
-    want = two_radar.apollonius_decision(np.array([0.0, 0.5]), np.array([0.0, -0.5]), 4.0, onto(pts[0]),
+    want = two_radar.apollonius_decision(np.array([0.0, half]), np.array([0.0, -half]), 4.0, onto(pts[0]),
                                          onto(pts[-1]), 1.0, tol=1e-9).ratio
     assert out.between and out.ratio == pytest.approx(float(want), rel=1e-12)
 
