@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 _FAST_PLANNER = ["tests/test_planner_pipeline.py", "tests/test_planner_acceptance.py"]
 TESTS = {
     "routeplan/core/exposure.py": ["tests/test_exposure.py", "tests/test_exposure_properties.py",
-                                   "tests/test_kernel_compiled.py", "tests/test_seed_table_5_1.py"],
+                                   "tests/test_seed_table_5_1.py"],
     "routeplan/core/series.py": ["tests/test_exposure.py", "tests/test_kernel_compiled.py"],
     "routeplan/core/kernel_numba.py": ["tests/test_kernel_compiled.py"],
     "routeplan/core/analytic/single_radar.py": ["tests/test_analytic_single_radar.py", "tests/test_seed_table_5_1.py"],
