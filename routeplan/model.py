@@ -121,6 +121,11 @@ class NoFlyZone:
 
     def __post_init__(self):
         object.__setattr__(self, "polygon", _frozen_array(self.polygon, "polygon"))
+        if not np.all(np.isfinite(self.polygon)):
+            raise InputError(f"no-fly zone {self.id!r}: polygon vertices must be finite numbers")
+        problem = polygon_problem(self.polygon)
+        if problem:
+            raise InputError(f"no-fly zone {self.id!r}: the polygon {problem}")
 
     @cached_property
     def shape(self):

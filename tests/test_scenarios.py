@@ -160,6 +160,10 @@ def test_python_api_validation_and_immutability():
     (lambda: Threat("R", (0, 0), keep_out=float("inf")), "keep_out must be None or a finite number > 0"),
     (lambda: Threat("R", (float("nan"), 0)), "position must be [x, y] of finite numbers"),
     (lambda: Threat("R", (0, 0, 0)), "position must be [x, y]"),
+    (lambda: NoFlyZone("Z", [[0, 0], [1, 1], [1, 0], [0, 1]]), "is not a simple polygon"),
+    (lambda: NoFlyZone("Z", [[0, 0], [1, 1], [2, 2]]), "is not a simple polygon"),  # collinear: no area
+    (lambda: NoFlyZone("Z", [[0, 0], [1, 0]]), "at least 3 distinct vertices"),
+    (lambda: NoFlyZone("Z", [[0, 0], [1, float("nan")], [1, 1]]), "vertices must be finite"),
     (lambda: Constraints(max_length=float("nan")), "max_length must be None or a finite number > 0"),
     (lambda: Constraints(max_length=0.0), "max_length must be None or a finite number > 0"),
     (lambda: Constraints(length_price=-0.1), "length_price must be a finite number >= 0"),
