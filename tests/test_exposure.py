@@ -232,3 +232,23 @@ def test_mixed_radar_passive_plan_reports_each_law_exactly():
     for t in scn.threats:
         assert res.per_threat_exposure[t.id] == pytest.approx(_polyline_reference(res.waypoints, t), rel=1e-12)
     assert res.exposure == pytest.approx(sum(res.per_threat_exposure.values()), rel=1e-14)
+
+
+def test_threats_given_as_a_list_or_as_arrays_and_the_default_power():
+    from routeplan import Threat, route_exposure
+    from routeplan.core.exposure import segment_exposure, threat_arrays
+
+    ts = [Threat("P", (0.5, 1.0), 2.0, "passive"), Threat("R", (2.0, -1.0), 0.5)]
+    sites, powers, laws = threat_arrays(ts)
+    assert laws.tolist() == [2, 4] and powers.tolist() == [2.0, 0.5] and sites.tolist() == [[0.5, 1.0], [2.0, -1.0]]
+    w = np.array([[0.0, 0.0], [1.0, 0.4], [3.0, 0.0]])
+    want = sum(_polyline_reference(w, t) for t in ts)
+    assert route_exposure(w, ts) == pytest.approx(want, rel=1e-13)
+    assert route_exposure(w, (sites, powers, laws)) == pytest.approx(want, rel=1e-13)
+    assert route_exposure(w, ([[0.5, 1.0], [2.0, -1.0]], [2.0, 0.5], [2, 4])) == pytest.approx(want, rel=1e-13)
+    a, b = np.array([[0.0, 0.0]]), np.array([[2.0, 0.0]])
+    one = segment_exposure(a, b, [[1.0, 1.0]])  # default power 1, radar law
+    assert one[0] == pytest.approx(float(reference_segment_exposure(a[0], b[0], np.array([1.0, 1.0]), 4)), rel=1e-13)
+    assert segment_exposure(a, b, np.empty((0, 2))).tolist() == [0.0]
+    assert segment_exposure(a, b, np.empty((0, 2)), per_site=True).shape == (1, 0)
+    assert segment_exposure(np.empty((0, 2)), np.empty((0, 2)), [[1.0, 1.0]]).shape == (0,)
