@@ -182,3 +182,35 @@ def test_scenario_from_dict_and_defaults():
         warnings.simplefilter("error")
         lo = np.array(scn.bounds)
     assert lo[0] < 0 and lo[2] > 1
+
+
+def test_default_bounds_field_frame_and_box_are_exact():
+    pts = [[1.0, -2.0], [4.0, 3.0], [2.0, 0.5]]
+    assert default_bounds(pts) == (1.0 - 2.5, -2.0 - 2.5, 4.0 + 2.5, 3.0 + 2.5)  # half the larger side (5)
+    assert default_bounds([[2.0, 3.0]]) == (1.0, 2.0, 3.0, 4.0)  # one point: a margin of 1
+    assert default_bounds(pts, margin_fraction=0.1) == pytest.approx((0.5, -2.5, 4.5, 3.5), abs=1e-15)
+    scn = Scenario([Threat("R", (4.0, 3.0))], start=(1.0, -2.0), goal=(2.0, 0.5), bounds=(-10, -10, 10, 10))
+    lo, hi = scn.field_box
+    assert lo.tolist() == [1.0, -2.0] and hi.tolist() == [4.0, 3.0]
+    centre, extent = scn.field_frame
+    assert centre.tolist() == [2.5, 0.5] and extent == 5.0
+
+
+def test_routes_need_two_waypoints_and_polygons_may_be_closed_or_open():
+    from routeplan import Route
+    from routeplan.model import polygon_problem
+
+    with pytest.raises(ValueError, match="at least 2 waypoints"):
+        Route([[0.0, 0.0]])
+    assert Route([[0, 0], [3, 4]]).length == 5.0
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    assert polygon_problem(square) is None and polygon_problem(square + [[0, 0]]) is None
+    assert "at least 3 distinct" in polygon_problem([[0, 0], [1, 0], [0, 0]])
+    assert "list of [x, y]" in polygon_problem([0, 1, 2])
+
+
+def test_only_same_kind_threats_at_the_same_position_merge():
+    with pytest.warns(RouteplanWarning, match="merged"):
+        scn = Scenario([Threat("A", (1.0, 2.0), 1.0), Threat("B", (1.0, 2.0), 2.5, keep_out=0.1),
+                        Threat("C", (2.0, 1.0))], start=(0, 0), goal=(3, 3))
+    assert [(t.id, t.power, t.keep_out) for t in scn.threats] == [("A+B", 3.5, 0.1), ("C", 1.0, None)]
