@@ -141,6 +141,9 @@ def test_decision_with_arcs_across_angle_zero_and_points_off_the_circle():
         cw = tr.apollonius_arc_cost(circ, mid + 0.05, mid - 0.05)
         assert dec.between_cost == pytest.approx(ccw, rel=1e-12)  # the short arc passes between
         assert dec.around_cost == pytest.approx(cw, rel=1e-12) and dec.decision == "between"
+        # a counter-clockwise arc of almost the whole circle through between_angle
+        long_way = tr.apollonius_decision((0, 0), p2, alpha, circ.point(mid + 0.05), circ.point(mid + 0.04))
+        assert long_way.between_cost == pytest.approx(tr.apollonius_arc_cost(circ, mid + 0.05, mid + 0.04), rel=1e-12)
         # given the other way round, the same arcs
         back = tr.apollonius_decision((0, 0), p2, alpha, b, a)
         assert back.between_cost == pytest.approx(ccw, rel=1e-12) and back.around_cost == pytest.approx(cw, rel=1e-12)
