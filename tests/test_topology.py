@@ -164,3 +164,11 @@ def test_no_criterion_off_the_segment_or_for_mixed_kinds():
     on = np.array([[-0.2, 0.0], [0.3, 0.0]])
     (out,) = evaluate_passages([Passage(0, 1, on[0], on[-1], False, points=on)], mixed)
     assert out.between and out.ratio is None  # the criterion is for two radars
+
+
+def test_passages_are_frozen():
+    import dataclasses
+
+    ps = Passage(0, 1, np.zeros(2), np.ones(2), False, points=np.array([[0.0, 0.0], [1.0, 1.0]]))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ps.ratio = 2.0
