@@ -252,3 +252,11 @@ def test_threats_given_as_a_list_or_as_arrays_and_the_default_power():
     assert segment_exposure(a, b, np.empty((0, 2))).tolist() == [0.0]
     assert segment_exposure(a, b, np.empty((0, 2)), per_site=True).shape == (1, 0)
     assert segment_exposure(np.empty((0, 2)), np.empty((0, 2)), [[1.0, 1.0]]).shape == (0,)
+
+
+def test_a_single_segment_may_be_given_as_two_points():
+    from routeplan.core.exposure import exposure_density, segment_exposure
+
+    one = segment_exposure([0.0, 0.0], [2.0, 0.0], [[1.0, 1.0]])
+    assert one.shape == (1,) and one[0] == segment_exposure([[0.0, 0.0]], [[2.0, 0.0]], [[1.0, 1.0]])[0]
+    assert float(exposure_density([1.0, 0.0], ([[1.0, 1.0]], [2.0], [4]))) == pytest.approx(2.0, rel=1e-15)
