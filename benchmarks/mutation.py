@@ -17,9 +17,9 @@ Usage::
         [--jobs 2] [--tests tests/test_x.py ...] [--out benchmarks/mutation_survivors.txt]
 
 Without ``--tests`` each module runs the tests named for it in ``TESTS`` below. mutmut
-and cosmic-ray were tried first: mutmut 3 runs the tests in its own copy of the sources
-but cannot see them through this project's editable install and package-style tests
-directory; this driver is the same idea with the copy and the test selection explicit.
+3.3.1 was tried first: it runs the tests in its own copy of the sources but cannot see
+them through this project's editable install and package-style tests directory; this
+driver is the same idea with the copy and the test selection explicit.
 """
 
 from __future__ import annotations
