@@ -214,3 +214,14 @@ def test_only_same_kind_threats_at_the_same_position_merge():
         scn = Scenario([Threat("A", (1.0, 2.0), 1.0), Threat("B", (1.0, 2.0), 2.5, keep_out=0.1),
                         Threat("C", (2.0, 1.0))], start=(0, 0), goal=(3, 3))
     assert [(t.id, t.power, t.keep_out) for t in scn.threats] == [("A+B", 3.5, 0.1), ("C", 1.0, None)]
+
+
+def test_model_objects_are_immutable():
+    import dataclasses
+
+    zone = NoFlyZone("Z", [[0, 0], [1, 0], [1, 1]])
+    for obj, field in ((Threat("R", (0, 0)), "power"), (zone, "id"), (Constraints(), "length_price")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, 2.0)
+    with pytest.raises(ValueError):
+        zone.polygon[0, 0] = 5.0  # read-only vertices
