@@ -147,7 +147,7 @@ def plan(scenario, method="refined", keep_details=False, verify=False, **options
         res = _verified(scenario, res, getattr(opts, "tol", 1e-5))
     if not route_is_clear(res.waypoints, scenario.obstacles):  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
-    return res if keep_details else res.with_details(None)
+    return res if keep_details or res.details is None else res.with_details(None)
 
 
 def _verified(scenario, res, tol):
