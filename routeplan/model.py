@@ -23,6 +23,7 @@ __all__ = [
     "Threat",
     "NoFlyZone",
     "Constraints",
+    "Kinematics",
     "Scenario",
     "Vehicle",
     "Rendezvous",
@@ -159,6 +160,36 @@ class Constraints:
             raise InputError(f"length_price must be a finite number >= 0, got {self.length_price!r}")
 
 
+@dataclass(frozen=True)
+class Kinematics:
+    """What the vehicle can fly: its turn radius and, optionally, the headings it must
+    start and end with (a flyable plan, ``routeplan.planning.flyable``).
+
+    Parameters
+    ----------
+    turn_radius : float
+        Minimum turn radius (> 0, scenario length units).
+    start_heading, goal_heading : float or None
+        Headings at the start and at the goal, in **radians** counter-clockwise from +x
+        (the YAML schema takes degrees); None leaves them free.
+    """
+
+    turn_radius: float
+    start_heading: float | None = None
+    goal_heading: float | None = None
+
+    def __post_init__(self):
+        if not (_is_number(self.turn_radius) and math.isfinite(self.turn_radius) and self.turn_radius > 0):
+            raise InputError(f"vehicle turn_radius must be a finite number > 0, got {self.turn_radius!r}")
+        object.__setattr__(self, "turn_radius", float(self.turn_radius))
+        for name in ("start_heading", "goal_heading"):
+            v = getattr(self, name)
+            if v is not None and not (_is_number(v) and math.isfinite(v)):
+                raise InputError(f"vehicle {name} must be None or a finite angle (radians), got {v!r}")
+            if v is not None:
+                object.__setattr__(self, name, float(v))
+
+
 def default_bounds(points, margin_fraction=0.5):
     """Bounding box of ``points`` grown by ``margin_fraction`` of its larger side.
 
@@ -195,6 +226,8 @@ class Scenario:
     name : str
     source : str or None
         File the scenario was read from, if any.
+    vehicle : Kinematics or None
+        Turn radius and headings: when given, plans are flyable (arcs and segments).
 
     Raises
     ------
@@ -216,8 +249,11 @@ class Scenario:
     constraints: Constraints = field(default_factory=Constraints)
     name: str = "scenario"
     source: str | None = None
+    vehicle: Kinematics | None = None
 
     def __post_init__(self):
+        if self.vehicle is not None and not isinstance(self.vehicle, Kinematics):
+            raise InputError(f"vehicle must be a Kinematics or None, got {self.vehicle!r}")
         object.__setattr__(self, "threats", tuple(self.threats))
         object.__setattr__(self, "no_fly", tuple(self.no_fly))
         object.__setattr__(self, "start", _frozen_array(self.start, "start"))
@@ -301,6 +337,7 @@ class Scenario:
         fields = dict(
             threats=self.threats, start=self.start, goal=self.goal, bounds=self.bounds,
             no_fly=self.no_fly, constraints=self.constraints, name=self.name, source=self.source,
+            vehicle=self.vehicle,
         )
         fields.update(changes)
         return Scenario(**fields)

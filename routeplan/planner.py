@@ -25,7 +25,8 @@ from .baselines import fmm_route, grid_route, minimax_route, straight_route
 from .core.geometry import route_is_clear
 from .errors import InputError, NoRouteError, RouteplanError
 from .io.scenario import load_scenario
-from .model import Scenario
+from .model import NoFlyZone, Scenario
+from .planning.flyable import fly, path_is_clear
 from .planning.options import OPTIONS, MethodOptions
 from .planning.pipeline import plan_refined, plan_roadmap
 from .planning.results import PlanResult, Status
@@ -145,9 +146,40 @@ def plan(scenario, method="refined", keep_details=False, verify=False, **options
                            "its exposure is infinite")
     if verify:
         res = _verified(scenario, res, getattr(opts, "tol", 1e-5))
-    if not route_is_clear(res.waypoints, scenario.obstacles):  # pragma: no cover - defensive
+    if scenario.vehicle is not None:
+        res = _flown(scenario, res)
+    clear = route_is_clear(res.waypoints, scenario.obstacles) if res.flight is None \
+        else path_is_clear(res.flight, scenario.obstacles)
+    if not clear:  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return res if keep_details or res.details is None else res.with_details(None)
+
+
+def _flown(scenario, res):
+    """The flyable route seeded by the plan ``res`` (:func:`routeplan.planning.flyable.fly`).
+
+    Its status is the worse of the seed's and the flyable optimiser's; every number is
+    that of the path flown.
+    """
+    t0 = time.perf_counter()
+    out = None
+    for seed in _flyable_seeds(scenario, res):
+        try:
+            out = fly(scenario, seed, res.objective)
+            break
+        except NoRouteError as exc:
+            failure = exc
+    if out is None:
+        raise failure
+    spent = time.perf_counter() - t0
+    status = max(res.status, Status.CONVERGED if out.converged else Status.ITERATION_LIMIT)
+    radius = scenario.vehicle.turn_radius
+    message = (f"{res.message}; flyable with turn radius {radius:g}: "
+               f"{'converged' if out.converged else 'not converged'} ({out.info.optimiser_message})")
+    timings = dict(res.timings, flyable_s=spent, total_s=res.timings.get("total_s", 0.0) + spent)
+    return PlanResult.from_flight(scenario, res.method, out.path, Status(status), message, flyable=out.info,
+                                  info=res.info, timings=timings, nit=res.nit, nfev=res.nfev
+                                  ).with_details(res.details)
 
 
 def _verified(scenario, res, tol):
@@ -157,6 +189,30 @@ def _verified(scenario, res, tol):
     spent = time.perf_counter() - t0
     return dataclasses.replace(out, timings=dict(out.timings, verify_s=spent,
                                                  total_s=out.timings.get("total_s", 0.0) + spent))
+
+
+def _flyable_seeds(scenario, res):
+    """Seeds of the flyable stage: with obstacles, first the plan around obstacles grown
+    by half and a fifth of the turn radius (a fillet cuts each corner towards the
+    inside, where a route that hugs an obstacle has it), then the plan itself."""
+    if scenario.obstacles:
+        radius = scenario.vehicle.turn_radius
+        for grow in (0.5 * radius, 0.2 * radius):
+            try:
+                zones = [NoFlyZone(z.id, _grown(z.shape, grow)) for z in scenario.no_fly]
+                threats = [dataclasses.replace(t, keep_out=t.keep_out + grow) if t.keep_out else t
+                           for t in scenario.threats]
+                grown = scenario.replace(no_fly=zones, threats=threats, vehicle=None)
+                yield plan(grown, method=res.method).waypoints
+            except RouteplanError:
+                continue
+    yield res.waypoints
+
+
+def _grown(shape, distance):
+    """Vertices of ``shape`` grown outward by ``distance`` (mitred corners)."""
+    ring = shape.buffer(distance, join_style="mitre", mitre_limit=2.0).exterior
+    return np.asarray(ring.coords)[:-1]
 
 
 def check_option(name, value, method=None):

@@ -16,7 +16,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "routeplan"
 # bottom to top; a module may import its own layer's modules and those of lower layers
 LAYERS = [
     ("base", ["routeplan.errors", "routeplan.version"]),
-    ("core", ["routeplan.core"]),
+    ("core", ["routeplan.core", "routeplan.atr"]),
+    ("flight", ["routeplan.flight"]),
     ("model", ["routeplan.model"]),
     ("io", ["routeplan.io"]),
     ("planning", ["routeplan.planning"]),

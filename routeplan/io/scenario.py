@@ -17,6 +17,9 @@ Schema (see README for a full example)::
     no_fly:                               # optional list
       - {id: str, polygon: [[x, y], ...]}
     constraints: {max_length: L, length_price: lambda}   # optional
+    vehicle: {turn_radius: R, start_heading: deg, goal_heading: deg}   # optional: flyable plans
+
+Headings are in degrees, counter-clockwise from +x; either may be left out (free).
 
 A rendezvous (Sec. 6.2) gives ``vehicles`` instead of ``start``::
 
@@ -27,6 +30,7 @@ A rendezvous (Sec. 6.2) gives ``vehicles`` instead of ``start``::
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 from typing import Annotated, Literal
@@ -36,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from ..errors import ScenarioError, ScenarioIssue
 from ..model import (
     Constraints,
+    Kinematics,
     NoFlyZone,
     Rendezvous,
     Scenario,
@@ -84,6 +89,12 @@ class VehicleSpec(StrictModel):
     max_length: Real | None = Field(default=None, gt=0)
 
 
+class KinematicsSpec(StrictModel):
+    turn_radius: Real = Field(gt=0)
+    start_heading: Real | None = None
+    goal_heading: Real | None = None
+
+
 class ScenarioSpec(StrictModel):
     version: Literal[1] = 1
     name: str | None = None
@@ -94,6 +105,7 @@ class ScenarioSpec(StrictModel):
     bounds: tuple[Real, Real, Real, Real] | None = None
     no_fly: list[NoFlySpec] = Field(default_factory=list)
     constraints: ConstraintsSpec = Field(default_factory=ConstraintsSpec)
+    vehicle: KinematicsSpec | None = None
 
 
 def pydantic_message(err):
@@ -112,6 +124,10 @@ def pydantic_message(err):
 
 def _schema_issues(doc, source):
     issues = []
+    if "vehicles" in doc and doc.get("vehicle") is not None:
+        line, col = key_position(doc, ("vehicle",))
+        issues.append(ScenarioIssue("vehicle", "a turn radius is not supported for a rendezvous (yet)",
+                                    source, line, col))
     if "start" in doc and "vehicles" in doc:
         line, col = key_position(doc, ("vehicles",))
         issues.append(ScenarioIssue("vehicles", "give start (one vehicle) or vehicles (a rendezvous), not both",
@@ -190,8 +206,16 @@ def _build(spec, source, default_name):
         )
     return Scenario(
         threats=threats, start=spec.start, goal=spec.goal, bounds=spec.bounds, no_fly=zones,
-        constraints=constraints, name=spec.name or default_name, source=source,
+        constraints=constraints, name=spec.name or default_name, source=source, vehicle=_kinematics(spec.vehicle),
     )
+
+
+def _kinematics(spec):
+    """The YAML ``vehicle`` (headings in degrees) as a :class:`Kinematics` (radians)."""
+    if spec is None:
+        return None
+    rad = [None if h is None else math.radians(h) for h in (spec.start_heading, spec.goal_heading)]
+    return Kinematics(spec.turn_radius, *rad)
 
 
 def _validate_document(doc, source, default_name):

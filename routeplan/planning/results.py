@@ -245,6 +245,15 @@ class PlanResult:
         The global check of ``plan(..., verify=True)`` (:mod:`routeplan.verify`).
     details : PlanDetails or None
         Filled by ``plan(..., keep_details=True)``; not part of :meth:`to_dict`.
+    flight : FlightPath or None
+        For a scenario with a ``vehicle``: the path flown, arcs of the turn radius and
+        segments (:mod:`routeplan.flight`). ``waypoints`` are then the ends of its legs,
+        and ``exposure``, ``length`` and ``per_threat_exposure`` are those of the path
+        flown (arc by arc, exact), not of the polyline through the waypoints.
+    flight_exposure : tuple of float
+        Exposure of each leg of ``flight``.
+    flyable : FlyableInfo or None
+        How the flyable stage went (:mod:`routeplan.planning.flyable`).
     """
 
     scenario: str
@@ -263,6 +272,9 @@ class PlanResult:
     nfev: int = 0
     verification: object = None
     details: PlanDetails | None = field(default=None, repr=False)
+    flight: object = None
+    flight_exposure: tuple = ()
+    flyable: object = None
 
     def __post_init__(self):
         wp = np.array(self.waypoints, dtype=float)
@@ -284,6 +296,25 @@ class PlanResult:
             exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
             per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, per)}, signature=sig,
             info=info, timings=dict(timings or {}), nit=nit, nfev=nfev,
+        )
+
+    @classmethod
+    def from_flight(cls, scenario, method, flight, status, message, *, flyable=None, info=None, timings=None,
+                    nit=0, nfev=0):
+        """A result for the flight path ``flight``: every number recomputed exactly from
+        the arcs and segments flown (:meth:`FlightPath.exposure_matrix`)."""
+        mat = flight.exposure_matrix(scenario)
+        per_leg = mat.sum(axis=1)
+        exposure = float(per_leg.sum())
+        length = flight.length
+        sig = tuple(tuple(s) for s in topology_signature(flight.sample(flight.radius / 8),
+                                                         scenario.threat_arrays()[0]))
+        return cls(
+            scenario=scenario.name, method=method, status=status, message=message, waypoints=flight.waypoints(),
+            exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
+            per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, mat.sum(axis=0))},
+            signature=sig, info=info, timings=dict(timings or {}), nit=nit, nfev=nfev, flight=flight,
+            flight_exposure=tuple(float(v) for v in per_leg), flyable=flyable,
         )
 
     @property
@@ -323,4 +354,7 @@ class PlanResult:
             "topology": self.topology,
             "timings": dict(self.timings),
             **({"verification": self.verification.to_dict()} if self.verification is not None else {}),
+            **({"flight": {**self.flight.to_dict(leg_exposure=self.flight_exposure),
+                           **({"stage": self.flyable.to_dict()} if self.flyable is not None else {})}}
+               if self.flight is not None else {}),
         }
