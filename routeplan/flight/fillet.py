@@ -129,7 +129,7 @@ def fillet_route(waypoints, radius, radii=None, tol=1e-9):
                          f"its ends need {t[j] + t[j + 1]:.6g} for tangent arcs of radius {radius:g}")
     segs = []
     for j in range(len(lengths)):
-        straight = max(margins[j], 0.0)
+        straight = margins[j] if margins[j] > 1e-12 * lengths[j] else 0.0  # rounding remnants dropped
         if straight > 0 or not segs:
             segs.append(("S", straight))
         if j < len(turns) and turns[j] != 0:

@@ -172,7 +172,8 @@ class FlightPath:
         return self.legs[-1].end if self.legs else self.start
 
     def sample(self, step, headings=False):
-        """Points along the path at most ``step`` apart, every leg's ends included.
+        """Points along the path at most ``step`` apart, every leg's ends included (and
+        at least one interior point on every arc).
 
         Parameters
         ----------
@@ -190,7 +191,9 @@ class FlightPath:
             raise InputError(f"step must be > 0, got {step!r}")
         pts, hdg = [self.start.position[None, :]], [np.array([self.start.heading])]
         for leg in self.legs:
-            n = max(2, int(math.ceil(leg.length / step)) + 1)
+            if leg.length == 0:
+                continue
+            n = max(2 if leg.kind == "S" else 3, int(math.ceil(leg.length / step)) + 1)  # arcs: a midpoint too
             t = np.linspace(0.0, 1.0, n)[1:]
             if leg.kind == "S":
                 p = leg.start.position + np.outer(t * leg.length, leg.start.direction)

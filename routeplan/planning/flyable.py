@@ -331,11 +331,6 @@ def _initial_radii(w, radius, scale):
     return np.clip(fit, radius, _MAX_RADIUS * scale)
 
 
-def _heading_of(w, i):
-    d = w[min(i + 1, len(w) - 1)] - w[max(i - 1, 0)]
-    return math.atan2(d[1], d[0])
-
-
 def seed_corners(scenario, waypoints, max_corners=MAX_CORNERS):
     """Corners to start from: the seed route resampled, with Dubins paths to and from
     poses on it where a start or goal heading is required.
@@ -363,11 +358,14 @@ def seed_corners(scenario, waypoints, max_corners=MAX_CORNERS):
         if veh.goal_heading is not None:
             b = int(np.searchsorted(cum, cum[-1] - reach, side="right")) - 1
             b = min(max(b, 1), len(w) - 2)
-            tail = dubins_shortest(Pose(*w[b], _heading_of(w, b)), Pose(*goal, veh.goal_heading), radius)
+            # leave the seed at w[b] along its incoming leg: no turn at the junction
+            d = w[b] - w[b - 1]
+            tail = dubins_shortest(Pose(*w[b], math.atan2(d[1], d[0])), Pose(*goal, veh.goal_heading), radius)
             w = np.vstack([w[:b], path_corners(tail)])
         if veh.start_heading is not None:
             a = max(int(np.searchsorted(cum, reach)), 1)
-            head = dubins_shortest(Pose(*start, veh.start_heading), Pose(*w[a], _heading_of(w, a)), radius)
+            d = w[a + 1] - w[a]  # join the seed at w[a] along its outgoing leg
+            head = dubins_shortest(Pose(*start, veh.start_heading), Pose(*w[a], math.atan2(d[1], d[0])), radius)
             w = np.vstack([path_corners(head)[:-1], w[a:]])
     keep = np.concatenate([[True], np.hypot(*np.diff(w, axis=0).T) > 1e-12 * max(polyline_length(w), 1.0)])
     keep[-1] = True
@@ -385,12 +383,13 @@ def _feasible(w, rays, radius, sweeps=200):
     of the corners that are not too sharp already, ray corners kept on their rays.
     Smoothing lowers every turn, so it ends (a straight line has no turn)."""
     w = np.array(w, float)
+    slack = 1e-12 * polyline_length(w)  # the corners of a Dubins path have margins of exactly 0
     for _ in range(sweeps):
         margins = fillet_margins(w, radius)
-        if margins.min() >= 0 or len(w) < 3:
+        if margins.min() >= -slack or len(w) < 3:
             break
         bad = np.zeros(len(w), bool)
-        tight = np.nonzero(margins < 0)[0]
+        tight = np.nonzero(margins < -slack)[0]
         bad[np.clip(np.concatenate([tight - 1, tight, tight + 1, tight + 2]), 1, len(w) - 2)] = True
         smooth = w.copy()
         smooth[1:-1] = 0.25 * w[:-2] + 0.5 * w[1:-1] + 0.25 * w[2:]

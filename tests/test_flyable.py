@@ -1,0 +1,153 @@
+"""Flyable planning: a scenario with a turn radius gets a route whose curvature never
+exceeds 1/R, whose headings are those asked, and whose every reported number is the
+exact cost of the arcs and segments flown (checked against an independent quadrature)."""
+
+import json
+import math
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+import routeplan
+from routeplan.core.analytic.single_radar import single_radar
+from routeplan.errors import InputError, ScenarioError
+from routeplan.model import Kinematics, NoFlyZone
+from routeplan.planning.flyable import path_is_clear
+from tests.test_flight import menger_curvature
+
+SCENARIOS = "scenarios/"
+
+
+@lru_cache(maxsize=None)
+def _scenario(name):
+    return routeplan.load_scenario(SCENARIOS + name)
+
+
+@lru_cache(maxsize=None)
+def _base(name):
+    return routeplan.plan(_scenario(name))
+
+
+@lru_cache(maxsize=None)
+def _flown(name, fraction, start_heading=None, goal_heading=None):
+    base = _base(name)
+    vehicle = Kinematics(fraction * base.length, start_heading, goal_heading)
+    return routeplan.plan(_scenario(name).replace(vehicle=vehicle))
+
+
+def _quadrature(path, scenario):
+    """Richardson-extrapolated midpoint rule on the sampled path: independent of the
+    closed forms (O(h⁴) after extrapolation)."""
+    sites, powers, laws = scenario.threat_arrays()
+
+    def midpoint(step):
+        pts = path.sample(step)
+        mid = 0.5 * (pts[1:] + pts[:-1])
+        ds = np.hypot(*np.diff(pts, axis=0).T)
+        r = np.hypot(mid[:, None, 0] - sites[None, :, 0], mid[:, None, 1] - sites[None, :, 1])
+        return float((ds[:, None] * powers / r**laws).sum())
+    h = path.length / 4000
+    return (4 * midpoint(h) - midpoint(2 * h)) / 3
+
+
+CASES = [("single_radar_45.yaml", 0.2), ("single_radar_45.yaml", 0.05), ("two_radars_offset.yaml", 0.05),
+         ("unequal_pair.yaml", 0.2), ("random_field_20.yaml", 0.05), ("mixed_radar_passive.yaml", 0.05)]
+
+
+@pytest.mark.parametrize("name,fraction", CASES)
+def test_flyable_route_respects_the_turn_radius_and_reports_its_exact_cost(name, fraction):
+    res = _flown(name, fraction)
+    scn = _scenario(name)
+    radius = fraction * _base(name).length
+    path = res.flight
+    assert path is not None and path.radius == radius
+    assert menger_curvature(path.sample(radius / 20)).max() <= 1 / radius + 1e-9
+    assert res.flyable.min_margin >= -1e-8 * radius
+    # every number is that of the path flown
+    assert res.exposure == pytest.approx(path.exposure(scn), rel=1e-14)
+    assert res.exposure == pytest.approx(_quadrature(path, scn), rel=1e-7)
+    assert res.length == pytest.approx(path.length, rel=1e-15)
+    assert sum(res.per_threat_exposure.values()) == pytest.approx(res.exposure, rel=1e-12)
+    assert sum(res.flight_exposure) == pytest.approx(res.exposure, rel=1e-12)
+    assert res.objective == pytest.approx(res.exposure + scn.length_price * res.length, rel=1e-15)
+    assert np.allclose(res.waypoints[0], scn.start) and np.allclose(res.waypoints[-1], scn.goal, atol=1e-9)
+    # no better than the unconstrained optimum, up to that plan's own resolution error
+    base = _base(name)
+    assert res.objective >= base.objective * (1 - 1e-5)  # the refined plan is within tol = 1e-5
+
+
+def test_flyable_objective_is_above_the_exact_optimum_and_tends_to_it():
+    exact = single_radar(1.0, 1.0, math.pi / 4).cost
+    values = [_flown("single_radar_45.yaml", f).objective for f in (0.5, 0.2, 0.05)]
+    assert all(v >= exact for v in values)
+    assert values[0] > values[-1]
+    assert values[-1] == pytest.approx(exact, rel=1e-5)
+
+
+def test_json_carries_the_flight_legs():
+    res = _flown("single_radar_45.yaml", 0.2)
+    out = json.loads(json.dumps(res.to_dict()))
+    flight = out["flight"]
+    assert flight["turn_radius"] == res.flight.radius
+    assert len(flight["segments"]) == len(res.flight.legs)
+    assert sum(s["exposure"] for s in flight["segments"]) == pytest.approx(out["exposure"], rel=1e-12)
+    assert sum(s["length"] for s in flight["segments"]) == pytest.approx(out["length"], rel=1e-12)
+    for seg in flight["segments"]:
+        if seg["kind"] != "S":
+            assert seg["radius"] >= flight["turn_radius"]
+            assert set(seg) >= {"center", "sweep"}
+    assert flight["stage"]["corners"] == res.flyable.corners
+    assert "flyable_s" in out["timings"]
+
+
+def test_start_and_goal_headings_are_met():
+    res = _flown("single_radar_45.yaml", 0.1, -math.pi / 2, math.pi)
+    path = res.flight
+    assert path.start.heading == pytest.approx(-math.pi / 2, abs=1e-9)
+    end = path.end_pose()
+    assert abs(math.remainder(end.heading - math.pi, 2 * math.pi)) < 1e-9
+    goal = _scenario("single_radar_45.yaml").goal
+    assert math.hypot(end.x - goal[0], end.y - goal[1]) < 1e-9
+    assert menger_curvature(path.sample(path.radius / 20)).max() <= 1 / path.radius + 1e-9
+    # a heading costs: never below the free-heading flyable route
+    assert res.objective >= _flown("single_radar_45.yaml", 0.1).objective * (1 - 1e-7)
+
+
+def test_flyable_route_stays_clear_of_obstacles():
+    scn = routeplan.Scenario(
+        [routeplan.Threat("R1", (0.0, 1.5)), routeplan.Threat("R2", (0.5, -1.6))], (-3.0, 0.0), (3.0, 0.2),
+        no_fly=[NoFlyZone("block", [[-0.6, -0.5], [0.6, -0.5], [0.6, 0.5], [-0.6, 0.5]])],
+        bounds=(-4, -4, 4, 4), vehicle=Kinematics(0.4))
+    res = routeplan.plan(scn)
+    assert path_is_clear(res.flight, scn.obstacles)
+    assert menger_curvature(res.flight.sample(0.02)).max() <= 1 / 0.4 + 1e-9
+    assert res.exposure == pytest.approx(_quadrature(res.flight, scn), rel=1e-7)
+
+
+def test_flyable_planning_is_translation_invariant():
+    scn = _scenario("unequal_pair.yaml")
+    radius = 0.2 * _base("unequal_pair.yaml").length
+    shift = np.array([100.0, -40.0])
+    moved = scn.replace(threats=[routeplan.Threat(t.id, t.position + shift, t.power, t.kind) for t in scn.threats],
+                        start=scn.start + shift, goal=scn.goal + shift,
+                        bounds=tuple(np.array(scn.bounds) + np.tile(shift, 2)), vehicle=Kinematics(radius))
+    a = _flown("unequal_pair.yaml", 0.2).objective
+    b = routeplan.plan(moved).objective
+    assert b == pytest.approx(a, rel=1e-6)
+
+
+def test_vehicle_in_yaml_is_read_in_degrees_and_validated():
+    scn = routeplan.loads_scenario("threats: [{id: a, position: [0, 0]}]\nstart: [-2, 0.5]\ngoal: [2, 0.5]\n"
+                                   "vehicle: {turn_radius: 0.3, start_heading: 90}\n")
+    assert scn.vehicle == Kinematics(0.3, math.pi / 2, None)
+    with pytest.raises(ScenarioError) as err:
+        routeplan.loads_scenario("start: [0, 0]\ngoal: [1, 0]\nvehicle: {turn_radius: -1, goal_heading: .inf}\n")
+    text = str(err.value)
+    assert "<string>:3:24: vehicle.turn_radius" in text and "vehicle.goal_heading" in text
+    with pytest.raises(InputError):
+        Kinematics(0.0)
+    with pytest.raises(InputError):
+        Kinematics(1.0, start_heading=float("nan"))
+    with pytest.raises(InputError):
+        routeplan.Scenario([], (0, 0), (1, 0), vehicle={"turn_radius": 1})
