@@ -45,6 +45,10 @@ analytic_app = typer.Typer(help="Closed-form solutions of the seed (Hebert 2001)
 app.add_typer(analytic_app, name="analytic")
 study_app = typer.Typer(help="Monte Carlo studies: seeded random threat fields x methods.", no_args_is_help=True)
 app.add_typer(study_app, name="study")
+flight_app = typer.Typer(help="Flyable paths with a turn radius (Chapter VII, Secs. 7.4-7.6).", no_args_is_help=True)
+app.add_typer(flight_app, name="flight")
+atr_app = typer.Typer(help="Look angles for target recognition (Chapter VII, Secs. 7.2-7.3).", no_args_is_help=True)
+app.add_typer(atr_app, name="atr")
 
 
 def _dumps(obj, **kwargs):
@@ -254,6 +258,11 @@ def plan(
         if scn.length_price:
             typer.echo(f"  objective {res.objective:.10g}  (exposure + {scn.length_price:g} x length)")
         typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
+        if res.flight is not None:
+            typer.echo(f"  flight    turn radius {res.flight.radius:g}: {len(res.flight.legs)} legs "
+                       f"({sum(leg.kind != 'S' for leg in res.flight.legs)} arcs), headings "
+                       f"{math.degrees(res.flight.start.heading):.6g} deg -> "
+                       f"{math.degrees(res.flight.end_pose().heading):.6g} deg")
         if res.verification is not None:
             v = res.verification
             if v.message:
@@ -586,6 +595,121 @@ def analytic_passive(
     sol = passive_sensor(r0, rf, math.radians(theta_f))
     typer.echo(_dumps(_solution_dict(sol, ["r0", "rf", "theta_f", "phi", "cost", "length", "r_max",
                                                "center", "circle_radius", "go_around_cost"]), indent=2))
+
+
+def _numbers(text, option, count):
+    """``count`` comma-separated finite numbers, or a ValueError naming ``option``."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        names = "X,Y,HEADING_DEG" if count == 3 else "X,Y"
+        raise ValueError(f"{option} must be {names} ({count} finite numbers), got {text!r}")
+    return values
+
+
+def _pose(text, option):
+    from .flight import Pose
+
+    x, y, heading = _numbers(text, option, 3)
+    return Pose(x, y, math.radians(heading))
+
+
+def _print_path(path, as_json, extra=None):
+    out = {**(extra or {}), **path.to_dict()}
+    if as_json:
+        typer.echo(_dumps(out, indent=2))
+        return
+    typer.echo(f"{path.case or path.word}: length {path.length:.12g}, word {path.word}")
+    for seg in out["segments"]:
+        turn = f", turn {math.degrees(seg['sweep']):+.6g} deg" if "sweep" in seg else ""
+        typer.echo(f"  {seg['kind']}  length {seg['length']:.10g}{turn}  -> ({seg['end'][0]:.6g}, {seg['end'][1]:.6g})")
+    end = path.end_pose()
+    typer.echo(f"  end ({end.x:.10g}, {end.y:.10g}), heading {math.degrees(end.heading) % 360:.8g} deg")
+
+
+@flight_app.command("min-time")
+@_guard
+def flight_min_time(
+    start: Annotated[str, typer.Option(help="Start pose X,Y,HEADING_DEG (heading counter-clockwise from +x).")],
+    target: Annotated[str, typer.Option(help="Target X,Y.")],
+    radius: Annotated[float, typer.Option(help="Minimum turn radius R (> 0).")],
+    nu: Annotated[float | None, typer.Option(
+        help="Target circle radius (sensor offset + footprint): enter it orthogonally (Sec. 7.5). "
+             "Without it: reach the point, final heading free (Sec. 7.4).", show_default=False)] = None,
+    method: Annotated[str, typer.Option(help="With --nu: auto, chapter (Thm 7.5.1) or exact.")] = "auto",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the path as JSON.")] = False,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of the path.")] = None,
+):
+    """Minimum-time path with a turn radius to a point or a target circle."""
+    from .flight.min_time import min_time_to_point, min_time_to_target_circle
+
+    pose, point = _pose(start, "--start"), _numbers(target, "--target", 2)
+    plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
+    path = (min_time_to_point(pose, point, radius) if nu is None
+            else min_time_to_target_circle(pose, point, radius, nu, method=method))
+    _print_path(path, as_json, {"target": point, **({"nu": nu} if nu is not None else {})})
+    if plot is not None:
+        from .plotting import plot_flight
+
+        _write_figure(plot, lambda ax: plot_flight(path, ax=ax, target=point, nu=nu))
+
+
+@flight_app.command("dubins")
+@_guard
+def flight_dubins(
+    start: Annotated[str, typer.Option(help="Start pose X,Y,HEADING_DEG.")],
+    goal: Annotated[str, typer.Option(help="Goal pose X,Y,HEADING_DEG.")],
+    radius: Annotated[float, typer.Option(help="Minimum turn radius R (> 0).")],
+    show_all: Annotated[bool, typer.Option("--all", help="Print every word that connects the poses.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the path(s) as JSON.")] = False,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of the path(s).")] = None,
+):
+    """Shortest path between two poses with a turn radius (Dubins)."""
+    from .flight import dubins_all, dubins_shortest
+
+    a, b = _pose(start, "--start"), _pose(goal, "--goal")
+    plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
+    paths = sorted(dubins_all(a, b, radius).values(), key=lambda p: p.length) if show_all \
+        else [dubins_shortest(a, b, radius)]
+    if as_json and show_all:
+        typer.echo(_dumps([p.to_dict() for p in paths], indent=2))
+    else:
+        for p in paths:
+            _print_path(p, as_json)
+    if plot is not None:
+        from .plotting import plot_flight
+
+        _write_figure(plot, lambda ax: plot_flight(paths, ax=ax))
+
+
+@atr_app.command("best-look")
+@_guard
+def atr_best_look(
+    a: Annotated[float, typer.Option("--a", help="Side a of the rectangular target (along its axis).")],
+    b: Annotated[float, typer.Option("--b", help="Side b of the target.")],
+    model: Annotated[str, typer.Option(
+        help="Second look: uniform (true ρ, orientation uniform) or printed (the seed's Eq. 7.8).")] = "uniform",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+):
+    """Best aspect angle for one look, best change of aspect for a second (Secs. 7.2-7.3)."""
+    from .atr import best_aspect, best_second_look, feedback_two_look_average
+
+    one, two = best_aspect(a, b), best_second_look(a, b, model=model)
+    out = {"a": a, "b": b, "best_aspect_deg": math.degrees(one.theta), "best_probability": one.probability,
+           "maximisers_deg": [math.degrees(t) for t in one.maximisers], "model": model,
+           "second_look_delta_deg": math.degrees(two.delta), "two_look_average": two.probability,
+           "feedback_two_look_average": feedback_two_look_average(b / a)}
+    if as_json:
+        typer.echo(_dumps(out, indent=2))
+        return
+    typer.echo(f"one look:  best aspect {out['best_aspect_deg']:.8g} deg, probability {one.probability:.10g} "
+               f"(maximisers {', '.join(f'{t:.6g}' for t in out['maximisers_deg'])} deg)")
+    typer.echo(f"two looks ({model}): change the aspect by {out['second_look_delta_deg']:.8g} deg, "
+               f"average probability {two.probability:.10g}")
+    typer.echo(f"two looks, first aspect known (Sec. 7.3.1): average {out['feedback_two_look_average']:.10g}")
 
 
 def _one_line_warning(message, category, filename, lineno, line=None):

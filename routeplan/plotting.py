@@ -157,7 +157,11 @@ def plot_plan(result, scenario, ax=None):
         ax.plot(wp[:, 0], wp[:, 1], ls="--" if kind == "pruned" else "-", lw=1.0, color="#cccccc",
                 alpha=0.8, zorder=4, label=None if shown[kind] else f"{kind} candidate topology")
         shown[kind] = True
-    plot_route(result.waypoints, ax=ax, label=f"{result.method} route")
+    if result.flight is not None:
+        plot_route(result.flight.sample(result.flight.radius / 16), ax=ax,
+                   label=f"{result.method} flyable route (turn radius {result.flight.radius:g})")
+    else:
+        plot_route(result.waypoints, ax=ax, label=f"{result.method} route")
     xmin, ymin, xmax, ymax = scenario.bounds
     ax.plot([xmin, xmax, xmax, xmin, xmin], [ymin, ymin, ymax, ymax, ymin], color="black", lw=1.0, zorder=2)
     ax.set_title(f"{scenario.name}: exposure {result.exposure:.6g}, length {result.length:.4g}"
@@ -187,9 +191,57 @@ def plot_compare(results, scenario, ax=None):
     lines = []
     for r in results:
         style = styles.get(r.method, {})
-        lines += plot_route(r.waypoints, ax=ax, label=f"{r.method}: {r.objective:.5g}", **style)
+        pts = r.waypoints if r.flight is None else r.flight.sample(r.flight.radius / 16)
+        lines += plot_route(pts, ax=ax, label=f"{r.method}: {r.objective:.5g}", **style)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{scenario.name}: objective by method")
+    return lines
+
+
+def plot_flight(paths, ax=None, target=None, nu=None, circles=True):
+    """Flight paths (arcs and segments) with their start pose, turn circles and target.
+
+    Parameters
+    ----------
+    paths : FlightPath or sequence of FlightPath
+        The first is drawn boldly, the others thinner (e.g. other Dubins words).
+    target : array_like, shape (2,), optional
+    nu : float, optional
+        Radius of the target circle around ``target`` (Sec. 7.5).
+    circles : bool
+        Draw the turn circles of the first path's arcs.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One per path.
+    """
+    from matplotlib.patches import Circle
+
+    ax = _axes(ax)
+    paths = [paths] if hasattr(paths, "legs") else list(paths)
+    lines = []
+    for n, path in enumerate(paths):
+        pts = path.sample(path.radius / 32)
+        kw = dict(lw=2.4, color="tab:blue", zorder=5) if n == 0 else dict(lw=1.0, alpha=0.7, zorder=4)
+        lines += ax.plot(pts[:, 0], pts[:, 1], label=f"{path.case or path.word}: {path.length:.5g}", **kw)
+    first = paths[0]
+    if circles:
+        for leg in first.legs:
+            if leg.kind != "S" and leg.length > 0:
+                ax.add_patch(Circle(leg.center, leg.radius, fill=False, ls=":", lw=0.7, color="0.5"))
+    s = first.start
+    ax.annotate("", xy=(s.x + first.radius * np.cos(s.heading), s.y + first.radius * np.sin(s.heading)),
+                xytext=(s.x, s.y), arrowprops=dict(arrowstyle="->", lw=1.5, color="black"))
+    ax.plot([s.x], [s.y], "ko", ms=5, label="start pose")
+    if target is not None:
+        ax.plot([target[0]], [target[1]], "r*", ms=11, label="target")
+        if nu is not None:
+            ax.add_patch(Circle(target, nu, fill=False, color="tab:red", lw=1.2, label=f"target circle ν = {nu:g}"))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title(f"turn radius {first.radius:g}", fontsize=10)
     return lines
 
 

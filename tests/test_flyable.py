@@ -134,7 +134,7 @@ def test_flyable_planning_is_translation_invariant():
                         bounds=tuple(np.array(scn.bounds) + np.tile(shift, 2)), vehicle=Kinematics(radius))
     a = _flown("unequal_pair.yaml", 0.2).objective
     b = routeplan.plan(moved).objective
-    assert b == pytest.approx(a, rel=1e-6)
+    assert b == pytest.approx(a, rel=1e-5)  # the flyable stage (SLSQP) converges to ~1e-6
 
 
 def test_vehicle_in_yaml_is_read_in_degrees_and_validated():

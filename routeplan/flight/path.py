@@ -244,6 +244,39 @@ class FlightPath:
         per = self.exposure_matrix(threats).sum(axis=1)
         return per if per_leg else float(per.sum())
 
+    def profile(self, threats, step):
+        """Points at most ``step`` apart with the exact cumulative length and exposure.
+
+        Each leg is cut into equal pieces (sub-arcs and sub-segments) whose exposures are
+        computed exactly, so the last cumulative exposure is :meth:`exposure`.
+
+        Returns
+        -------
+        points : ndarray, shape (K, 2)
+        length, exposure : ndarray, shape (K,)
+        """
+        sites, powers, laws = threat_arrays(threats)
+        pts, lengths, costs = [self.start.position[None, :]], [], []
+        for leg in self.legs:
+            if leg.length == 0:
+                continue
+            n = max(1, int(math.ceil(leg.length / step)))
+            t = np.linspace(0.0, 1.0, n + 1)
+            if leg.kind == "S":
+                p = leg.start.position + np.outer(t * leg.length, leg.start.direction)
+                e = segment_exposure(p[:-1], p[1:], sites, powers, laws) if len(sites) else np.zeros(n)
+            else:
+                p = arc_points(leg.center, leg.radius, leg.start_angle, leg.sweep, n + 1)
+                starts = leg.start_angle + leg.sweep * t[:-1]
+                e = arcs_exposure(np.tile(leg.center, (n, 1)), leg.radius, starts, np.full(n, leg.sweep / n),
+                                  sites, powers, laws) if len(sites) else np.zeros(n)
+            pts.append(p[1:])
+            lengths.append(np.full(n, leg.length / n))
+            costs.append(e)
+        zero = [np.zeros(1)]
+        return (np.concatenate(pts), np.cumsum(np.concatenate(zero + lengths)),
+                np.cumsum(np.concatenate(zero + costs)))
+
     def waypoints(self):
         """The ends of the legs, start first, shape (len(segments) + 1, 2)."""
         return np.array([self.start.position] + [leg.end.position for leg in self.legs])

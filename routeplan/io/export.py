@@ -58,6 +58,8 @@ def cumulative_profile(result, scenario):
     -------
     length, exposure : ndarray, shape (M,)
     """
+    if result.flight is not None:  # a flyable route: its arcs sampled, exact exposure per piece
+        return result.flight.profile(scenario, result.flight.radius / 8)[1:]
     wp = result.waypoints
     seg_len = np.hypot(*np.diff(wp, axis=0).T)
     if scenario.threats:
@@ -67,6 +69,14 @@ def cumulative_profile(result, scenario):
     return np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])
 
 
+def route_points(result):
+    """The route's points: its waypoints, or a flyable route's arcs sampled every R/8
+    (the points of :func:`cumulative_profile`)."""
+    if result.flight is None:
+        return result.waypoints
+    return result.flight.profile(([], [], []), result.flight.radius / 8)[0]
+
+
 def to_geojson(result, scenario=None):
     """A GeoJSON FeatureCollection with the route as a LineString.
 
@@ -74,7 +84,9 @@ def to_geojson(result, scenario=None):
     """
     props = {"scenario": result.scenario, "method": result.method, "status": result.status.name.lower(),
              "exposure": result.exposure, "length": result.length, "objective": result.objective}
-    feature = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": result.waypoints.tolist()},
+    if result.flight is not None:
+        props["turn_radius"] = result.flight.radius
+    feature = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": route_points(result).tolist()},
                "properties": props}
     return json.dumps(jsonable({"type": "FeatureCollection", "features": [feature]}), indent=2)
 
@@ -85,7 +97,7 @@ def to_csv(result, scenario):
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["x", "y", "cumulative_length", "cumulative_exposure"])
-    for (x, y), ln, ex in zip(result.waypoints, length, exposure):
+    for (x, y), ln, ex in zip(route_points(result), length, exposure):
         w.writerow([repr(float(x)), repr(float(y)), repr(float(ln)), repr(float(ex))])
     return buf.getvalue()
 

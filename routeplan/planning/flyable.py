@@ -323,12 +323,47 @@ class _Problem:
 
 
 def _initial_radii(w, radius, scale):
-    """Arc radii whose tangents fill half of the shorter leg at each corner (≥ R): the
-    fillet then follows a smooth curve through the corners, not the corners."""
+    """Arc radii as large as keeps every fillet margin ≥ 0 when the corners share the
+    slack of each leg: each takes half the slack of its tighter leg. The fillet then
+    follows a smooth curve through the corners, not the corners."""
     _, lengths, turns = corner_turns(w)
-    half = np.tan(np.abs(turns) / 2)
-    fit = 0.5 * np.minimum(lengths[:-1], lengths[1:]) / np.maximum(half, 1e-300)
+    tan = np.tan(np.minimum(np.abs(turns) / 2, math.pi / 2 - 1e-9))
+    t_min = np.concatenate([[0.0], radius * tan, [0.0]])
+    slack = np.maximum(lengths - t_min[:-1] - t_min[1:], 0.0)
+    t = t_min[1:-1] + 0.5 * np.minimum(slack[:-1], slack[1:])
+    fit = t / np.maximum(tan, 1e-300)
     return np.clip(fit, radius, _MAX_RADIUS * scale)
+
+
+_JOINS = (1.0, 2.0, 3.0, 5.0)  # distances (× R) along the seed where a Dubins path may join it
+
+
+def _join_start(w, cum, pose, radius):
+    """The seed with its start replaced by the Dubins path from ``pose`` that joins it,
+    along its leg, at the point (1, 2, 3 or 5 R along it) of least total length."""
+    best = None
+    for reach in sorted({min(f * radius, cum[-1] / 3) for f in _JOINS}):
+        a = min(max(int(np.searchsorted(cum, reach)), 1), len(w) - 2)
+        d = w[a + 1] - w[a]  # join the seed at w[a] along its outgoing leg: no turn there
+        head = dubins_shortest(pose, Pose(*w[a], math.atan2(d[1], d[0])), radius)
+        total = head.length + cum[-1] - cum[a]
+        if best is None or total < best[0]:
+            best = (total, np.vstack([path_corners(head)[:-1], w[a:]]))
+    return best[1]
+
+
+def _join_goal(w, cum, pose, radius):
+    """The seed with its end replaced by the Dubins path to ``pose`` that leaves it, along
+    its leg, at the point (1, 2, 3 or 5 R before the end) of least total length."""
+    best = None
+    for reach in sorted({min(f * radius, cum[-1] / 3) for f in _JOINS}):
+        b = min(max(int(np.searchsorted(cum, cum[-1] - reach, side="right")) - 1, 1), len(w) - 2)
+        d = w[b] - w[b - 1]
+        tail = dubins_shortest(Pose(*w[b], math.atan2(d[1], d[0])), pose, radius)
+        total = cum[b] + tail.length
+        if best is None or total < best[0]:
+            best = (total, np.vstack([w[:b], path_corners(tail)]))
+    return best[1]
 
 
 def seed_corners(scenario, waypoints, max_corners=MAX_CORNERS):
@@ -354,19 +389,10 @@ def seed_corners(scenario, waypoints, max_corners=MAX_CORNERS):
         w = path_corners(dubins_shortest(Pose(*start, veh.start_heading), Pose(*goal, veh.goal_heading), radius))
     else:
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
-        reach = min(3 * radius, cum[-1] / 3)
         if veh.goal_heading is not None:
-            b = int(np.searchsorted(cum, cum[-1] - reach, side="right")) - 1
-            b = min(max(b, 1), len(w) - 2)
-            # leave the seed at w[b] along its incoming leg: no turn at the junction
-            d = w[b] - w[b - 1]
-            tail = dubins_shortest(Pose(*w[b], math.atan2(d[1], d[0])), Pose(*goal, veh.goal_heading), radius)
-            w = np.vstack([w[:b], path_corners(tail)])
+            w = _join_goal(w, cum, Pose(*goal, veh.goal_heading), radius)
         if veh.start_heading is not None:
-            a = max(int(np.searchsorted(cum, reach)), 1)
-            d = w[a + 1] - w[a]  # join the seed at w[a] along its outgoing leg
-            head = dubins_shortest(Pose(*start, veh.start_heading), Pose(*w[a], math.atan2(d[1], d[0])), radius)
-            w = np.vstack([path_corners(head)[:-1], w[a:]])
+            w = _join_start(w, cum, Pose(*start, veh.start_heading), radius)
     keep = np.concatenate([[True], np.hypot(*np.diff(w, axis=0).T) > 1e-12 * max(polyline_length(w), 1.0)])
     keep[-1] = True
     w = w[keep]
