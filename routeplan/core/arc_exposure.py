@@ -105,11 +105,13 @@ def _far(u, delta, big, law):
 def _pieces(s1, s2):
     """Cut [s1, s2] (σ, folded so s1 ∈ [−π/2, π/2)) at every multiple of π/4.
 
-    Returns (lo, hi, near) arrays of shape (N, 7): each piece folded onto [0, π/2] as
+    Returns (lo, hi, near) arrays of shape (N, P ≤ 7): each piece folded onto [0, π/2] as
     [lo, hi], and whether it lies in the near zone (σ mod π within π/4 of 0).
     """
     k0 = np.floor(s1 / _QUARTER) + 1
-    marks = (k0[:, None] + np.arange(6)[None, :]) * _QUARTER
+    # a span of σ-length ≤ π holds at most 5 multiples of π/4; turns short of 2π need fewer
+    count = int(min(6, np.ceil(np.max(s2 - s1, initial=0.0) / _QUARTER) + 1))
+    marks = (k0[:, None] + np.arange(count)[None, :]) * _QUARTER
     marks = np.minimum(marks, s2[:, None])
     edges = np.concatenate([s1[:, None], marks, s2[:, None]], axis=1)
     a, b = edges[:, :-1], edges[:, 1:]

@@ -455,7 +455,8 @@ def optimise_corners(scenario, corners, rays, max_iter=MAX_ITER, restarts=3):
     Returns
     -------
     FlyableOutcome
-        The best feasible point seen; ``converged`` when SLSQP's last run succeeded.
+        The best feasible point seen; ``converged`` when SLSQP's last run succeeded, or
+        when a restart from the best point gained less than 1e-9 (relative).
     """
     prob = _Problem(corners, scenario, rays)
     best = _Best(prob)
@@ -463,7 +464,7 @@ def optimise_corners(scenario, corners, rays, max_iter=MAX_ITER, restarts=3):
     f0 = max(prob.objective(x), 1e-300)
     best.objective(x)
     nit = nfev = 0
-    success, message = True, "nothing to move"
+    success, message, restarted = True, "nothing to move", False
     for _ in range(restarts if prob.slots else 0):
         before = best.f
         res = minimize(lambda y: best.objective(y) / f0, x, jac=lambda y: prob.gradient(y) / f0,
@@ -474,7 +475,11 @@ def optimise_corners(scenario, corners, rays, max_iter=MAX_ITER, restarts=3):
         best.objective(res.x)
         x = best.x if best.x is not None else res.x
         if not before - best.f > 1e-9 * abs(best.f):
+            # a fresh run from the best point gains nothing: stationary to 1e-9, even
+            # when SLSQP's line search stopped on the noise of the differences
+            success = success or (restarted and best.x is not None)
             break
+        restarted = True
     if best.x is None:
         raise NoRouteError(f"{scenario.name}: no flyable route with turn radius {prob.radius:g} was found "
                            "near the plan (no arrangement of corners tried fits the tangent arcs)")
