@@ -66,7 +66,6 @@ def coloured_pixels(png, spread=0.2):
     """Pixels of a PNG that are neither white, grey nor black (RGB channels differ by > ``spread``):
     data drawn in colour. Axes, ticks and text alone give 0."""
     import matplotlib.image as mimage
-    import numpy as np
 
     img = mimage.imread(str(png))[..., :3]
     return int(((img.max(axis=-1) - img.min(axis=-1)) > spread).sum())

@@ -120,3 +120,37 @@ def test_plan_walled_off_goal_exits_3(tmp_path, capsys):
     assert main(["plan", str(path)]) == 3
     err = capsys.readouterr().err
     assert "no route" in err and "Traceback" not in err
+
+
+def test_flight_and_atr_commands(tmp_path, capsys):
+    assert main(["flight", "min-time", "--start", "1,0,90", "--target", "2.0,0.4", "--radius", "1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["case"] == "swerve" and data["segments"][-1]["end"] == pytest.approx([2.0, 0.4], abs=1e-12)
+    assert main(["flight", "min-time", "--start", "0,0,90", "--target", "4,1", "--radius", "1", "--nu", "1.2",
+                 "--plot", str(tmp_path / "mt")]) == 0
+    captured = capsys.readouterr()
+    assert "turn-and-dash (Prop. 7.5.1)" in captured.out and pixels_of(tmp_path / "mt.png", "tab:blue") > 500
+    assert main(["flight", "dubins", "--start", "0,0,0", "--goal", "2,1,180", "--radius", "1", "--all",
+                 "--json"]) == 0
+    paths = json.loads(capsys.readouterr().out)
+    assert [p["length"] for p in paths] == sorted(p["length"] for p in paths) and paths[0]["word"] == "RSL"
+    assert main(["atr", "best-look", "--a", "1", "--b", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["second_look_delta_deg"] == pytest.approx(45.0, abs=1e-9)
+    assert main(["atr", "best-look", "--a", "1", "--b", "2", "--model", "printed"]) == 0
+    assert "26.01797" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["flight", "min-time", "--start", "0,0", "--target", "1,1", "--radius", "1"], "--start must be X,Y,HEADING_DEG"),
+    (["flight", "min-time", "--start", "0,0,0", "--target", "1,nan", "--radius", "1"], "--target must be X,Y"),
+    (["flight", "min-time", "--start", "0,0,0", "--target", "1,1", "--radius", "-1"], "turn radius"),
+    (["flight", "min-time", "--start", "0,0,0", "--target", "0.1,0", "--radius", "1", "--nu", "1",
+      "--method", "chapter"], "inside the target circle"),
+    (["flight", "dubins", "--start", "0,0,0", "--goal", "1,1,0", "--radius", "0"], "turn radius"),
+    (["atr", "best-look", "--a", "0", "--b", "1"], "side a"),
+    (["atr", "best-look", "--a", "1", "--b", "1", "--model", "gauss"], "model must be"),
+])
+def test_flight_and_atr_bad_input_exit_2(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err

@@ -151,3 +151,43 @@ def test_vehicle_in_yaml_is_read_in_degrees_and_validated():
         Kinematics(1.0, start_heading=float("nan"))
     with pytest.raises(InputError):
         routeplan.Scenario([], (0, 0), (1, 0), vehicle={"turn_radius": 1})
+
+
+def test_exports_sample_the_arcs_with_the_exact_cumulative_exposure(tmp_path):
+    from routeplan.io.export import cumulative_profile, route_points, write_export
+
+    res = _flown("single_radar_45.yaml", 0.2)
+    scn = _scenario("single_radar_45.yaml")
+    length, exposure = cumulative_profile(res, scn)
+    pts = route_points(res)
+    assert len(pts) == len(length) > len(res.waypoints)
+    assert exposure[-1] == pytest.approx(res.exposure, rel=1e-13) and length[-1] == pytest.approx(res.length, rel=1e-13)
+    assert np.all(np.diff(exposure) > 0)
+    # every sampled point lies on the path: on its leg's circle or segment
+    assert np.max(np.abs(np.hypot(*np.diff(pts, axis=0).T) - np.diff(length))) < res.flight.radius / 8 * 0.01
+    write_export(res, scn, tmp_path / "r.geojson")
+    feature = json.loads((tmp_path / "r.geojson").read_text())["features"][0]
+    assert len(feature["geometry"]["coordinates"]) == len(pts)
+    assert feature["properties"]["turn_radius"] == res.flight.radius
+    write_export(res, scn, tmp_path / "r.csv")
+    rows = (tmp_path / "r.csv").read_text().splitlines()
+    assert len(rows) == len(pts) + 1 and float(rows[-1].split(",")[3]) == pytest.approx(res.exposure, rel=1e-13)
+
+
+def test_plot_draws_the_flown_arcs(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from routeplan.plotting import plot_plan
+
+    res = _flown("single_radar_45.yaml", 0.2)
+    fig, ax = plt.subplots()
+    plot_plan(res, _scenario("single_radar_45.yaml"), ax=ax)
+    line = [ln for ln in ax.lines if "flyable" in (ln.get_label() or "")]
+    assert len(line) == 1
+    xy = np.asarray(line[0].get_xydata())
+    assert len(xy) > 3 * len(res.waypoints) / 2
+    assert np.allclose(xy[0], res.waypoints[0]) and np.allclose(xy[-1], res.waypoints[-1])
+    plt.close(fig)
