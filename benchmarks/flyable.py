@@ -116,11 +116,11 @@ def _field(n, rng):
 
 def speed(sizes, fields):
     print("| radars | fields | R | plan (s), median | flyable stage (s), median | flyable / free objective − 1, "
-          "median | successes |")
-    print("|---|---|---|---|---|---|---|")
+          "median | flyable stage converged | free plan converged |")
+    print("|---|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(7)
     for n in sizes:
-        totals, stages, gaps, ok = [], [], [], 0
+        totals, stages, gaps, ok, free_ok = [], [], [], 0, 0
         for _ in range(fields):
             scn = _field(n, rng)
             try:
@@ -131,22 +131,27 @@ def speed(sizes, fields):
             totals.append(res.timings["total_s"])
             stages.append(res.timings["flyable_s"])
             gaps.append(res.objective / free.objective - 1)
-            ok += res.success
+            ok += "not converged" not in res.message.rsplit("flyable", 1)[-1]
+            free_ok += free.success
         print(f"| {n} | {len(totals)} | 1.0 | {statistics.median(totals):.2f} | {statistics.median(stages):.2f} "
-              f"| {statistics.median(gaps):+.2e} | {ok}/{len(totals)} |")
+              f"| {statistics.median(gaps):+.2e} | {ok}/{len(totals)} | {free_ok}/{len(totals)} |")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases")
+    ap.add_argument("--part", choices=("all", "arcs", "radius", "speed"), default="all")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     print(f"machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}\n")
-    arc_accuracy(20 if args.quick else 100)
-    print()
-    radius_table((0.2, 0.05) if args.quick else (0.5, 0.2, 0.1, 0.05, 0.02, 0.005))
-    print()
-    speed((20, 100), 2 if args.quick else 5)
+    if args.part in ("all", "arcs"):
+        arc_accuracy(20 if args.quick else 100)
+        print()
+    if args.part in ("all", "radius"):
+        radius_table((0.2, 0.05) if args.quick else (0.5, 0.2, 0.1, 0.05, 0.02, 0.005))
+        print()
+    if args.part in ("all", "speed"):
+        speed((20, 100), 2 if args.quick else 5)
 
 
 if __name__ == "__main__":

@@ -9,8 +9,8 @@ Public API
 ----------
 load_scenario, loads_scenario, scenario_from_dict
     Read and validate scenarios (YAML schema version 1; :mod:`routeplan.io.scenario`).
-Scenario, Threat, NoFlyZone, Constraints, Route
-    The immutable model.
+Scenario, Threat, NoFlyZone, Constraints, Kinematics, Route
+    The immutable model (``Kinematics``: a turn radius and headings, for flyable plans).
 route_exposure, route_exposure_grad, segment_exposure
     Exact closed-form exposure kernels (:mod:`routeplan.core.exposure`).
 analytic
@@ -20,6 +20,10 @@ plan, compare, PlanResult, PlanDetails, Comparison, Status
     :mod:`routeplan.planning.pipeline`), and the baselines side by side.
 load_rendezvous, Rendezvous, Vehicle
     Isochronous rendezvous problems (Sec. 6.2; solved by :mod:`routeplan.analysis.rendezvous`).
+atr, flight
+    Chapter VII: look angles for target recognition (:mod:`routeplan.atr`); flyable paths,
+    Dubins and minimum-time paths with a turn radius, exact arc exposure
+    (:mod:`routeplan.flight`).
 
 Also: :mod:`routeplan.analysis.shooting` (Sec. 5.3), :mod:`routeplan.planning.fixed_length`
 (routes of prescribed length), :mod:`routeplan.analysis.pareto` (exposure against length)
@@ -79,6 +83,7 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
     sys.meta_path.insert(0, _MovedModuleFinder())
 
+from . import atr, flight
 from .core import analytic, exposure
 from .core.exposure import (
     route_exposure,
@@ -102,6 +107,7 @@ from .io.scenario import (
 )
 from .model import (
     Constraints,
+    Kinematics,
     NoFlyZone,
     Rendezvous,
     Route,
@@ -117,6 +123,9 @@ __all__ = [
     "__version__",
     "analytic",
     "exposure",
+    "atr",
+    "flight",
+    "Kinematics",
     "load_scenario",
     "loads_scenario",
     "scenario_from_dict",

@@ -162,13 +162,18 @@ def _flown(scenario, res):
     that of the path flown.
     """
     t0 = time.perf_counter()
-    out = None
+    out, failure = None, None
     for seed in _flyable_seeds(scenario, res):
         try:
-            out = fly(scenario, seed, res.objective)
-            break
+            found = fly(scenario, seed, res.objective)
         except NoRouteError as exc:
             failure = exc
+            continue
+        if out is None or found.path.exposure(scenario) + scenario.length_price * found.path.length \
+                < out.path.exposure(scenario) + scenario.length_price * out.path.length:
+            out = found
+        if not scenario.obstacles:
+            break
     if out is None:
         raise failure
     spent = time.perf_counter() - t0
@@ -192,21 +197,27 @@ def _verified(scenario, res, tol):
 
 
 def _flyable_seeds(scenario, res):
-    """Seeds of the flyable stage: with obstacles, first the plan around obstacles grown
-    by half and a fifth of the turn radius (a fillet cuts each corner towards the
-    inside, where a route that hugs an obstacle has it), then the plan itself."""
-    if scenario.obstacles:
-        radius = scenario.vehicle.turn_radius
-        for grow in (0.5 * radius, 0.2 * radius):
-            try:
-                zones = [NoFlyZone(z.id, _grown(z.shape, grow)) for z in scenario.no_fly]
-                threats = [dataclasses.replace(t, keep_out=t.keep_out + grow) if t.keep_out else t
-                           for t in scenario.threats]
-                grown = scenario.replace(no_fly=zones, threats=threats, vehicle=None)
-                yield plan(grown, method=res.method).waypoints
-            except RouteplanError:
-                continue
-    yield res.waypoints
+    """Seeds of the flyable stage: the plan itself; with obstacles first the plan around
+    obstacles grown by half and a fifth of the turn radius (a fillet cuts each corner
+    towards the inside, where a route that hugs an obstacle has it), then the plan, then
+    the shortest clear paths around the grown and the true obstacles (topologies a
+    large turn radius may need). The flyable route of least objective is kept."""
+    if not scenario.obstacles:
+        yield res.waypoints
+        return
+    radius = scenario.vehicle.turn_radius
+    for grow, method in ((0.5 * radius, res.method), (0.2 * radius, res.method), (0.5 * radius, "straight"),
+                         (0.0, "straight")):
+        try:
+            zones = [NoFlyZone(z.id, _grown(z.shape, grow)) if grow else z for z in scenario.no_fly]
+            threats = [dataclasses.replace(t, keep_out=t.keep_out + grow) if t.keep_out else t
+                       for t in scenario.threats]
+            grown = scenario.replace(no_fly=zones, threats=threats, vehicle=None)
+            yield plan(grown, method=method).waypoints
+        except RouteplanError:
+            pass
+        if method != "straight" and grow < 0.5 * radius:
+            yield res.waypoints
 
 
 def _grown(shape, distance):
