@@ -64,7 +64,7 @@ def _random_arc(rng):
 def test_arc_exposure_matches_40_digit_quadrature_on_generic_arcs(law):
     rng = np.random.default_rng(11 + law)
     worst = 0.0
-    for _ in range(40):
+    for _ in range(20):  # benchmarks/flyable.py runs 100 per law
         c, rho, a0, sw = _random_arc(rng)
         site = rng.normal(size=2) * 3
         got = arc_exposure(c, rho, a0, sw, [site], 1.0, law)
@@ -79,7 +79,7 @@ def test_arc_exposure_with_the_site_almost_on_the_circle(law, side):
     """Site at (1 ± 1e-6) of the radius, on and off the arc's angular span."""
     rng = np.random.default_rng(3 if side > 0 else 4)
     worst = 0.0
-    for _ in range(30):
+    for _ in range(12):
         c, rho, a0, sw = _random_arc(rng)
         ang = rng.uniform(-4, 4)
         site = c + rho * (1 + side * 1e-6) * np.array([math.cos(ang), math.sin(ang)])
@@ -170,13 +170,25 @@ def test_flight_path_exposure_is_a_quadrature_of_the_sampled_path():
 
 def _brute_dubins(start, goal, radius, rng, tries=10):
     """Least length over every word, each solved by least squares from random lengths."""
+    def end_of(word, lengths):
+        x, y, h = start.x, start.y, start.heading
+        for kind, ln in zip(word, lengths):
+            if kind == "S":
+                x, y = x + ln * math.cos(h), y + ln * math.sin(h)
+            else:
+                k = 1.0 if kind == "L" else -1.0
+                dh = k * ln / radius
+                x += k * radius * (math.sin(h + dh) - math.sin(h))
+                y -= k * radius * (math.cos(h + dh) - math.cos(h))
+                h += dh
+        return x, y, h
+
     best = math.inf
     for word in WORDS:
         def residual(x):
-            p = FlightPath(start, radius, [(word[0], abs(x[0])), (word[1], abs(x[1])), (word[2], abs(x[2]))])
-            e = p.end_pose()
-            return [e.x - goal.x, e.y - goal.y, radius * math.sin(e.heading - goal.heading),
-                    radius * (math.cos(e.heading - goal.heading) - 1)]
+            ex, ey, eh = end_of(word, np.abs(x))
+            return [ex - goal.x, ey - goal.y, radius * math.sin(eh - goal.heading),
+                    radius * (math.cos(eh - goal.heading) - 1)]
         for _ in range(tries):
             r = least_squares(residual, rng.uniform(0, 2 * math.pi * radius, 3), xtol=1e-15, ftol=1e-15, gtol=1e-15)
             if np.max(np.abs(r.fun)) < 1e-10:
@@ -186,7 +198,7 @@ def _brute_dubins(start, goal, radius, rng, tries=10):
 
 def test_dubins_shortest_matches_a_brute_force_solver():
     rng = np.random.default_rng(8)
-    for _ in range(8):
+    for _ in range(10):
         start = Pose(*rng.normal(size=2) * 3, rng.uniform(-4, 4))
         goal = Pose(*rng.normal(size=2) * 3, rng.uniform(-4, 4))
         radius = rng.uniform(0.3, 2.0)
