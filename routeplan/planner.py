@@ -182,9 +182,10 @@ def _flown(scenario, res):
     message = (f"{res.message}; flyable with turn radius {radius:g}: "
                f"{'converged' if out.converged else 'not converged'} ({out.info.optimiser_message})")
     timings = dict(res.timings, flyable_s=spent, total_s=res.timings.get("total_s", 0.0) + spent)
-    return PlanResult.from_flight(scenario, res.method, out.path, Status(status), message, flyable=out.info,
-                                  info=res.info, timings=timings, nit=res.nit, nfev=res.nfev
-                                  ).with_details(res.details)
+    flown = PlanResult.from_flight(scenario, res.method, out.path, Status(status), message, flyable=out.info,
+                                   info=res.info, timings=timings, nit=res.nit, nfev=res.nfev)
+    # the global check (verify=True) was of the unconstrained plan that seeded the flight
+    return dataclasses.replace(flown, verification=res.verification, details=res.details)
 
 
 def _verified(scenario, res, tol):

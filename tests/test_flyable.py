@@ -191,3 +191,12 @@ def test_plot_draws_the_flown_arcs(tmp_path):
     assert len(xy) > 3 * len(res.waypoints) / 2
     assert np.allclose(xy[0], res.waypoints[0]) and np.allclose(xy[-1], res.waypoints[-1])
     plt.close(fig)
+
+
+def test_verify_checks_the_seed_and_is_kept_on_the_flown_result():
+    pytest.importorskip("skfmm", reason="verify needs the [fmm] extra (scikit-fmm)")
+    scn = _scenario("single_radar_45.yaml").replace(vehicle=Kinematics(0.2))
+    res = routeplan.plan(scn, verify=True)
+    assert res.flight is not None and res.verification is not None
+    assert res.verification.ratio == pytest.approx(1.0, abs=1e-4)
+    assert "verification" in res.to_dict() and "flight" in res.to_dict()
