@@ -55,7 +55,7 @@ TESTS = {
     "routeplan/planning/topology.py": ["tests/test_topology.py", *_FAST_PLANNER],
     "routeplan/planning/roadmap.py": _FAST_PLANNER,
     "routeplan/planning/search.py": _FAST_PLANNER,
-    "routeplan/planning/refine.py": [*_FAST_PLANNER, "tests/test_baselines.py"],
+    "routeplan/planning/refine.py": ["tests/test_refine.py", *_FAST_PLANNER, "tests/test_baselines.py"],
     "routeplan/planning/newton.py": [*_FAST_PLANNER, "tests/test_baselines.py"],
     "routeplan/planning/length_limit.py": [*_FAST_PLANNER, "tests/test_pareto.py"],
     "routeplan/analysis/study/storage.py": ["tests/test_study.py"],

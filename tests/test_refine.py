@@ -1,0 +1,146 @@
+"""The direct-method refiner on its own (Sec. 5.2): stage doubling, the resolution-error
+estimate, statuses and messages, never worse than the seed, obstacle repair, the length
+price and the hard length limit. Small, fast cases, pinned to the closed form."""
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+
+import routeplan
+from routeplan.core.analytic.single_radar import single_radar
+from routeplan.core.exposure import route_exposure
+from routeplan.core.geometry import route_is_clear
+from routeplan.core.polyline import polyline_length
+from routeplan.model import Constraints, NoFlyZone
+from routeplan.planning.refine import _repair, refine_at_price, refine_route, resolution_error
+from routeplan.planning.results import Status
+
+EXACT = single_radar(1.0, 1.0, math.pi / 4)
+
+
+@pytest.fixture(scope="module")
+def radar():
+    return routeplan.load_scenario("scenarios/single_radar_45.yaml")
+
+
+def _arc_seed(n=3):
+    t = np.linspace(0.0, math.pi / 4, n)
+    return 1.3 * np.column_stack([np.cos(t), np.sin(t)]) * np.where(np.arange(n)[:, None] % (n - 1) == 0, 1 / 1.3, 1)
+
+
+def test_resolution_error_cases():
+    assert resolution_error([]) == math.inf and resolution_error([2.0]) == math.inf
+    assert resolution_error([1.2, 1.0]) == pytest.approx(0.2, rel=1e-15)  # two stages: bounded by d
+    # second order: r = 1/4, tail d/3
+    assert resolution_error([1.16, 1.04, 1.01]) == pytest.approx(0.03 / 3 / 1.01, rel=1e-12)
+    # faster than second order is not trusted: r is raised to 1/4
+    assert resolution_error([2.0, 1.0, 0.99]) == pytest.approx(0.01 / 3 / 0.99, rel=1e-12)
+    # a slower geometric tail, r = 1/2
+    assert resolution_error([1.4, 1.2, 1.1]) == pytest.approx(0.1 / 1.1, rel=1e-12)
+    assert 1.0 - 0.1 == 0.9
+    assert resolution_error([0.0, 1.0, 0.1]) == math.inf          # r = 0.9: not converging
+    assert resolution_error([0.0, 1.0, 0.11]) == pytest.approx(0.89 * 0.89 / 0.11 / 0.11, rel=1e-12)
+    assert resolution_error([1.0, 1.0, 1.0]) == 0.0               # no change at all
+    assert resolution_error([1.0, 1.0, 1.1]) == math.inf          # a change after none
+    assert resolution_error([-1.16, -1.04, -1.01]) == pytest.approx(0.03 / 3 / 1.01, rel=1e-12)
+    assert resolution_error([5.0, 1.0, 0.0]) > 1e250              # relative to |f| floored at 1e-300
+
+
+def test_refine_doubles_to_the_closed_form(radar):
+    seed = _arc_seed()
+    res = refine_route(seed, radar)
+    assert res.status == Status.CONVERGED and res.success
+    assert "objective changed by <" in res.message or "estimated resolution error" in res.message
+    points = [s.points for s in res.stages]
+    assert points[0] == 9 and all(b == 2 * a - 1 for a, b in zip(points, points[1:]))
+    assert all(s.valid for s in res.stages)
+    assert res.objective == pytest.approx(EXACT.cost, rel=2e-5)
+    assert res.objective >= EXACT.cost  # a polyline never beats the smooth optimum
+    assert res.objective == pytest.approx(route_exposure(res.waypoints, radar), rel=1e-15)
+    assert res.length == pytest.approx(polyline_length(res.waypoints), rel=1e-15)
+    assert res.error_estimate == pytest.approx(resolution_error(res.valid_objectives), rel=1e-12)
+    assert res.nit > 0 and res.nfev > 0
+    assert np.allclose(res.waypoints[[0, -1]], seed[[0, -1]], atol=0)
+
+
+def test_start_points_and_the_resolution_limit(radar):
+    assert [s.points for s in refine_route(_arc_seed(), radar, start_points=5, max_points=9).stages] == [9]
+    res = refine_route(_arc_seed(), radar, tol=1e-12, start_points=17, max_points=65)
+    assert [s.points for s in res.stages] == [17, 33, 65]
+    assert res.status == Status.ITERATION_LIMIT and not res.success
+    assert res.message.startswith("reached 65 points without meeting tolerance 1e-12")
+    assert math.isfinite(res.error_estimate) and res.error_estimate > 1e-12
+    # the objectives of successive stages fall, and the estimate is of the last one
+    objs = [s.objective for s in res.stages]
+    assert all(b <= a for a, b in zip(objs, objs[1:]))
+    assert res.objective == pytest.approx(objs[-1], rel=1e-15)
+
+
+def test_tolerance_met_at_the_largest_resolution_is_converged(radar):
+    res = refine_route(_arc_seed(), radar, tol=2e-2, max_points=17)
+    assert res.status == Status.CONVERGED
+    assert "at 17 points" in res.message
+    assert res.objective == pytest.approx(EXACT.cost, rel=2e-2)
+
+
+def test_never_worse_than_a_seed_that_is_already_optimal(radar):
+    seed = EXACT.points(1025)
+    seed_cost = route_exposure(seed, radar)
+    res = refine_route(seed, radar, max_points=513, start_points=513)
+    # the 513-point stage is worse than the 1025-point seed: the seed comes back, unrefined
+    assert res.objective == seed_cost and np.array_equal(res.waypoints, seed)
+    assert res.status == Status.UNREFINED and not res.success
+    assert math.isnan(res.error_estimate)
+    assert res.stages[0].objective > seed_cost
+
+
+def test_length_price_shortens_the_route(radar):
+    free = refine_at_price(_arc_seed(), radar, 0.0, max_points=65)
+    priced = refine_at_price(_arc_seed(), radar, 0.5, max_points=65)
+    assert priced.length < free.length
+    assert priced.objective == pytest.approx(priced.exposure + 0.5 * priced.length, rel=1e-14)
+    assert priced.exposure > free.exposure
+
+
+def test_hard_length_limit_is_met(radar):
+    limit = 0.97 * EXACT.length
+    scn = radar.replace(constraints=Constraints(max_length=limit))
+    res = refine_route(_arc_seed(), scn, max_points=129)
+    assert res.length <= limit * (1 + 1e-9)
+    assert res.length == pytest.approx(limit, rel=1e-6)  # the limit is active
+    assert res.exposure > EXACT.cost
+
+
+def _blocked():
+    zone = NoFlyZone("block", [[0.3, -0.3], [0.7, -0.3], [0.7, 0.3], [0.3, 0.3]])
+    return routeplan.Scenario([routeplan.Threat("R", (0.5, 1.5))], (-1.0, 0.0), (2.0, 0.0), no_fly=[zone],
+                              bounds=(-2, -2, 3, 3))
+
+
+def test_refined_route_goes_around_an_obstacle():
+    scn = _blocked()
+    straight = np.array([scn.start, scn.goal])
+    res = refine_route(straight, scn, scn.obstacles, max_points=65)
+    assert route_is_clear(res.waypoints, scn.obstacles)
+    assert all(s.valid for s in res.stages)
+    assert res.objective == pytest.approx(route_exposure(res.waypoints, scn), rel=1e-15)
+
+
+def test_repair_detours_each_cutting_segment_and_moves_points_out():
+    scn = _blocked()
+    w = np.array([[-1.0, 0.0], [0.5, 0.1], [2.0, 0.0]])  # a waypoint inside the block
+    fixed = _repair(w, scn.obstacles, scn)
+    assert fixed is not None and route_is_clear(fixed, scn.obstacles)
+    assert np.allclose(fixed[[0, -1]], w[[0, -1]])
+    assert len(fixed) > len(w)
+    # nothing to repair: the same points back
+    clear = np.array([[-1.0, 0.0], [0.5, -1.0], [2.0, 0.0]])
+    assert np.array_equal(_repair(clear, scn.obstacles, scn), clear)
+
+
+def test_repair_gives_up_when_no_detour_exists():
+    wall = Polygon([(0.3, -2.5), (0.7, -2.5), (0.7, 2.5), (0.3, 2.5)])  # bounds to bounds
+    scn = routeplan.Scenario([routeplan.Threat("R", (0.5, 1.5))], (-1.0, 0.0), (2.0, 0.0), bounds=(-2, -2, 3, 2))
+    assert _repair(np.array([[-1.0, 0.0], [2.0, 0.0]]), [wall], scn) is None
