@@ -53,7 +53,7 @@ TESTS = {
     "routeplan/model.py": ["tests/test_scenarios.py", "tests/test_exposure.py", "tests/test_rendezvous.py",
                            "tests/test_hardening.py"],
     "routeplan/planning/topology.py": ["tests/test_topology.py", *_FAST_PLANNER],
-    "routeplan/planning/roadmap.py": _FAST_PLANNER,
+    "routeplan/planning/roadmap.py": ["tests/test_roadmap.py", *_FAST_PLANNER],
     "routeplan/planning/search.py": _FAST_PLANNER,
     "routeplan/planning/refine.py": ["tests/test_refine.py", *_FAST_PLANNER, "tests/test_baselines.py"],
     "routeplan/planning/newton.py": [*_FAST_PLANNER, "tests/test_baselines.py"],
