@@ -22,6 +22,13 @@ def _clear(route, sites, margin=0.2):
     return all(line.distance(Point(s)) > margin for s in sites)
 
 
+def _no_tiny_segments(route, shortest=1e-6):
+    """Every segment longer than ``shortest``: a rigid motion rounds each moved point by
+    ~1e-15 of its coordinates, which rewrites a segment of 1e-17 completely."""
+    r = np.asarray(route, float)
+    return bool(np.all(np.hypot(*np.diff(r, axis=0).T) > shortest))
+
+
 routes = st.lists(point, min_size=2, max_size=6)
 site_sets = st.lists(st.tuples(point, st.floats(0.1, 5), st.sampled_from([2, 4])), min_size=1, max_size=5)
 settings.register_profile("routeplan", max_examples=60, deadline=None)
@@ -31,7 +38,7 @@ settings.load_profile("routeplan")
 @given(routes, site_sets, st.floats(0, 2 * np.pi), point)
 def test_rigid_motion_invariance(route, sites, angle, shift):
     pts = [s[0] for s in sites]
-    assume(_clear(route, pts) and len(set(route)) == len(route))
+    assume(_clear(route, pts) and len(set(route)) == len(route) and _no_tiny_segments(route))
     th = _threats(pts, [s[1] for s in sites], [s[2] for s in sites])
     c, s = np.cos(angle), np.sin(angle)
     rot = np.array([[c, -s], [s, c]])
