@@ -52,7 +52,7 @@ def test_refine_doubles_to_the_closed_form(radar):
     seed = _arc_seed()
     res = refine_route(seed, radar)
     assert res.status == Status.CONVERGED and res.success
-    assert "objective changed by <" in res.message or "estimated resolution error" in res.message
+    assert res.message == "objective changed by < 1e-05 (relative) at 513 points"
     points = [s.points for s in res.stages]
     assert points[0] == 9 and all(b == 2 * a - 1 for a, b in zip(points, points[1:]))
     assert all(s.valid for s in res.stages)
@@ -83,6 +83,22 @@ def test_tolerance_met_at_the_largest_resolution_is_converged(radar):
     assert res.status == Status.CONVERGED
     assert "at 17 points" in res.message
     assert res.objective == pytest.approx(EXACT.cost, rel=2e-2)
+
+
+def test_an_estimated_error_within_tolerance_at_the_limit_is_converged(radar):
+    """At the largest resolution the last change d exceeds tol but the estimated tail
+    (d/3 for a second-order run) does not: converged, and the message says why."""
+    probe = refine_route(_arc_seed(), radar, tol=1e-12, max_points=33)
+    objs = [s.objective for s in probe.stages]
+    change = abs(objs[-2] - objs[-1]) / objs[-1]
+    assert probe.error_estimate < change  # second order: the tail is below the last step
+    tol = math.sqrt(change * probe.error_estimate)
+    res = refine_route(_arc_seed(), radar, tol=tol, max_points=33)
+    assert res.status == Status.CONVERGED
+    assert res.message.startswith("estimated resolution error ")
+    assert f"<= {tol:g} (relative) at 33 points, the largest resolution allowed" in res.message
+    assert res.error_estimate <= tol
+    assert res.error_estimate == pytest.approx(probe.error_estimate, rel=1e-2)  # stage tolerances follow tol
 
 
 def test_never_worse_than_a_seed_that_is_already_optimal(radar):
