@@ -52,6 +52,12 @@ def _sides(a, b):
     return float(a), float(b)
 
 
+def _model(model):
+    if model not in SECOND_LOOK_MODELS:
+        raise InputError(f"model must be one of {SECOND_LOOK_MODELS}, got {model!r}")
+    return model
+
+
 def _wrap(theta):
     """Angles wrapped to (−π, π]."""
     out = np.remainder(np.asarray(theta, float) + math.pi, 2 * math.pi) - math.pi
@@ -197,8 +203,7 @@ def second_look_average(delta, a, b, model="uniform"):
     float
     """
     a, b = _sides(a, b)
-    if model not in SECOND_LOOK_MODELS:
-        raise InputError(f"model must be one of {SECOND_LOOK_MODELS}, got {model!r}")
+    _model(model)
     if not math.isfinite(delta):
         raise InputError("delta must be finite")
     if model == "printed":
@@ -228,8 +233,7 @@ def best_second_look(a, b, model="uniform"):
     SecondLook
     """
     a, b = _sides(a, b)
-    if model not in SECOND_LOOK_MODELS:
-        raise InputError(f"model must be one of {SECOND_LOOK_MODELS}, got {model!r}")
+    _model(model)
     if model == "printed":
         delta = max(0.0, math.atan(2 * (a * a - b * b) / ((a * a + b * b) * (math.pi - 4) - 4 * a * b)))
     else:

@@ -162,18 +162,16 @@ def _flown(scenario, res):
     that of the path flown.
     """
     t0 = time.perf_counter()
-    out, failure = None, None
+    out, cost, failure = None, math.inf, None
     for seed in _flyable_seeds(scenario, res):
         try:
             found = fly(scenario, seed, res.objective)
         except NoRouteError as exc:
             failure = exc
             continue
-        if out is None or found.path.exposure(scenario) + scenario.length_price * found.path.length \
-                < out.path.exposure(scenario) + scenario.length_price * out.path.length:
-            out = found
-        if not scenario.obstacles:
-            break
+        found_cost = found.path.exposure(scenario) + scenario.length_price * found.path.length
+        if found_cost < cost:
+            out, cost = found, found_cost
     if out is None:
         raise failure
     spent = time.perf_counter() - t0

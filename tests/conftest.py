@@ -69,3 +69,31 @@ def coloured_pixels(png, spread=0.2):
 
     img = mimage.imread(str(png))[..., :3]
     return int(((img.max(axis=-1) - img.min(axis=-1)) > spread).sum())
+
+
+def menger_curvature(pts):
+    """Curvature of the circle through each three consecutive points (exact on a circle).
+    Points closer than 1e-6 of the extent to the previous one are merged: the curvature of
+    three points 1e-10 apart is rounding noise."""
+    import numpy as np
+
+    gap = np.hypot(*np.diff(pts, axis=0).T)
+    pts = pts[np.concatenate([[True], gap > 1e-6 * np.ptp(pts, axis=0).max()])]
+    a, b, c = pts[:-2], pts[1:-1], pts[2:]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    la, lb, lc = (np.hypot(*(q - p).T) for p, q in ((a, b), (b, c), (a, c)))
+    return 2 * np.abs(cross) / (la * lb * lc)
+
+
+def path_quadrature(path, sites, powers, laws, step):
+    """Exposure of a flight path by the midpoint rule on its samples at ``step`` and
+    ``2 step``, Richardson-extrapolated: independent of the closed forms."""
+    import numpy as np
+
+    def midpoint(h):
+        pts = path.sample(h)
+        mid = 0.5 * (pts[1:] + pts[:-1])
+        ds = np.hypot(*np.diff(pts, axis=0).T)
+        r = np.hypot(mid[:, None, 0] - sites[None, :, 0], mid[:, None, 1] - sites[None, :, 1])
+        return float((ds[:, None] * powers / r**laws).sum())
+    return (4 * midpoint(step) - midpoint(2 * step)) / 3

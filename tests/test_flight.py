@@ -24,6 +24,8 @@ from routeplan.flight.min_time import (
     min_time_to_target_circle,
 )
 
+from .conftest import menger_curvature, path_quadrature
+
 
 def _arc_quadrature(center, rho, start, sweep, site, law, dps=40):
     """∫ ρ dφ / r^k along the arc, in ``dps`` digits, split at every π/8 from the site."""
@@ -42,18 +44,6 @@ def _arc_quadrature(center, rho, start, sweep, site, law, dps=40):
         cuts.append(hi)
         f = lambda t: rho / (dist**2 + rho**2 - 2 * dist * rho * mp.cos(t - phase)) ** (mp.mpf(law) / 2)  # noqa: E731
         return float(mp.quad(f, cuts))
-
-
-def menger_curvature(pts):
-    """Curvature of the circle through each three consecutive points (exact on a circle).
-    Points closer than 1e-6 of the extent to the previous one are merged: the curvature of
-    three points 1e-10 apart is rounding noise."""
-    gap = np.hypot(*np.diff(pts, axis=0).T)
-    pts = pts[np.concatenate([[True], gap > 1e-6 * np.ptp(pts, axis=0).max()])]
-    a, b, c = pts[:-2], pts[1:-1], pts[2:]
-    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    la, lb, lc = (np.hypot(*(q - p).T) for p, q in ((a, b), (b, c), (a, c)))
-    return 2 * np.abs(cross) / (la * lb * lc)
 
 
 def _random_arc(rng):
@@ -156,15 +146,7 @@ def test_flight_path_exposure_is_a_quadrature_of_the_sampled_path():
     path = FlightPath(Pose(-2.0, 0.5, 0.2), 0.6, [("R", 0.9), ("S", 1.5), ("L", 2.2)])
     sites, powers, laws = np.array([[0.0, 0.0], [1.0, 1.5]]), np.array([1.0, 0.5]), np.array([4, 2])
     total = path.exposure((sites, powers, laws))
-    # midpoint rule on a fine sample: O(h²), checked by Richardson over two steps
-    def midpoint(step):
-        pts = path.sample(step)
-        mid = 0.5 * (pts[1:] + pts[:-1])
-        ds = np.hypot(*np.diff(pts, axis=0).T)
-        r = np.hypot(mid[:, None, 0] - sites[None, :, 0], mid[:, None, 1] - sites[None, :, 1])
-        return float((ds[:, None] * powers / r**laws).sum())
-    rich = (4 * midpoint(1e-3) - midpoint(2e-3)) / 3
-    assert total == pytest.approx(rich, rel=1e-8)
+    assert total == pytest.approx(path_quadrature(path, sites, powers, laws, 1e-3), rel=1e-8)
     assert path.exposure((sites, powers, laws), per_leg=True).sum() == pytest.approx(total, rel=1e-15)
 
 

@@ -14,7 +14,8 @@ from routeplan.core.analytic.single_radar import single_radar
 from routeplan.errors import InputError, ScenarioError
 from routeplan.model import Kinematics, NoFlyZone
 from routeplan.planning.flyable import path_is_clear
-from tests.test_flight import menger_curvature
+
+from .conftest import menger_curvature, path_quadrature
 
 SCENARIOS = "scenarios/"
 
@@ -37,18 +38,8 @@ def _flown(name, fraction, start_heading=None, goal_heading=None):
 
 
 def _quadrature(path, scenario):
-    """Richardson-extrapolated midpoint rule on the sampled path: independent of the
-    closed forms (O(h⁴) after extrapolation)."""
-    sites, powers, laws = scenario.threat_arrays()
-
-    def midpoint(step):
-        pts = path.sample(step)
-        mid = 0.5 * (pts[1:] + pts[:-1])
-        ds = np.hypot(*np.diff(pts, axis=0).T)
-        r = np.hypot(mid[:, None, 0] - sites[None, :, 0], mid[:, None, 1] - sites[None, :, 1])
-        return float((ds[:, None] * powers / r**laws).sum())
-    h = path.length / 4000
-    return (4 * midpoint(h) - midpoint(2 * h)) / 3
+    """An independent quadrature of the sampled path (h = length / 4000)."""
+    return path_quadrature(path, *scenario.threat_arrays(), path.length / 4000)
 
 
 CASES = [("single_radar_45.yaml", 0.2), ("single_radar_45.yaml", 0.05), ("two_radars_offset.yaml", 0.05),

@@ -58,15 +58,21 @@ def cumulative_profile(result, scenario):
     -------
     length, exposure : ndarray, shape (M,)
     """
-    if result.flight is not None:  # a flyable route: its arcs sampled, exact exposure per piece
-        return result.flight.profile(scenario, result.flight.radius / 8)[1:]
+    return _profile(result, scenario)[1:]
+
+
+def _profile(result, scenario):
+    """Points, cumulative length and exact cumulative exposure of the route: its
+    waypoints, or a flyable route's arcs sampled every R/8 (exact exposure per piece)."""
+    if result.flight is not None:
+        return result.flight.profile(scenario, result.flight.radius / 8)
     wp = result.waypoints
     seg_len = np.hypot(*np.diff(wp, axis=0).T)
     if scenario.threats:
         seg_exp = segment_exposure(wp[:-1], wp[1:], *scenario.threat_arrays())
     else:
         seg_exp = np.zeros(len(seg_len))
-    return np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])
+    return wp, np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])
 
 
 def route_points(result):
@@ -93,11 +99,11 @@ def to_geojson(result, scenario=None):
 
 def to_csv(result, scenario):
     """CSV with columns x, y, cumulative_length, cumulative_exposure (one row per waypoint)."""
-    length, exposure = cumulative_profile(result, scenario)
+    points, length, exposure = _profile(result, scenario)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["x", "y", "cumulative_length", "cumulative_exposure"])
-    for (x, y), ln, ex in zip(route_points(result), length, exposure):
+    for (x, y), ln, ex in zip(points, length, exposure):
         w.writerow([repr(float(x)), repr(float(y)), repr(float(ln)), repr(float(ex))])
     return buf.getvalue()
 

@@ -18,6 +18,7 @@ together and sixteen evaluations give the whole gradient, whatever the number of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -114,17 +115,8 @@ def fillet_costs(w, radii, sites, powers, laws, price=0.0):
     Returns
     -------
     seg, arc : ndarray
-    length : float
     """
-    a, b, centers, starts, turns = _fillet_geometry(w, radii)
-    seg_len = np.hypot(*(b - a).T)
-    arc_len = radii * np.abs(turns)
-    seg = segment_exposure(a, b, sites, powers, laws) if sites.shape[0] else np.zeros(len(a))
-    arc = np.zeros(len(turns))
-    bent = turns != 0
-    if sites.shape[0] and np.any(bent):
-        arc[bent] = arcs_exposure(centers[bent], radii[bent], starts[bent], turns[bent], sites, powers, laws)
-    return seg + price * seg_len, arc + price * arc_len, float(seg_len.sum() + arc_len.sum())
+    return batch_fillet_costs([(w, radii)], sites, powers, laws, price)[0]
 
 
 def batch_fillet_costs(batch, sites, powers, laws, price=0.0):
@@ -146,14 +138,10 @@ def batch_fillet_costs(batch, sites, powers, laws, price=0.0):
     return [(seg[k * n_seg:(k + 1) * n_seg], arc[k * n_arc:(k + 1) * n_arc]) for k in range(len(geo))]
 
 
-def _samples(w, radii, per_piece=8):
-    """Points along each piece of the fillet (segments then arcs), shape (P, per_piece, 2)."""
-    a, b, centers, starts, turns = _fillet_geometry(w, radii)
-    t = np.linspace(0.0, 1.0, per_piece)
-    seg = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
-    ang = starts[:, None] + turns[:, None] * t[None, :]
-    arc = centers[:, None, :] + radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-    return np.concatenate([seg, arc])
+def _arc_samples(centers, starts, turns, radii, per_arc=8):
+    """Points along each arc of a fillet, shape (M−2, per_arc, 2)."""
+    ang = starts[:, None] + turns[:, None] * np.linspace(0.0, 1.0, per_arc)[None, :]
+    return centers[:, None, :] + radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 
 
 class _Problem:
@@ -210,7 +198,7 @@ class _Problem:
         return fillet_costs(*self.corners(x), *self.threats, price=self.scenario.length_price)
 
     def objective(self, x):
-        seg, arc, _ = self.pieces(x)
+        seg, arc = self.pieces(x)
         return float(seg.sum() + arc.sum())
 
     def _coloured(self, x, local, h=1e-7, batch=None):
@@ -258,12 +246,12 @@ class _Problem:
         signed distance less the sagitta of the chords between samples:
         (segments (M−1, 1), arcs (M−2, S))."""
         w, radii = self.corners(x)
-        a, b, _, _, turns = _fillet_geometry(w, radii)
+        a, b, centers, starts, turns = _fillet_geometry(w, radii)
         lines = shapely.linestrings(np.stack([a, b], axis=1))
         dist = shapely.distance(self.obstacles, lines)
         inside = shapely.length(shapely.intersection(lines, self.obstacles))
         seg = np.where(inside > 0, -inside, dist)[:, None]
-        pts = _samples(w, radii)[len(a):]
+        pts = _arc_samples(centers, starts, turns, radii)
         flat = shapely.points(pts.reshape(-1, 2))
         d = shapely.distance(self.obstacles, flat)
         d = np.where(shapely.contains(self.obstacles, flat), -shapely.distance(self.obstacles.boundary, flat), d)
@@ -461,8 +449,7 @@ def optimise_corners(scenario, corners, rays, max_iter=MAX_ITER, restarts=3):
     prob = _Problem(corners, scenario, rays)
     best = _Best(prob)
     x = prob.x0()
-    f0 = max(prob.objective(x), 1e-300)
-    best.objective(x)
+    f0 = max(best.objective(x), 1e-300)
     nit = nfev = 0
     success, message, restarted = True, "nothing to move", False
     for _ in range(restarts if prob.slots else 0):
@@ -538,5 +525,5 @@ def fly(scenario, waypoints, seed_objective, max_corners=MAX_CORNERS, max_iter=M
     if not path_is_clear(path, scenario.obstacles):
         raise NoRouteError(f"{scenario.name}: no flyable route with turn radius {scenario.vehicle.turn_radius:g} "
                            "that stays clear of the obstacles was found near the plan")
-    info = FlyableInfo(**{**out.info.to_dict(), "seed_objective": float(seed_objective)})
+    info = dataclasses.replace(out.info, seed_objective=float(seed_objective))
     return FlyableOutcome(corners=out.corners, radii=out.radii, path=path, converged=out.converged, info=info)
