@@ -124,8 +124,12 @@ def _pieces(s1, s2):
     return lo, hi, near
 
 
-def _piece_integrals(lo, hi, near, delta, big, law):
-    """Σ over each row's folded pieces of ∫_lo^hi dσ / r^k (pieces of shape (N, P))."""
+def _piece_integrals(lo, hi, near, delta, big, law, window=None):
+    """Σ over each row's folded pieces of ∫_lo^hi dσ / r^k (pieces of shape (N, P)),
+    each piece first cut to the row's visible window ``(wlo, whi)`` of folded σ."""
+    if window is not None:
+        lo = np.maximum(lo, window[0][:, None])
+        hi = np.minimum(hi, window[1][:, None])
     rows, cols = np.nonzero(hi > lo)
     lo, hi, near = lo[rows, cols], hi[rows, cols], near[rows, cols]
     d, s = delta[rows], big[rows]
@@ -143,27 +147,61 @@ def _piece_integrals(lo, hi, near, delta, big, law):
     return np.bincount(rows, weights=vals, minlength=delta.size)
 
 
-def _one_law(dist, sigma0, radius, sweep, law):
+def _window(dist, radius, dz, delta, big, min_range, max_range):
+    """Folded σ ∈ [wlo, whi] where a site's 3-D range lies in [min_range, max_range].
+
+    r² = δ² + (Σ² − δ²) sin²σ grows with the folded σ ∈ [0, π/2], so the visible set is
+    one interval: sin²σ = (R² − δ²) / (4 D ρ) at a range bound R (empty: wlo > whi).
+    """
+    four = 4 * dist * radius
+
+    def bound(r, inside_all):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (r - delta) * (r + delta) / four
+        x = np.where(four > 0, x, np.where(inside_all, 2.0, -1.0))
+        return np.where(x >= 1, math.pi / 2, np.where(x <= 0, -1.0, np.arcsin(np.sqrt(np.clip(x, 0, 1)))))
+
+    r_mid = np.hypot(radius, dz)  # the range of every point when the site is at the centre
+    whi = bound(max_range, r_mid <= max_range)
+    wlo = np.maximum(bound(min_range, r_mid < min_range), 0.0)
+    return wlo, whi
+
+
+def _one_law(dist, sigma0, radius, sweep, law, dz=None, min_range=None, max_range=None):
     """∫ ds / r^k over arcs, one entry per (arc, site) pair (all arrays of one shape):
     sites at ``dist`` from the centre, each arc starting at σ = ``sigma0`` (half its angle
-    from the point of its circle nearest the site) and sweeping ``sweep`` ≥ 0."""
+    from the point of its circle nearest the site) and sweeping ``sweep`` ≥ 0.
+
+    ``dz``: height of the arc above the site (r² gains dz², so δ and Σ become
+    √(δ² + dz²) and √(Σ² + dz²)); ``min_range``/``max_range``: the site counts only
+    where its 3-D range lies between them (the folded pieces are cut to that window).
+    """
     delta = np.abs(dist - radius)
     big = dist + radius
+    if dz is not None:
+        delta, big = np.hypot(delta, dz), np.hypot(big, dz)
+    window = None
+    if max_range is not None:
+        window = _window(dist, radius, 0.0 if dz is None else dz, delta, big, min_range, max_range)
     full, rest = np.divmod(sweep / 2, math.pi)
     s1 = np.remainder(sigma0 + math.pi / 2, math.pi) - math.pi / 2
     lo, hi, near = _pieces(s1, s1 + rest)
-    part = _piece_integrals(lo, hi, near, delta, big, law)
+    part = _piece_integrals(lo, hi, near, delta, big, law, window)
     if np.any(full > 0):
         n = dist.size
         lo_f = np.tile([0.0, _QUARTER], (n, 1))
         hi_f = np.tile([_QUARTER, math.pi / 2], (n, 1))
         near_f = np.tile([True, False], (n, 1))
-        part = part + full * 2 * _piece_integrals(lo_f, hi_f, near_f, delta, big, law)
+        part = part + full * 2 * _piece_integrals(lo_f, hi_f, near_f, delta, big, law, window)
     value = 2 * radius * part
-    return np.where(dist == 0, radius * sweep / radius**law, value)
+    centre = radius * sweep / np.hypot(radius, 0.0 if dz is None else dz) ** law
+    if window is not None:
+        centre = np.where(window[1] > window[0], centre, 0.0)
+    return np.where(dist == 0, centre, value)
 
 
-def arcs_exposure(centers, radii, start_angles, sweeps, sites, powers=1.0, laws=RADAR, per_site=False):
+def arcs_exposure(centers, radii, start_angles, sweeps, sites, powers=1.0, laws=RADAR, per_site=False,
+                  offsets=None, min_range=None, max_range=None):
     r"""Exact exposure of A circular arcs to N sites, vectorised over arcs × sites.
 
     Parameters
@@ -194,6 +232,14 @@ def arcs_exposure(centers, radii, start_angles, sweeps, sites, powers=1.0, laws=
     n = pts.shape[0]
     powers = np.broadcast_to(np.asarray(powers, float), (n,))
     laws = np.broadcast_to(np.asarray(laws, int), (n,))
+    extra = {}
+    for name, v in (("dz", offsets), ("min_range", min_range), ("max_range", max_range)):
+        if v is not None:
+            extra[name] = np.broadcast_to(np.asarray(v, float)[None, :], (n_arc, n))
+    if "max_range" in extra and "min_range" not in extra:
+        extra["min_range"] = np.zeros((n_arc, n))
+    if "min_range" in extra and "max_range" not in extra:
+        extra["max_range"] = np.full((n_arc, n), np.inf)
     rel = pts[None, :, :] - c[:, None, :]
     dist = np.hypot(rel[..., 0], rel[..., 1])
     # the integral does not depend on the direction of flight: start clockwise arcs at their end
@@ -205,7 +251,8 @@ def arcs_exposure(centers, radii, start_angles, sweeps, sites, powers=1.0, laws=
     for law in (RADAR, PASSIVE):
         sel = np.broadcast_to(laws[None, :] == law, dist.shape)
         if np.any(sel):
-            out[sel] = _one_law(dist[sel], phase[sel], rad[sel], swp[sel], law)
+            out[sel] = _one_law(dist[sel], phase[sel], rad[sel], swp[sel], law,
+                                **{name: v[sel] for name, v in extra.items()})
     out *= powers[None, :]
     return out if per_site else out.sum(axis=1)
 

@@ -137,15 +137,17 @@ class _Pairs:
     ``z`` = tan(theta/2), ``atanz`` = theta/2, ``ld`` = L / D.
     """
 
-    def __init__(self, a, b, sites, work=None, keep=False, transposed=False):
+    def __init__(self, a, b, sites, work=None, keep=False, transposed=False, dz2=None, pairwise=False):
         # Layout: (segments, sites), or (sites, segments) when there are few sites, so
         # the inner (contiguous) dimension is long and the ufunc loops stay efficient.
+        # ``pairwise``: segment i against site i only, shape (m, 1). ``dz2``: squared
+        # height of the segments above each site (3-D ranges; None in the plane).
         e, n = a.shape[0], sites.shape[0]
-        shape = (n, e) if transposed else (e, n)
+        shape = (e, 1) if pairwise else (n, e) if transposed else (e, n)
         work = _Workspace(shape) if work is None or work.shape != shape else work
         buf = work.buf
-        seg = (lambda col: col[None, :]) if transposed else (lambda col: col[:, None])
-        site = (lambda col: col[:, None]) if transposed else (lambda col: col[None, :])
+        seg = (lambda col: col[None, :]) if transposed and not pairwise else (lambda col: col[:, None])
+        site = (lambda col: col[:, None]) if transposed or pairwise else (lambda col: col[None, :])
         ax, ay, bx, by = seg(a[:, 0]), seg(a[:, 1]), seg(b[:, 0]), seg(b[:, 1])
         vx, vy = bx - ax, by - ay
         seg_len = np.sqrt(vx * vx + vy * vy)
@@ -170,10 +172,19 @@ class _Pairs:
         w1x *= w1x
         w1y *= w1y
         w1x += w1y
-        rho1 = np.sqrt(w1x, out=w1x)
         w2x *= w2x
         w2y *= w2y
         w2x += w2y
+        dl2 = None
+        if dz2 is not None:
+            # At height dz above the site: rho^2 and (a - p).(b - p) gain dz^2, and the
+            # squared distance to the line times L^2, (h L)^2, gains dz^2 L^2.
+            h2 = site(dz2)
+            w1x += h2
+            w2x += h2
+            dot += h2
+            dl2 = h2 * (seg_len * seg_len)
+        rho1 = np.sqrt(w1x, out=w1x)
         rho2 = np.sqrt(w2x, out=w2x)
         r12 = np.multiply(rho1, rho2, out=buf("r12"))
         # D = rho1 rho2 + dot = (d L)^2 / (rho1 rho2 + |dot|) + 2 max(dot, 0): a sum of
@@ -181,7 +192,10 @@ class _Pairs:
         D = np.abs(dot, out=buf("D"))
         D += r12
         with np.errstate(invalid="ignore", divide="ignore"):  # 0/0 only at a hit, fixed below
-            np.divide(np.multiply(hl, hl, out=w2y), D, out=D)
+            dl = np.multiply(hl, hl, out=w2y)  # (d L)^2
+            if dl2 is not None:
+                dl += dl2
+            np.divide(dl, D, out=D)
         np.maximum(dot, 0.0, out=dot)
         dot *= 2.0
         D += dot
@@ -198,7 +212,7 @@ class _Pairs:
         if keep:
             self.rho1, self.rho2 = rho1.copy(), rho2.copy()
         rsum = np.add(rho1, rho2, out=rho1)
-        z = np.abs(hl, out=w2y)  # d L
+        z = np.abs(hl, out=w2y) if dl2 is None else np.sqrt(np.multiply(hl, hl, out=w2y) + dl2, out=w2y)  # d L
         z /= D
         np.maximum(z, 1e-300, out=z)  # atan(z)/z -> 1 as z -> 0 without a 0/0
         atanz = np.arctan(z, out=rho2)
@@ -403,7 +417,7 @@ def _run_blocks(task, slices):
             fut.result()
 
 
-def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
+def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False, offsets=None):
     r"""Exact exposure of straight segments to point threats.
 
     Parameters
@@ -419,6 +433,10 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
         (Eq. 4.1). Mixed threat sets pass an array.
     per_site : bool
         If True return the (E, N) matrix of per-site exposures (powers applied).
+    offsets : array_like, shape (N,), or None
+        Height of the segments above each site: ranges are then 3-D,
+        :math:`\sqrt{|x-p_j|^2 + \Delta_j^2}` (the distance to the line becomes
+        :math:`\sqrt{d^2+\Delta^2}`; the closed forms are unchanged). None: in the plane.
 
     Returns
     -------
@@ -459,17 +477,25 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False):
     out = np.zeros((n_seg, n_sites)) if per_site else np.zeros(n_seg)
     if n_sites == 0 or n_seg == 0:
         return out
+    if offsets is not None:
+        offsets = np.broadcast_to(np.asarray(offsets, float), (n_sites,))
+        if not np.all(np.isfinite(offsets)):
+            raise InputError("offsets must be finite")
+        if not np.any(offsets):
+            offsets = None
     for k in (RADAR, PASSIVE):
         idx = np.flatnonzero(laws == k)
         if idx.size == 0:
             continue
         sub, pw = sites[idx], powers[idx]
         zero_power = pw == 0.0
+        dz2 = None if offsets is None else offsets[idx] ** 2
 
         transposed = idx.size < _TRANSPOSE_BELOW
 
-        def task(sl, holder, k=k, idx=idx, sub=sub, pw=pw, zero_power=zero_power, transposed=transposed):
-            pairs = _Pairs(a[sl], b[sl], sub, holder[0], transposed=transposed)
+        def task(sl, holder, k=k, idx=idx, sub=sub, pw=pw, zero_power=zero_power, transposed=transposed,
+                 dz2=dz2):
+            pairs = _Pairs(a[sl], b[sl], sub, holder[0], transposed=transposed, dz2=dz2)
             holder[0] = work = pairs.work
             if k == RADAR and not per_site and pairs.hit is None and not pairs.zero.any():
                 vals = pairs.radar2(out=work.buf("out"), consume=True)
@@ -548,17 +574,20 @@ def _compiled_kernel():
     return _compiled
 
 
-def segment_exposure_grad_arrays(a, b, sites, powers, laws):
+def segment_exposure_grad_arrays(a, b, sites, powers, laws, offsets=None):
     """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path).
 
     Calls of up to one block of pairs go to the compiled kernel when numba is installed
     (extra ``[fast]``): there the numpy kernel's time is the fixed cost of its array
-    operations. Larger calls stay blocked and threaded in numpy.
+    operations. Larger calls stay blocked and threaded in numpy. ``offsets`` (N,), the
+    height of the segments above each site, always takes the numpy kernel.
     """
     n_seg, n_sites = a.shape[0], sites.shape[0]
-    if 0 < n_seg * n_sites <= _BLOCK_PAIRS and (fast := _compiled_kernel()):
+    if offsets is not None and not np.any(offsets):
+        offsets = None
+    if offsets is None and 0 < n_seg * n_sites <= _BLOCK_PAIRS and (fast := _compiled_kernel()):
         return _hits_have_no_gradient(*fast(a, b, sites, powers, laws))
-    return _hits_have_no_gradient(*_segment_exposure_grad_numpy(a, b, sites, powers, laws))
+    return _hits_have_no_gradient(*_segment_exposure_grad_numpy(a, b, sites, powers, laws, offsets))
 
 
 def _hits_have_no_gradient(value, grad_a, grad_b):
@@ -572,7 +601,54 @@ def _hits_have_no_gradient(value, grad_a, grad_b):
     return value, grad_a, grad_b
 
 
-def _segment_exposure_grad_numpy(a, b, sites, powers, laws):
+def _grad_terms(pr, k):
+    """Per-pair terms of the exposure gradient (module docstring): ``I_k``, ``f1``, ``f2``,
+    ``(f1 - f2) h / L``, ``k h t1 I_{k+2} / L``, ``k h t2 I_{k+2} / L``, and the pairs
+    with no gradient (a hit, a zero-length segment) or None."""
+    ik = pr.radar() if k == RADAR else pr.passive()
+    nxt = pr.i6() if k == RADAR else pr.radar2() * 0.5
+    f1 = pr.rho1 * pr.rho1
+    f2 = pr.rho2 * pr.rho2
+    if k == RADAR:
+        f1 *= f1
+        f2 *= f2
+    with np.errstate(divide="ignore"):
+        np.divide(1.0, f1, out=f1)
+        np.divide(1.0, f2, out=f2)
+    safe_len = np.where(pr.seg_len == 0.0, 1.0, pr.seg_len)
+    h_over_l = pr.hl / (safe_len * safe_len)
+    with np.errstate(invalid="ignore"):  # inf - inf at a hit: masked below
+        diff = f1 - f2
+        diff *= h_over_l
+        nxt *= h_over_l
+        nxt *= k
+        r1 = nxt * pr.t1
+        r2 = pr.t1 + pr.seg_len
+        r2 *= nxt
+    bad = pr.hit
+    if pr.zero.any():
+        bad = np.zeros(ik.shape, dtype=bool) if bad is None else bad.copy()
+        bad[pr.zero, :] = True
+    if bad is not None:
+        for arr in (f1, f2, diff, r1, r2):
+            arr[bad] = 0.0
+    return ik, f1, f2, diff, r1, r2, bad
+
+
+def _add_endpoint_grads(pr, sums, grad_a, grad_b, sl):
+    """Endpoint gradients from the site-summed terms ``(f1, f2, diff, r1, r2)``."""
+    s1, s2, sd, sr1, sr2 = sums
+    ux, uy = pr.ux[:, 0], pr.uy[:, 0]
+    ga_u, ga_n = -s1, sd - sr2
+    gb_u, gb_n = s2, -sd + sr1
+    # n = (-uy, ux)
+    grad_a[sl, 0] += ga_u * ux - ga_n * uy
+    grad_a[sl, 1] += ga_u * uy + ga_n * ux
+    grad_b[sl, 0] += gb_u * ux - gb_n * uy
+    grad_b[sl, 1] += gb_u * uy + gb_n * ux
+
+
+def _segment_exposure_grad_numpy(a, b, sites, powers, laws, offsets=None):
     """The numpy kernel of :func:`segment_exposure_grad_arrays`, blocked and threaded."""
     n_seg, n_sites = a.shape[0], sites.shape[0]
     value = np.zeros(n_seg)
@@ -585,55 +661,77 @@ def _segment_exposure_grad_numpy(a, b, sites, powers, laws):
         if idx.size == 0:
             continue
         sub, pw = sites[idx], powers[idx]
+        dz2 = None if offsets is None else offsets[idx] ** 2
 
-        def task(sl, holder, k=k, sub=sub, pw=pw):
-            pr = _Pairs(a[sl], b[sl], sub, holder[0], keep=True)
+        def task(sl, holder, k=k, sub=sub, pw=pw, dz2=dz2):
+            pr = _Pairs(a[sl], b[sl], sub, holder[0], keep=True, dz2=dz2)
             holder[0] = pr.work
-            ik = pr.radar() if k == RADAR else pr.passive()
-            nxt = pr.i6() if k == RADAR else pr.radar2() * 0.5
-            f1 = pr.rho1 * pr.rho1
-            f2 = pr.rho2 * pr.rho2
-            if k == RADAR:
-                f1 *= f1
-                f2 *= f2
-            with np.errstate(divide="ignore"):
-                np.divide(1.0, f1, out=f1)
-                np.divide(1.0, f2, out=f2)
-            safe_len = np.where(pr.seg_len == 0.0, 1.0, pr.seg_len)
-            h_over_l = pr.hl / (safe_len * safe_len)
-            with np.errstate(invalid="ignore"):  # inf - inf at a hit: masked below
-                diff = f1 - f2
-                diff *= h_over_l
-                nxt *= h_over_l
-                nxt *= k
-                r1 = nxt * pr.t1
-                r2 = pr.t1 + pr.seg_len
-                r2 *= nxt
-            bad = pr.hit
-            if pr.zero.any():
-                bad = np.zeros(ik.shape, dtype=bool) if bad is None else bad.copy()
-                bad[pr.zero, :] = True
+            ik, f1, f2, diff, r1, r2, bad = _grad_terms(pr, k)
             if bad is not None:
-                for arr in (f1, f2, diff, r1, r2):
-                    arr[bad] = 0.0
                 with np.errstate(invalid="ignore"):
                     vals = ik * pw
                 vals[:, pw == 0.0] = 0.0
                 value[sl] += vals.sum(axis=1)
             else:
                 value[sl] += ik @ pw
-            s1, s2, sd, sr1, sr2 = (arr @ pw for arr in (f1, f2, diff, r1, r2))
-            ux, uy = pr.ux[:, 0], pr.uy[:, 0]
-            ga_u, ga_n = -s1, sd - sr2
-            gb_u, gb_n = s2, -sd + sr1
-            # n = (-uy, ux)
-            grad_a[sl, 0] += ga_u * ux - ga_n * uy
-            grad_a[sl, 1] += ga_u * uy + ga_n * ux
-            grad_b[sl, 0] += gb_u * ux - gb_n * uy
-            grad_b[sl, 1] += gb_u * uy + gb_n * ux
+            _add_endpoint_grads(pr, [arr @ pw for arr in (f1, f2, diff, r1, r2)], grad_a, grad_b, sl)
 
         _run_blocks(task, _blocks(n_seg, idx.size))
     return value, grad_a, grad_b
+
+
+def pair_exposure_grad(a, b, sites, powers, laws, offsets=None):
+    """Exposure of segment i to site i alone, and its endpoint gradients (validated arrays).
+
+    Parameters
+    ----------
+    a, b, sites : ndarray, shape (m, 2)
+    powers, laws : ndarray, shape (m,)
+    offsets : ndarray, shape (m,) or None
+        Height of segment i above site i (3-D ranges); None in the plane.
+
+    Returns
+    -------
+    value : ndarray, shape (m,)
+    grad_a, grad_b : ndarray, shape (m, 2)
+        As :func:`segment_exposure_grad` for each pair (zero at a hit, value inf).
+    """
+    m = a.shape[0]
+    value, grad_a, grad_b = np.zeros(m), np.zeros((m, 2)), np.zeros((m, 2))
+    for k in (RADAR, PASSIVE):
+        idx = np.flatnonzero(laws == k)
+        if idx.size == 0:
+            continue
+        pr = _Pairs(a[idx], b[idx], sites[idx], keep=True, pairwise=True,
+                    dz2=None if offsets is None else offsets[idx] ** 2)
+        ik, *terms, bad = _grad_terms(pr, k)
+        pw = powers[idx][:, None]
+        with np.errstate(invalid="ignore"):
+            vals = (ik * pw)[:, 0]
+        vals[powers[idx] == 0.0] = 0.0
+        value[idx] = vals
+        ga, gb = np.zeros((idx.size, 2)), np.zeros((idx.size, 2))
+        _add_endpoint_grads(pr, [(t * pw)[:, 0] for t in terms], ga, gb, slice(None))
+        grad_a[idx], grad_b[idx] = ga, gb
+    return _hits_have_no_gradient(value, grad_a, grad_b)
+
+
+def pair_exposure(a, b, sites, powers, laws, offsets=None):
+    """Exposure of segment i to site i alone (validated arrays, as :func:`pair_exposure_grad`)."""
+    m = a.shape[0]
+    value = np.zeros(m)
+    for k in (RADAR, PASSIVE):
+        idx = np.flatnonzero(laws == k)
+        if idx.size == 0:
+            continue
+        pr = _Pairs(a[idx], b[idx], sites[idx], pairwise=True,
+                    dz2=None if offsets is None else offsets[idx] ** 2)
+        vals = (pr.radar() if k == RADAR else pr.passive())[:, 0]
+        with np.errstate(invalid="ignore"):
+            vals = vals * powers[idx]
+        vals[powers[idx] == 0.0] = 0.0
+        value[idx] = vals
+    return value
 
 
 def threat_arrays(threats):
