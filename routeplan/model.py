@@ -15,12 +15,18 @@ from functools import cached_property
 
 import numpy as np
 
+from .core.field import ThreatField
+from .core.geo import LocalFrame, unit_metres
 from .core.geometry import keep_out_polygon, obstacle_union
 from .core.polyline import polyline_length
 from .errors import InputError, ScenarioError, ScenarioIssue
 
 __all__ = [
     "Threat",
+    "Detection",
+    "OBJECTIVES",
+    "range_problem",
+    "threat_part",
     "NoFlyZone",
     "Constraints",
     "Kinematics",
@@ -74,6 +80,13 @@ class Threat:
         Radar (1/r⁴, Eq. 3.1) or passive sensor (1/r², Eq. 4.1).
     keep_out : float or None
         Optional radius the route must stay outside of.
+    elevation : float
+        Height of the site (scenario length units, the reference of the scenario's
+        ``altitude``); ranges are 3-D, so a route above the site is finite over it.
+    max_range, min_range : float or None
+        The threat counts only where its 3-D range is within ``[min_range, max_range]``.
+    detection : Detection or None
+        Its detection model (cumulative hazard): what makes its exposure a probability.
     """
 
     id: str
@@ -81,6 +94,10 @@ class Threat:
     power: float = 1.0
     kind: str = "radar"
     keep_out: float | None = None
+    elevation: float = 0.0
+    max_range: float | None = None
+    min_range: float | None = None
+    detection: "Detection | None" = None
 
     def __post_init__(self):
         object.__setattr__(self, "position", _frozen_array(self.position, "position"))
@@ -95,6 +112,23 @@ class Threat:
                                               and self.keep_out > 0):
             raise InputError(f"threat {self.id!r}: keep_out must be None or a finite number > 0, "
                              f"got {self.keep_out!r}")
+        if not (_is_number(self.elevation) and math.isfinite(self.elevation)):
+            raise InputError(f"threat {self.id!r}: elevation must be a finite number, got {self.elevation!r}")
+        object.__setattr__(self, "elevation", float(self.elevation))
+        problem = range_problem(self.min_range, self.max_range)
+        if problem:
+            raise InputError(f"threat {self.id!r}: {problem}")
+        if self.detection is not None and not isinstance(self.detection, Detection):
+            raise InputError(f"threat {self.id!r}: detection must be a Detection or None, got {self.detection!r}")
+
+    @property
+    def range_limited(self) -> bool:
+        """True when the threat counts only within a range interval."""
+        return self.max_range is not None or bool(self.min_range)
+
+    def signature(self):
+        """Everything but the id, the power and the keep-out: threats equal in it may merge."""
+        return (self.kind, self.elevation, self.min_range or 0.0, self.max_range, self.detection)
 
     @property
     def law(self) -> int:
@@ -103,7 +137,39 @@ class Threat:
 
     def __repr__(self):
         x, y = self.position
-        return f"Threat({self.id!r}, ({x:g}, {y:g}), power={self.power:g}, kind={self.kind!r})"
+        extra = "".join(f", {n}={getattr(self, n):g}" for n in ("elevation", "min_range", "max_range")
+                        if getattr(self, n))
+        return f"Threat({self.id!r}, ({x:g}, {y:g}), power={self.power:g}, kind={self.kind!r}{extra})"
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A threat's detection model: the cumulative hazard (glimpse) model of
+    :mod:`routeplan.detection`, ``P_d = 1 - exp(-rate_scale · J)`` for its exposure J.
+
+    Parameters
+    ----------
+    rate_scale : float
+        k > 0: detections per unit of exposure (1 when the power was calibrated with
+        :func:`routeplan.detection.calibrated_power`).
+    """
+
+    rate_scale: float = 1.0
+
+    def __post_init__(self):
+        if not (_is_number(self.rate_scale) and math.isfinite(self.rate_scale) and self.rate_scale > 0):
+            raise InputError(f"detection rate_scale must be a finite number > 0, got {self.rate_scale!r}")
+        object.__setattr__(self, "rate_scale", float(self.rate_scale))
+
+
+def range_problem(min_range, max_range):
+    """Why ``(min_range, max_range)`` is not a range interval, or None."""
+    for name, v, low in (("max_range", max_range, "> 0"), ("min_range", min_range, ">= 0")):
+        if v is not None and not (_is_number(v) and math.isfinite(v) and (v > 0 if name == "max_range" else v >= 0)):
+            return f"{name} must be None or a finite number {low}, got {v!r}"
+    if min_range is not None and max_range is not None and not min_range < max_range:
+        return f"min_range {min_range:g} must be below max_range {max_range:g}"
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,12 +213,20 @@ class Constraints:
     length_price : float
         λ >= 0: the plan objective is ``exposure + λ · length`` (Lagrangian form of a
         length constraint, Eqs. 5.11 / 6.21).
+    max_detection_probability : float or None
+        Upper bound on the route's probability of detection (every threat needs a
+        detection model): the plan is the shortest route of the exposure-length front
+        that meets it (the length price found by bisection, Sec. 5.3.2).
     """
 
     max_length: float | None = None
     length_price: float = 0.0
+    max_detection_probability: float | None = None
 
     def __post_init__(self):
+        p = self.max_detection_probability
+        if p is not None and not (_is_number(p) and 0 < p < 1):
+            raise InputError(f"max_detection_probability must be None or a number in (0, 1), got {p!r}")
         if self.max_length is not None and not (_is_number(self.max_length) and math.isfinite(self.max_length)
                                                 and self.max_length > 0):
             raise InputError(f"max_length must be None or a finite number > 0, got {self.max_length!r}")
@@ -228,6 +302,17 @@ class Scenario:
         File the scenario was read from, if any.
     vehicle : Kinematics or None
         Turn radius and headings: when given, plans are flyable (arcs and segments).
+    altitude : float
+        Height of the route above the reference of the sites' ``elevation`` (scenario
+        length units): every range is 3-D.
+    units : {"m", "km", "nmi"} or None
+        Length unit of every coordinate, altitude and range; None: unitless.
+    frame : LocalFrame or None
+        The local plane of a geographic scenario (positions were given as lat/lon).
+    objective : {"exposure", "detection"}
+        What the planner minimises: the exposure (powers as given) or the cumulative
+        detection hazard, -log(1 - P_d) (each power times its threat's rate scale; every
+        threat needs a detection model).
 
     Raises
     ------
@@ -250,10 +335,15 @@ class Scenario:
     name: str = "scenario"
     source: str | None = None
     vehicle: Kinematics | None = None
+    altitude: float = 0.0
+    units: str | None = None
+    frame: LocalFrame | None = None
+    objective: str = "exposure"
 
     def __post_init__(self):
         if self.vehicle is not None and not isinstance(self.vehicle, Kinematics):
             raise InputError(f"vehicle must be a Kinematics or None, got {self.vehicle!r}")
+        _check_world(self)
         object.__setattr__(self, "threats", tuple(self.threats))
         object.__setattr__(self, "no_fly", tuple(self.no_fly))
         object.__setattr__(self, "start", _frozen_array(self.start, "start"))
@@ -276,8 +366,38 @@ class Scenario:
         return np.array(pts, dtype=float)
 
     def threat_arrays(self):
-        """Sites (N, 2), powers (N,), laws (N,) of the threats, cached, read-only."""
+        """Sites (N, 2), powers (N,), laws (N,) of the threats, cached, read-only.
+
+        The plane's view only: exposures are computed on :attr:`field`, which adds the
+        route's height above each site and the range limits."""
         return self._arrays
+
+    @cached_property
+    def exposure_field(self):
+        """The threats as a :class:`~routeplan.core.field.ThreatField`, powers as given."""
+        sites, powers, laws = self._arrays
+        lo = [t.min_range or 0.0 for t in self.threats]
+        hi = [np.inf if t.max_range is None else t.max_range for t in self.threats]
+        offsets = [self.altitude - t.elevation for t in self.threats]
+        return ThreatField(sites, powers, laws, offsets, lo, hi)
+
+    @cached_property
+    def hazard_scales(self):
+        """Each threat's detection rate scale (N,), NaN where it has no detection model."""
+        return np.array([np.nan if t.detection is None else t.detection.rate_scale for t in self.threats])
+
+    @cached_property
+    def field(self):
+        """What the planner minimises: :attr:`exposure_field`, its powers times the rate
+        scales when ``objective`` is ``"detection"``."""
+        if self.objective == "detection":
+            return self.exposure_field.scaled(self.hazard_scales)
+        return self.exposure_field
+
+    @property
+    def has_detection(self):
+        """True when every threat has a detection model (and there is one)."""
+        return bool(self.threats) and not np.any(np.isnan(self.hazard_scales))
 
     @cached_property
     def _arrays(self):
@@ -337,7 +457,8 @@ class Scenario:
         fields = dict(
             threats=self.threats, start=self.start, goal=self.goal, bounds=self.bounds,
             no_fly=self.no_fly, constraints=self.constraints, name=self.name, source=self.source,
-            vehicle=self.vehicle,
+            vehicle=self.vehicle, altitude=self.altitude, units=self.units, frame=self.frame,
+            objective=self.objective,
         )
         fields.update(changes)
         return Scenario(**fields)
@@ -421,19 +542,47 @@ def polygon_problem(vertices):
     return None
 
 
+OBJECTIVES = ("exposure", "detection")
+
+
+def _check_world(scn):
+    """Altitude, units, frame and objective of a scenario (InputError naming the field)."""
+    if not (_is_number(scn.altitude) and math.isfinite(scn.altitude)):
+        raise InputError(f"altitude must be a finite number, got {scn.altitude!r}")
+    object.__setattr__(scn, "altitude", float(scn.altitude))
+    if scn.units is not None:
+        unit_metres(scn.units)
+    if scn.frame is not None and not isinstance(scn.frame, LocalFrame):
+        raise InputError(f"frame must be a LocalFrame or None, got {scn.frame!r}")
+    if scn.frame is not None and scn.units != scn.frame.units:
+        raise InputError(f"units {scn.units!r} differ from the frame's units {scn.frame.units!r}")
+    if scn.objective not in OBJECTIVES:
+        raise InputError(f"objective must be one of {OBJECTIVES}, got {scn.objective!r}")
+    missing = [t.id for t in scn.threats if t.detection is None]
+    needs = scn.objective == "detection" or scn.constraints.max_detection_probability is not None
+    if needs and missing:
+        what = "objective 'detection'" if scn.objective == "detection" else "max_detection_probability"
+        raise InputError(f"{what} needs a detection model on every threat; none on {', '.join(map(repr, missing))}")
+    if scn.constraints.max_detection_probability is not None and (
+            scn.constraints.max_length is not None or scn.constraints.length_price):
+        raise InputError("max_detection_probability finds its own length price: give it without max_length "
+                         "and length_price")
+
+
 def _merge_coincident(threats):
-    """Merge same-kind threats at identical positions; returns (threats, notes)."""
+    """Merge threats at identical positions that differ only in power (and keep-out);
+    returns (threats, notes)."""
     out, notes = [], []
     index = {}
     for t in threats:
-        key = (float(t.position[0]), float(t.position[1]), t.kind)
+        key = (float(t.position[0]), float(t.position[1])) + t.signature()
         if key in index:
             i = index[key]
             prev = out[i]
             keep = [k for k in (prev.keep_out, t.keep_out) if k is not None]
             out[i] = Threat(
                 f"{prev.id}+{t.id}", prev.position, prev.power + t.power, t.kind,
-                max(keep) if keep else None,
+                max(keep) if keep else None, t.elevation, t.max_range, t.min_range, t.detection,
             )
             notes.append(
                 f"threats {prev.id!r} and {t.id!r} are at the same position: merged into one "
@@ -452,7 +601,7 @@ def geometry_issues(scn):
     :func:`geometry_issues_from_parts` with whatever parts passed the schema.
     """
     return geometry_issues_from_parts(
-        threats=[(t.id, t.position, t.power, t.kind, t.keep_out) for t in scn.threats],
+        threats=[threat_part(t, scn.altitude) for t in scn.threats],
         start=scn.start,
         goal=scn.goal,
         bounds=scn.bounds,
@@ -460,6 +609,12 @@ def geometry_issues(scn):
         constraints=scn.constraints,
         check_ids=True,
     )
+
+
+def threat_part(t, altitude=0.0):
+    """A threat as the checks' tuple ``(id, position, power, kind, keep_out, extra)``."""
+    return (t.id, t.position, t.power, t.kind, t.keep_out,
+            {"signature": t.signature(), "planar": altitude == t.elevation and not t.min_range})
 
 
 def duplicate_id_issues(ids, key):
@@ -521,7 +676,8 @@ def _threat_issues(threats, start, goal, endpoints):
     for i, item in enumerate(threats):
         if item is None:
             continue
-        tid, pos, power, kind, keep = item
+        tid, pos, power, kind, keep = item[:5]
+        extra = item[5] if len(item) > 5 else {"signature": (kind,), "planar": True}
         if kind not in THREAT_KINDS:
             issues.append((f"threats[{i}].kind", f"kind must be one of {THREAT_KINDS}, got {kind!r}"))
         if not (isinstance(power, (int, float)) and math.isfinite(power) and power > 0):
@@ -534,22 +690,29 @@ def _threat_issues(threats, start, goal, endpoints):
             issues.append((f"threats[{i}].position", "position must be [x, y] of finite numbers"))
             continue
         key = (float(pos[0]), float(pos[1]))
-        if key in by_pos and by_pos[key][1] != kind:
+        if key in by_pos and by_pos[key][1] != extra["signature"]:
             j = by_pos[key][0]
+            other = threats[j][3]
+            why = ("sites of different kinds cannot share a position" if other != kind else
+                   "threats at one position must agree in elevation, ranges and detection (they merge)")
             issues.append((f"threats[{i}].position",
-                           f"{kind} {tid!r} is at the same position as {by_pos[key][1]} "
-                           f"{threats[j][0]!r} (threats[{j}]); sites of different kinds cannot share a position"))
-        by_pos.setdefault(key, (i, kind))
-        issues += _near_site_issues(endpoints, start, goal, i, tid, pos, keep)
+                           f"{kind} {tid!r} is at the same position as {other} {threats[j][0]!r} "
+                           f"(threats[{j}]); {why}"))
+        by_pos.setdefault(key, (i, extra["signature"]))
+        if extra["planar"]:
+            issues += _near_site_issues(endpoints, start, goal, i, tid, pos, keep)
+        else:
+            issues += _near_site_issues(endpoints, None, None, i, tid, pos, keep, on_site=False)
     return issues
 
 
-def _near_site_issues(endpoints, start, goal, i, tid, pos, keep):
-    """Endpoints on threat ``i``, too near it to plan, or inside its keep-out radius."""
+def _near_site_issues(endpoints, start, goal, i, tid, pos, keep, on_site=True):
+    """Endpoints on threat ``i``, too near it to plan, or inside its keep-out radius
+    (``on_site=False``: the route passes above the site, so only the keep-out counts)."""
     issues = []
     for name, p in endpoints:
         dist = float(np.hypot(*(p - pos)))
-        if dist == 0.0:
+        if dist == 0.0 and on_site:
             issues.append((name, f"{name} is on threat {tid!r} (threats[{i}]): its exposure would be infinite"))
         elif start is not None and goal is not None and dist < NEAR_SITE_LIMIT * float(np.hypot(*(goal - start))):
             issues.append((name, f"{name} is {dist:.3g} from threat {tid!r} (threats[{i}]), less than "
@@ -701,8 +864,13 @@ class Rendezvous:
     constraints: Constraints = field(default_factory=Constraints)
     name: str = "rendezvous"
     source: str | None = None
+    altitude: float = 0.0
+    units: str | None = None
+    frame: LocalFrame | None = None
+    objective: str = "exposure"
 
     def __post_init__(self):
+        _check_world(self)
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "threats", tuple(self.threats))
         object.__setattr__(self, "no_fly", tuple(self.no_fly))
@@ -711,7 +879,7 @@ class Rendezvous:
             raise ScenarioError([ScenarioIssue("vehicles", "a rendezvous needs at least one vehicle")])
         issues = [ScenarioIssue(path, msg) for path, msg in rendezvous_issues_from_parts(
             [(v.id, v.start, v.max_length) for v in self.vehicles],
-            [(t.id, t.position, t.power, t.kind, t.keep_out) for t in self.threats], self.goal, self.bounds,
+            [threat_part(t, self.altitude) for t in self.threats], self.goal, self.bounds,
             [(z.id, z.polygon) for z in self.no_fly], self.constraints)]
         if issues:
             raise ScenarioError(issues)
@@ -733,7 +901,8 @@ class Rendezvous:
             warnings.simplefilter("ignore", RouteplanWarning)  # merges were reported for the rendezvous
             return Scenario(self.threats, vehicle.start, self.goal, self.bounds, self.no_fly,
                             Constraints(limit, self.constraints.length_price), f"{self.name}:{vehicle.id}",
-                            self.source)
+                            self.source, altitude=self.altitude, units=self.units, frame=self.frame,
+                            objective=self.objective)
 
     def __repr__(self):
         return f"Rendezvous({self.name!r}, {len(self.vehicles)} vehicles, {len(self.threats)} threats)"

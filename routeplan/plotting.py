@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core.exposure import exposure_density, threat_arrays
+from .core.exposure import exposure_density
+from .core.field import as_field
 
 __all__ = ["plot_exposure", "plot_threats", "plot_route", "plot_scenario", "plot_plan", "plot_compare", "plot_front",
            "plot_length_curve", "plot_rendezvous_costs", "plot_rendezvous_routes"]
@@ -60,7 +61,7 @@ def plot_threats(threats, ax=None, ids=None):
     list of matplotlib artists
     """
     ax = _axes(ax)
-    sites, powers, laws = threat_arrays(threats)
+    sites, powers, laws = as_field(threats).triple
     size = 40 + 60 * np.sqrt(powers / max(powers.max(), 1e-300)) if len(powers) else powers
     artists = []
     for law, marker, color, label in ((4, "^", "#d62728", "radar"), (2, "o", "#1f77b4", "passive sensor")):

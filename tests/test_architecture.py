@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "routeplan"
 # bottom to top; a module may import its own layer's modules and those of lower layers
 LAYERS = [
     ("base", ["routeplan.errors", "routeplan.version"]),
-    ("core", ["routeplan.core", "routeplan.atr"]),
+    ("core", ["routeplan.core", "routeplan.atr", "routeplan.detection"]),
     ("flight", ["routeplan.flight"]),
     ("model", ["routeplan.model"]),
     ("io", ["routeplan.io"]),

@@ -17,7 +17,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..core.exposure import exposure_density
 from ..core.geometry import route_is_clear
 from ..core.polyline import polyline_length, resample
 from ..errors import InputError, NoRouteError, RouteplanError
@@ -78,7 +77,7 @@ def travel_time_field(scenario, grid=401):
     xs, ys, h = lattice(scenario.bounds, int(grid))
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     pts = np.stack([gx, gy], axis=-1)
-    cost = scenario.length_price + (exposure_density(pts, scenario) if scenario.threats else 0.0)
+    cost = scenario.length_price + (scenario.field.density(pts) if scenario.threats else 0.0)
     if not np.any(cost > 0):
         cost = np.ones_like(gx)  # no threats and no length price: every path is free; take the shortest
     finite = np.isfinite(cost)
@@ -171,7 +170,7 @@ def fmm_route(scenario, grid=401, polish=True, tol=1e-5):
         return e + scenario.length_price * polyline_length(w)
 
     # T is measured from the circle of radius 1.5 h about the goal: add that last stretch
-    rate_goal = scenario.length_price + (float(exposure_density(goal, scenario)) if scenario.threats else 0.0)
+    rate_goal = scenario.length_price + (float(scenario.field.density(goal)) if scenario.threats else 0.0)
     t_start = float(t_interp(start)[0]) + 1.5 * h * rate_goal
     info = FmmInfo((len(xs), len(ys)), float(h), t_start, float(objective(geo)), False)
     wp = geo

@@ -16,7 +16,6 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..core.exposure import segment_exposure
 from ..core.geometry import segments_clear
 from ..errors import InputError, NoRouteError
 from ..planning.results import MethodInfo
@@ -129,11 +128,10 @@ def grid_route(scenario, resolution=151, connectivity=16):
     if polys:
         clear = segments_clear(allpts[u], allpts[v], polys)
         u, v = u[clear], v[clear]
-    sites, powers, laws = scenario.threat_arrays()
     a, b = allpts[u], allpts[v]
     cost = scenario.length_price * np.hypot(*(b - a).T)
-    if len(sites):
-        cost = cost + segment_exposure(a, b, sites, powers, laws)
+    if scenario.threats:
+        cost = cost + scenario.field.segment_exposure(a, b)
     finite = np.isfinite(cost)
     u, v, cost = u[finite], v[finite], cost[finite]
     # sparse graphs drop explicit zeros: keep zero-cost edges with the smallest positive weight

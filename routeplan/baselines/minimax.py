@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.analytic import passive_sensor, single_radar
-from ..core.exposure import RADAR, route_exposure
+from ..core.exposure import RADAR
 from ..core.geometry import inside_bounds, route_is_clear
 from ..errors import InputError, NoRouteError
 from ..model import Constraints
@@ -159,10 +159,12 @@ def single_threat_plan(scenario, threat_index, pos, goal, budget, warm=None):
     site = np.asarray(threat.position, float)
     law = RADAR if threat.kind == "radar" else 2
     obs = scenario.obstacles
-    cf = _closed_form(pos, goal, site, law)
+    # the closed forms are the seed's planar, unlimited threat; others are refined
+    planar = threat.elevation == scenario.altitude and not threat.range_limited
+    cf = _closed_form(pos, goal, site, law) if planar else None
     if cf is not None and cf[1] <= budget and route_is_clear(cf[0], obs) and inside_bounds(cf[0], scenario.bounds):
         return cf[0]
-    pp = _polar_plan(pos, goal, site, law, budget)
+    pp = _polar_plan(pos, goal, site, law, budget) if planar else None
     if pp is not None and route_is_clear(pp, obs) and inside_bounds(pp, scenario.bounds):
         return pp
     sub = scenario.replace(threats=[threat], start=tuple(pos), goal=tuple(goal),
@@ -230,7 +232,6 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
     if not scenario.threats:
         wp, _ = straight_route(scenario)
         return wp, MinimaxInfo(dl, 0, 0, ())
-    sites, powers, laws = scenario.threat_arrays()
     max_length = scenario.constraints.max_length
     plan, _ = straight_route(scenario)
     pos, flown, flown_len = start.copy(), [start.copy()], 0.0
@@ -243,7 +244,7 @@ def minimax_route(scenario, step=None, length_budget=1.1, max_steps=100000):
         if flown_len > give_up:
             raise NoRouteError(f"minimax is caught in a cycle near ({pos[0]:.6g}, {pos[1]:.6g}): it has flown "
                                f"{flown_len:.6g}, 3 times its length budget, without reaching the goal")
-        per = route_exposure(plan, (sites, powers, laws), per_threat=True)
+        per = scenario.field.route_exposure(plan, per_threat=True)
         i = int(np.argmax(per))
         if i != current:
             left = math.hypot(*(goal - pos))

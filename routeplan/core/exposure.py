@@ -739,9 +739,11 @@ def threat_arrays(threats):
 
     Parameters
     ----------
-    threats : Scenario, sequence of Threat, or tuple (sites, powers, laws)
+    threats : Scenario, ThreatField, sequence of Threat, or tuple (sites, powers, laws)
         Anything with ``threats``; a sequence of objects with ``position``, ``power``
         and ``kind`` (``"radar"`` or ``"passive"``); or the three arrays themselves.
+        A scenario or field with heights or range limits is refused (InputError): the
+        three arrays cannot carry them.
 
     Returns
     -------
@@ -749,6 +751,12 @@ def threat_arrays(threats):
     powers : ndarray, shape (N,)
     laws : ndarray of int, shape (N,)
     """
+    fld = _field_of(threats)
+    if fld is not None:
+        if not fld.plain:
+            raise InputError("these threats have heights or range limits, which (sites, powers, laws) cannot "
+                             "carry: use their ThreatField (Scenario.field)")
+        return fld.triple
     if hasattr(threats, "threat_arrays"):
         return threats.threat_arrays()
     if hasattr(threats, "threats"):
@@ -757,10 +765,27 @@ def threat_arrays(threats):
         sites, powers, laws = threats
         return _as_site_params(np.reshape(np.asarray(sites, float), (-1, 2)), powers, laws)
     threats = list(threats)
+    if any(getattr(t, "elevation", 0.0) or getattr(t, "range_limited", False) for t in threats):
+        raise InputError("threats with an elevation or range limits need their Scenario (its altitude) or a "
+                         "ThreatField, not a bare list")
     sites = np.array([t.position for t in threats], dtype=float).reshape(-1, 2)
     powers = np.array([t.power for t in threats], dtype=float)
     laws = np.array([RADAR if t.kind == "radar" else PASSIVE for t in threats], dtype=int)
     return sites, powers, laws
+
+
+def _field_of(threats):
+    """The :class:`~routeplan.core.field.ThreatField` of ``threats``: a Scenario's
+    ``exposure_field``, a field itself, or None for other threat sets."""
+    fld = getattr(threats, "exposure_field", None)
+    if fld is None and hasattr(threats, "triple") and hasattr(threats, "plain"):
+        fld = threats
+    return fld
+
+
+def _non_plain(threats):
+    fld = _field_of(threats)
+    return fld if fld is not None and not fld.plain else None
 
 
 def _route_points(waypoints):
@@ -793,6 +818,8 @@ def route_exposure(waypoints, threats, per_threat=False):
     >>> round(route_exposure([[1.0, 0.0], [2.0, 0.0]], (sites, powers, laws)), 12)
     0.291666666667
     """
+    if (fld := _non_plain(threats)) is not None:
+        return fld.route_exposure(waypoints, per_threat)
     pts = _route_points(waypoints)
     sites, powers, laws = threat_arrays(threats)
     mat = segment_exposure(pts[:-1], pts[1:], sites, powers, laws, per_site=per_threat)
@@ -814,6 +841,8 @@ def route_exposure_and_grad(waypoints, threats):
     value : float
     grad : ndarray, shape (M, 2)
     """
+    if (fld := _non_plain(threats)) is not None:
+        return fld.route_exposure_and_grad(waypoints)
     pts = _route_points(waypoints)
     sites, powers, laws = threat_arrays(threats)
     val, ga, gb = segment_exposure_grad(pts[:-1], pts[1:], sites, powers, laws)
@@ -862,6 +891,8 @@ def exposure_density(points, threats):
     ndarray, shape (...)
         ``inf`` at a site.
     """
+    if (fld := _non_plain(threats)) is not None:
+        return fld.density(points)
     pts = np.asarray(points, dtype=float)
     sites, powers, laws = threat_arrays(threats)
     out = np.zeros(pts.shape[:-1])

@@ -120,6 +120,11 @@ class ThreatField:
         return ThreatField(self.sites[idx], self.powers[idx], self.laws[idx], self.offsets[idx],
                            self.min_range[idx], self.max_range[idx])
 
+    def shifted(self, origin):
+        """The same field with the sites moved by ``-origin`` (a re-centred frame)."""
+        return ThreatField(self.sites - np.asarray(origin, float), self.powers, self.laws, self.offsets,
+                           self.min_range, self.max_range)
+
     def scaled(self, weights):
         """The same field with powers multiplied by ``weights`` (N,)."""
         return ThreatField(self.sites, self.powers * np.asarray(weights, float), self.laws, self.offsets,

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.arc_exposure import arc_points, arcs_exposure
-from ..core.exposure import segment_exposure, threat_arrays
+from ..core.arc_exposure import arc_points
+from ..core.field import as_field
 from ..errors import InputError
 
 __all__ = ["Pose", "Leg", "FlightPath", "KINDS"]
@@ -211,27 +211,28 @@ class FlightPath:
 
         Parameters
         ----------
-        threats : Scenario, sequence of Threat, or (sites, powers, laws)
+        threats : Scenario, ThreatField, sequence of Threat, or (sites, powers, laws)
+            (a Scenario's ``exposure_field``: heights and range limits included)
 
         Returns
         -------
         ndarray, shape (len(segments), N)
         """
-        sites, powers, laws = threat_arrays(threats)
-        out = np.zeros((len(self.legs), sites.shape[0]))
-        if sites.shape[0] == 0:
+        field = as_field(threats)
+        out = np.zeros((len(self.legs), len(field)))
+        if len(field) == 0:
             return out
         arcs = [i for i, leg in enumerate(self.legs) if leg.kind != "S" and leg.length > 0]
         lines = [i for i, leg in enumerate(self.legs) if leg.kind == "S" and leg.length > 0]
         if arcs:
             legs = [self.legs[i] for i in arcs]
-            out[arcs] = arcs_exposure(np.array([leg.center for leg in legs]), [leg.radius for leg in legs],
-                                      [leg.start_angle for leg in legs], [leg.sweep for leg in legs],
-                                      sites, powers, laws, per_site=True)
+            out[arcs] = field.arcs_exposure(np.array([leg.center for leg in legs]), [leg.radius for leg in legs],
+                                            [leg.start_angle for leg in legs], [leg.sweep for leg in legs],
+                                            per_site=True)
         if lines:
             a = np.array([self.legs[i].start.position for i in lines])
             b = np.array([self.legs[i].end.position for i in lines])
-            out[lines] = segment_exposure(a, b, sites, powers, laws, per_site=True)
+            out[lines] = field.segment_exposure(a, b, per_site=True)
         return out
 
     def exposure(self, threats, per_leg=False):
@@ -255,7 +256,7 @@ class FlightPath:
         points : ndarray, shape (K, 2)
         length, exposure : ndarray, shape (K,)
         """
-        sites, powers, laws = threat_arrays(threats)
+        field = as_field(threats)
         pts, lengths, costs = [self.start.position[None, :]], [], []
         for leg in self.legs:
             if leg.length == 0:
@@ -264,12 +265,12 @@ class FlightPath:
             t = np.linspace(0.0, 1.0, n + 1)
             if leg.kind == "S":
                 p = leg.start.position + np.outer(t * leg.length, leg.start.direction)
-                e = segment_exposure(p[:-1], p[1:], sites, powers, laws) if len(sites) else np.zeros(n)
+                e = field.segment_exposure(p[:-1], p[1:]) if len(field) else np.zeros(n)
             else:
                 p = arc_points(leg.center, leg.radius, leg.start_angle, leg.sweep, n + 1)
                 starts = leg.start_angle + leg.sweep * t[:-1]
-                e = arcs_exposure(np.tile(leg.center, (n, 1)), leg.radius, starts, np.full(n, leg.sweep / n),
-                                  sites, powers, laws) if len(sites) else np.zeros(n)
+                e = field.arcs_exposure(np.tile(leg.center, (n, 1)), leg.radius, starts,
+                                        np.full(n, leg.sweep / n)) if len(field) else np.zeros(n)
             pts.append(p[1:])
             lengths.append(np.full(n, leg.length / n))
             costs.append(e)

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.exposure import segment_exposure
 
 __all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable"]
 
@@ -69,7 +68,7 @@ def _profile(result, scenario):
     wp = result.waypoints
     seg_len = np.hypot(*np.diff(wp, axis=0).T)
     if scenario.threats:
-        seg_exp = segment_exposure(wp[:-1], wp[1:], *scenario.threat_arrays())
+        seg_exp = scenario.exposure_field.segment_exposure(wp[:-1], wp[1:])
     else:
         seg_exp = np.zeros(len(seg_len))
     return wp, np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])

@@ -23,9 +23,7 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from ..core.exposure import (
-    exposure_density,
     route_exposure,
-    route_exposure_and_grad_arrays,
 )
 from ..core.geometry import inside_bounds, route_is_clear
 from ..core.polyline import length_and_grad, polyline_length, resample
@@ -94,7 +92,7 @@ class _Offsets:
 
     def grads(self, s):
         w = self.points(s)
-        e, g = route_exposure_and_grad_arrays(w, *self.threats)
+        e, g = self.threats.route_exposure_and_grad(w)
         ln, gl = length_and_grad(w)
         return e, ln, (g * self.nv).sum(1)[1:-1], (gl * self.nv).sum(1)[1:-1]
 
@@ -170,7 +168,7 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
         raise InputError(f"length must exceed the straight distance {chord:.10g} (Remark 5.3.1), got {length!r}")
     n = points or len(seed)
     ref = resample(seed, n)
-    threats = tuple(np.asarray(a) for a in scenario.threat_arrays())
+    threats = scenario.field
     off = _Offsets(ref, threats)
     s = np.zeros(n - 2)
     e, ln, gj, gl = off.grads(s)
@@ -224,7 +222,7 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
 def _is_minimum(off, s, price, h, w, threats):
     """Legendre's condition along the route and a positive-definite reduced Hessian."""
     mid = 0.5 * (w[1:] + w[:-1])
-    if (exposure_density(mid, threats) + price).min() <= 0:
+    if (threats.density(mid) + price).min() <= 0:
         return False
     ab = off.hessian(s, price, h)
     n = ab.shape[1]

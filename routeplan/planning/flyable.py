@@ -26,8 +26,6 @@ import numpy as np
 import shapely
 from scipy.optimize import minimize
 
-from ..core.arc_exposure import arcs_exposure
-from ..core.exposure import segment_exposure
 from ..core.geometry import route_is_clear
 from ..core.polyline import polyline_length, resample
 from ..errors import NoRouteError
@@ -108,7 +106,7 @@ def _fillet_geometry(w, radii):
     return np.vstack([w[:1], t_out]), np.vstack([t_in, w[-1:]]), centers, starts, turns
 
 
-def fillet_costs(w, radii, sites, powers, laws, price=0.0):
+def fillet_costs(w, radii, field, price=0.0):
     """Cost (exact exposure + ``price`` · length) of each segment (M−1) and each arc
     (M−2) of the fillet of ``w`` with arc radii ``radii`` (M−2,).
 
@@ -116,24 +114,24 @@ def fillet_costs(w, radii, sites, powers, laws, price=0.0):
     -------
     seg, arc : ndarray
     """
-    return batch_fillet_costs([(w, radii)], sites, powers, laws, price)[0]
+    return batch_fillet_costs([(w, radii)], field, price)[0]
 
 
-def batch_fillet_costs(batch, sites, powers, laws, price=0.0):
+def batch_fillet_costs(batch, field, price=0.0):
     """:func:`fillet_costs` of several (corners, radii) pairs of equal size, in one
     call of each kernel. Returns a list of (seg, arc) pairs."""
     geo = [_fillet_geometry(w, r) + (r,) for w, r in batch]
     a = np.concatenate([g[0] for g in geo])
     b = np.concatenate([g[1] for g in geo])
-    seg = segment_exposure(a, b, sites, powers, laws) if sites.shape[0] else np.zeros(len(a))
+    seg = field.segment_exposure(a, b) if len(field) else np.zeros(len(a))
     seg = seg + price * np.hypot(*(b - a).T)
     turns = np.concatenate([g[4] for g in geo])
     radii = np.concatenate([g[5] for g in geo])
     arc = price * radii * np.abs(turns)
     bent = turns != 0
-    if sites.shape[0] and np.any(bent):
+    if len(field) and np.any(bent):
         centers, starts = np.concatenate([g[2] for g in geo]), np.concatenate([g[3] for g in geo])
-        arc[bent] += arcs_exposure(centers[bent], radii[bent], starts[bent], turns[bent], sites, powers, laws)
+        arc[bent] += field.arcs_exposure(centers[bent], radii[bent], starts[bent], turns[bent])
     n_seg, n_arc = len(geo[0][0]), len(geo[0][4])
     return [(seg[k * n_seg:(k + 1) * n_seg], arc[k * n_arc:(k + 1) * n_arc]) for k in range(len(geo))]
 
@@ -152,7 +150,7 @@ class _Problem:
         self.m = len(self.w0)
         self.radius = scenario.vehicle.turn_radius
         self.scenario = scenario
-        self.threats = scenario.threat_arrays()
+        self.threats = scenario.field
         self.rays = rays  # {corner index: (origin, unit direction)}: heading-constrained corners
         self.scale = max(polyline_length(self.w0), self.radius)
         # variables: each corner's position (one distance along the ray for a heading
@@ -195,7 +193,7 @@ class _Problem:
         return w, np.maximum(x[self.rad_k] * self.scale, self.radius)
 
     def pieces(self, x):
-        return fillet_costs(*self.corners(x), *self.threats, price=self.scenario.length_price)
+        return fillet_costs(*self.corners(x), self.threats, price=self.scenario.length_price)
 
     def objective(self, x):
         seg, arc = self.pieces(x)
@@ -216,7 +214,7 @@ class _Problem:
             yield seg_owner, (up[0] - down[0]) / (2 * h), arc_owner, (up[1] - down[1]) / (2 * h)
 
     def _batch(self, xs):
-        return batch_fillet_costs([self.corners(y) for y in xs], *self.threats, price=self.scenario.length_price)
+        return batch_fillet_costs([self.corners(y) for y in xs], self.threats, price=self.scenario.length_price)
 
     def gradient(self, x):
         """Coloured central differences: corners ``_COLOURS`` apart move together, and

@@ -15,7 +15,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.exposure import route_exposure
 from ..core.geometry import inside_bounds, route_is_clear
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
@@ -30,7 +29,7 @@ COARSE_POINTS = 65
 
 def _objective(w, scenario):
     """exposure + λ · length of route ``w`` on ``scenario``."""
-    return route_exposure(w, scenario.threat_arrays()) + scenario.length_price * polyline_length(w)
+    return scenario.field.route_exposure(w) + scenario.length_price * polyline_length(w)
 
 
 def _midpoint(lo, hi):
@@ -105,7 +104,7 @@ def meet_length_limit(refine, res, seed, scenario, obstacles, tol=1e-5, max_poin
     if bracket is None:
         message = f"could not meet max_length {max_length:g}: routes stay longer"
         return RefineResult(seed, _objective(seed, scenario) if seed_ok else math.inf,
-                            route_exposure(seed, scenario.threat_arrays()), polyline_length(seed), Status.UNREFINED,
+                            scenario.exposure_field.route_exposure(seed), polyline_length(seed), Status.UNREFINED,
                             message)
     lo, (hi, fit) = bracket
     current = {"route": fit}  # the route at the bisection's hi: every new fit lowers hi

@@ -16,13 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, solveh_banded
 
-from ..core.exposure import (
-    assemble_route_grad,
-    route_exposure,
-    route_exposure_and_grad,
-    segment_exposure_grad_arrays,
-    threat_arrays,
-)
+from ..core.exposure import assemble_route_grad
 from ..core.geometry import nearest_on_boundary
 from ..core.polyline import length_and_grad
 
@@ -34,7 +28,7 @@ class Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
     def __init__(self, scenario, start, goal, obstacles, penalty_weight, price=None):
-        self.all_threats = self.threats = threat_arrays(scenario)
+        self.all_threats = self.threats = scenario.field  # a ThreatField
         self.price = scenario.length_price if price is None else price
         self.start, self.goal = start, goal
         self.obstacles = obstacles
@@ -53,28 +47,26 @@ class Objective:
         and gradient at ``w`` only; the others are evaluated exactly at every step. Each stage re-linearises, and every
         reported number is recomputed with all threats.
         """
-        sites, powers, laws = self.all_threats
-        self.threats, self.far = self.all_threats, None
-        if share <= 0 or len(sites) < 50:
+        field = self.all_threats
+        self.threats, self.far = field, None
+        if share <= 0 or len(field) < 50:
             return
-        per = route_exposure(w, self.all_threats, per_threat=True)
+        per = field.route_exposure(w, per_threat=True)
         order = np.argsort(per)
         far = np.zeros(len(per), bool)
         far[order[np.cumsum(per[order]) <= share * per.sum()]] = True
-        if far.sum() < 0.1 * len(sites):
+        if far.sum() < 0.1 * len(field):
             return
-        far_th = (sites[far], powers[far], laws[far])
-        e0, g0 = route_exposure_and_grad(w, far_th)
+        e0, g0 = field.take(np.flatnonzero(far)).route_exposure_and_grad(w)
         self.far = (w.copy(), e0, g0)
-        near = ~far
-        self.threats = (sites[near], powers[near], laws[near])
+        self.threats = field.take(np.flatnonzero(~far))
 
     def __call__(self, x):
         self.nfev += 1
         w = self.full(x)
         if not np.all(np.isfinite(w)):
             return 1e300, np.zeros_like(x)
-        val, ga, gb = segment_exposure_grad_arrays(w[:-1], w[1:], *self.threats)
+        val, ga, gb = self.threats.segment_exposure_grad(w[:-1], w[1:])
         self._last = (w, ga, gb)
         e, g = assemble_route_grad(w, val, ga, gb)
         if not math.isfinite(e):
@@ -101,12 +93,12 @@ class Objective:
         ``w``, usually cached from the last objective call). Length part exact:
         ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L.
         """
-        sites, powers, laws = self.threats
+        field = self.threats
         last = getattr(self, "_last", None)
         if last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
             ga0, gb0 = last[1], last[2]
         else:
-            _, ga0, gb0 = segment_exposure_grad_arrays(w[:-1], w[1:], sites, powers, laws)
+            _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:])
             self.nfev += 1
         n_seg = len(w) - 1
         rows = np.arange(n_seg)
@@ -117,7 +109,7 @@ class Objective:
                 for c in (0, 1):
                     wp = w.copy()
                     wp[parity::2, c] += step
-                    _, ga, gb = segment_exposure_grad_arrays(wp[:-1], wp[1:], sites, powers, laws)
+                    _, ga, gb = field.segment_exposure_grad(wp[:-1], wp[1:])
                     self.nfev += 1
                     col = np.where(moved_a, c, 2 + c)
                     hs[rows, :2, col] = (ga - ga0) / step

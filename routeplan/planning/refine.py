@@ -156,7 +156,7 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     ``max_points``; a stage that leaves the feasible region ends the run.
     """
     seed = np.asarray(seed, float)
-    threats = scenario.threat_arrays()
+    threats = scenario.field
     seed_obj, seed_e, seed_len = _exact(seed, threats, price)
     if penalty_weight is None:
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2

@@ -23,7 +23,6 @@ from enum import IntEnum
 
 import numpy as np
 
-from ..core.exposure import route_exposure
 from ..core.polyline import polyline_length
 from .topology import topology_signature
 
@@ -113,9 +112,11 @@ class RefineResult:
     def for_route(cls, w, scenario, status=Status.UNREFINED, message="refinement did not improve the seed route",
                   nit=0, nfev=0, stages=()):
         """A result for route ``w`` with its exact numbers on ``scenario``."""
-        e = route_exposure(w, scenario.threat_arrays())
+        e = scenario.exposure_field.route_exposure(w) if scenario.threats else 0.0
         ln = polyline_length(w)
-        return cls(np.asarray(w, float), e + scenario.length_price * ln, e, ln, status, message, nit, nfev, stages)
+        goal = e if scenario.field is scenario.exposure_field else scenario.field.route_exposure(w)
+        return cls(np.asarray(w, float), goal + scenario.length_price * ln, e, ln, status, message, nit, nfev,
+                   stages)
 
     @property
     def success(self) -> bool:
@@ -203,6 +204,30 @@ class RefinedInfo(MethodInfo):
         return self.to_dict()
 
 
+def _objective(scenario, exposure, per, length):
+    """``exposure + λ · length``, or the detection hazard + λ · length (objective 'detection')."""
+    goal = exposure if scenario.objective == "exposure" else float(np.dot(per, scenario.hazard_scales))
+    return goal + scenario.length_price * length
+
+
+def _world(scenario, per, wp):
+    """Detection probabilities and geographic waypoints of a route (PlanResult fields)."""
+    out = {}
+    scales = scenario.hazard_scales
+    has = ~np.isnan(scales)
+    if np.any(has):
+        hazard = np.where(has, scales * np.asarray(per, float), 0.0)
+        out["detection_probability"] = float(-np.expm1(-hazard.sum()))
+        out["per_threat_detection_probability"] = {t.id: float(-np.expm1(-h))
+                                                   for t, h, ok in zip(scenario.threats, hazard, has) if ok}
+    if scenario.frame is not None:
+        ll = scenario.frame.points_to_geo(wp)
+        alt_m = scenario.altitude * scenario.frame.scale
+        out["geo"] = {"crs": scenario.frame.to_dict(), "altitude": scenario.altitude,
+                      "waypoints_geo": [[float(a), float(b), alt_m] for a, b in ll]}
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class PlanDetails:
     """What ``plan(..., keep_details=True)`` keeps for plots and studies (not in JSON)."""
@@ -215,7 +240,7 @@ class PlanDetails:
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """A planned route and how it was obtained.
+    r"""A planned route and how it was obtained.
 
     Attributes
     ----------
@@ -254,6 +279,14 @@ class PlanResult:
         Exposure of each leg of ``flight``.
     flyable : FlyableInfo or None
         How the flyable stage went (:mod:`routeplan.planning.flyable`).
+    detection_probability : float or None
+        :math:`1 - e^{-\sum_j k_j J_j}` over the threats with a detection model
+        (:mod:`routeplan.detection`); None when no threat has one.
+    per_threat_detection_probability : dict of str to float
+        :math:`1 - e^{-k_j J_j}` of each threat with a detection model.
+    geo : dict or None
+        For a geographic scenario: ``crs`` (the local plane) and ``waypoints_geo``,
+        ``[[lat, lon, alt_m], ...]`` (altitude in metres).
     """
 
     scenario: str
@@ -275,6 +308,9 @@ class PlanResult:
     flight: object = None
     flight_exposure: tuple = ()
     flyable: object = None
+    detection_probability: float | None = None
+    per_threat_detection_probability: dict = field(default_factory=dict)
+    geo: dict | None = None
 
     def __post_init__(self):
         wp = np.array(self.waypoints, dtype=float)
@@ -287,15 +323,16 @@ class PlanResult:
         """A result whose numbers (exposure, length, objective, signature) are recomputed
         exactly from ``waypoints`` on ``scenario``."""
         wp = np.asarray(waypoints, float)
-        per = route_exposure(wp, scenario, per_threat=True) if scenario.threats else np.zeros(0)
-        exposure = route_exposure(wp, scenario) if scenario.threats else 0.0
+        fld = scenario.exposure_field
+        per = fld.route_exposure(wp, per_threat=True) if scenario.threats else np.zeros(0)
+        exposure = fld.route_exposure(wp) if scenario.threats else 0.0
         length = polyline_length(wp)
         sig = tuple(tuple(s) for s in topology_signature(wp, scenario.threat_arrays()[0]))
         return cls(
             scenario=scenario.name, method=method, status=status, message=message, waypoints=wp,
-            exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
+            exposure=exposure, length=length, objective=_objective(scenario, exposure, per, length),
             per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, per)}, signature=sig,
-            info=info, timings=dict(timings or {}), nit=nit, nfev=nfev,
+            info=info, timings=dict(timings or {}), nit=nit, nfev=nfev, **_world(scenario, per, wp),
         )
 
     @classmethod
@@ -303,18 +340,20 @@ class PlanResult:
                     nit=0, nfev=0):
         """A result for the flight path ``flight``: every number recomputed exactly from
         the arcs and segments flown (:meth:`FlightPath.exposure_matrix`)."""
-        mat = flight.exposure_matrix(scenario)
+        mat = flight.exposure_matrix(scenario.exposure_field)
         per_leg = mat.sum(axis=1)
+        per = mat.sum(axis=0)
         exposure = float(per_leg.sum())
         length = flight.length
         sig = tuple(tuple(s) for s in topology_signature(flight.sample(flight.radius / 8),
                                                          scenario.threat_arrays()[0]))
+        wp = flight.waypoints()
         return cls(
-            scenario=scenario.name, method=method, status=status, message=message, waypoints=flight.waypoints(),
-            exposure=exposure, length=length, objective=exposure + scenario.length_price * length,
-            per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, mat.sum(axis=0))},
+            scenario=scenario.name, method=method, status=status, message=message, waypoints=wp,
+            exposure=exposure, length=length, objective=_objective(scenario, exposure, per, length),
+            per_threat_exposure={t.id: float(v) for t, v in zip(scenario.threats, per)},
             signature=sig, info=info, timings=dict(timings or {}), nit=nit, nfev=nfev, flight=flight,
-            flight_exposure=tuple(float(v) for v in per_leg), flyable=flyable,
+            flight_exposure=tuple(float(v) for v in per_leg), flyable=flyable, **_world(scenario, per, wp),
         )
 
     @property
@@ -353,6 +392,10 @@ class PlanResult:
             "per_threat_exposure": dict(self.per_threat_exposure),
             "topology": self.topology,
             "timings": dict(self.timings),
+            **({"detection_probability": self.detection_probability,
+                "per_threat_detection_probability": dict(self.per_threat_detection_probability)}
+               if self.detection_probability is not None else {}),
+            **(dict(self.geo) if self.geo is not None else {}),
             **({"verification": self.verification.to_dict()} if self.verification is not None else {}),
             **({"flight": {**self.flight.to_dict(leg_exposure=self.flight_exposure),
                            **({"stage": self.flyable.to_dict()} if self.flyable is not None else {})}}

@@ -35,7 +35,6 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import QhullError, Voronoi, cKDTree
 
-from ..core.exposure import segment_exposure
 from ..core.geometry import polygons_of, rings, segments_clear
 from ..errors import NoRouteError
 from .results import MethodInfo
@@ -234,7 +233,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     box = (xmin - centre[0], ymin - centre[1], xmax - centre[0], ymax - centre[1])  # re-centred bounds
     tol = NODE_TOLERANCE * extent
     sites, sentinels, spacing = _voronoi_sites(scenario, centre, extent)
-    powers, laws = scenario.threat_arrays()[1:]
+    field = scenario.field.shifted(centre)
     start, goal = scenario.start - centre, scenario.goal - centre
     obs = [Polygon(np.asarray(o.exterior.coords) - centre, [np.asarray(h.coords) - centre for h in o.interiors])
            for o in scenario.obstacles]
@@ -257,6 +256,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     except QhullError as exc:  # pragma: no cover - the sentinels make the input full-dimensional
         raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
     on_boundary = _add_ridges(vor, n_real, box, tol, add_edge)
+    _add_overflights(vor, field, box, add_edge)
     _add_boundary(box, on_boundary, tol, nodes, add_edge)
     obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
     s_id, g_id = nodes.add(start), nodes.add(goal)
@@ -272,7 +272,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     # back to absolute coordinates, inside the bounds to the last bit (the re-centring rounds)
     absolute = np.clip(pos + centre, [xmin, ymin], [xmax, ymax])
     absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
-    graph = _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, scenario.length_price)
+    graph = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price)
     if not nx.has_path(graph, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
     return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
@@ -296,6 +296,20 @@ def _add_ridges(vor, n_real, box, tol, add_edge):
         add_edge(p, q, pair)
         on_boundary += [pt for pt in (p, q) if _on_box(pt, box, tol)]
     return on_boundary
+
+
+def _add_overflights(vor, field, box, add_edge):
+    """Edges over each site the route can fly over (it is above the site, or the site is
+    blind at short range): from the site to every vertex of its Voronoi cell in ``box``."""
+    over = np.flatnonzero((field.offsets != 0) | (field.min_range > 0))
+    for i in over:
+        site = vor.points[i]
+        for v in vor.regions[vor.point_region[i]]:
+            if v < 0:
+                continue
+            q = vor.vertices[v]
+            if box[0] <= q[0] <= box[2] and box[1] <= q[1] <= box[3]:
+                add_edge(site, q, None)
 
 
 def _on_box(pt, box, tol):
@@ -376,7 +390,7 @@ def _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, k_near, add_ed
         add_edge(pos[u], goal, None)
 
 
-def _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, lam):
+def _weighted_graph(edges, pos, absolute, obs, field, lam):
     """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length."""
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
@@ -384,7 +398,7 @@ def _weighted_graph(edges, pos, absolute, obs, sites, powers, laws, lam):
     keys, a, b = keys[keep], a[keep], b[keep]
     pairs = [edges[tuple(k)] for k in keys]
     # exact weights in the re-centred frame (the kernel is translation invariant)
-    exposure = segment_exposure(a, b, sites, powers, laws) if len(sites) else np.zeros(len(a))
+    exposure = field.segment_exposure(a, b) if len(field) else np.zeros(len(a))
     length = np.hypot(*(b - a).T)
     graph = nx.Graph()
     for idx, pt in enumerate(absolute):

@@ -148,11 +148,16 @@ def evaluate_passages(found, scenario):
     """The Sec. 6.3 criterion on each passage: new passages with ``between``, ``ratio``
     and ``decision`` set (the inputs are not changed).
 
-    Passages that do not cross the segment between the two sites, or whose threats are
-    of different kinds, get ``ratio = None``.
+    Passages that do not cross the segment between the two sites, whose threats are
+    of different kinds, or not both in the route's plane at unlimited range, get
+    ``ratio = None`` (never pruned).
     """
     sites, powers, laws = scenario.threat_arrays()
-    return [_evaluated(ps, sites, powers, laws) for ps in found]
+    fld = scenario.field
+    planar = (fld.offsets == 0) & (fld.min_range == 0) & ~np.isfinite(fld.max_range)
+    # the criterion is the seed's, for two radars in the route's plane at any range
+    return [_evaluated(ps, sites, powers, laws) if planar[ps.i] and planar[ps.j]
+            else replace(ps, between=crosses_segment(ps.points, sites[ps.i], sites[ps.j])) for ps in found]
 
 
 def _evaluated(ps, sites, powers, laws):
