@@ -254,9 +254,17 @@ def plan(
     else:
         typer.echo(f"{scn.name}: {res.method} route, {res.status.name.lower()} ({res.message})")
         typer.echo(f"  exposure  {res.exposure:.10g}")
-        typer.echo(f"  length    {res.length:.10g}")
-        if scn.length_price:
-            typer.echo(f"  objective {res.objective:.10g}  (exposure + {scn.length_price:g} x length)")
+        unit = f" {scn.units}" if scn.units else ""
+        typer.echo(f"  length    {res.length:.10g}{unit}")
+        if scn.length_price or scn.objective != "exposure":
+            goal = "exposure" if scn.objective == "exposure" else "hazard"
+            typer.echo(f"  objective {res.objective:.10g}  ({goal} + {scn.length_price:g} x length)")
+        if res.detection_probability is not None:
+            per = ", ".join(f"{k} {v:.4g}" for k, v in res.per_threat_detection_probability.items())
+            typer.echo(f"  P(detect) {res.detection_probability:.6g}  ({per})")
+        if res.geo is not None:
+            (lat0, lon0, alt), (lat1, lon1, _) = res.geo["waypoints_geo"][0], res.geo["waypoints_geo"][-1]
+            typer.echo(f"  geo       ({lat0:.6f}, {lon0:.6f}) -> ({lat1:.6f}, {lon1:.6f}) at {alt:g} m")
         typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
         if res.flight is not None:
             typer.echo(f"  flight    turn radius {res.flight.radius:g}: {len(res.flight.legs)} legs "

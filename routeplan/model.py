@@ -465,8 +465,8 @@ class Scenario:
 
     def __repr__(self):
         return (
-            f"Scenario({self.name!r}, {len(self.threats)} threats, start={tuple(self.start)}, "
-            f"goal={tuple(self.goal)}, bounds={self.bounds})"
+            f"Scenario({self.name!r}, {len(self.threats)} threats, start={tuple(map(float, self.start))}, "
+            f"goal={tuple(map(float, self.goal))}, bounds={self.bounds})"
         )
 
 

@@ -136,6 +136,8 @@ def plan(scenario, method="refined", keep_details=False, verify=False, **options
     entry, opts = method_options(method, **options)
     check_option("verify", verify)
     scenario = _as_scenario(scenario)
+    if scenario.constraints.max_detection_probability is not None:
+        return _within_detection(scenario, method, keep_details, verify, options)
     if _too_close(scenario):
         res = _adjacent_endpoints(scenario, method)
     else:
@@ -153,6 +155,73 @@ def plan(scenario, method="refined", keep_details=False, verify=False, **options
     if not clear:  # pragma: no cover - defensive
         raise NoRouteError("internal check failed: the route enters a no-fly zone")
     return res if keep_details or res.details is None else res.with_details(None)
+
+
+_PRICE_STEPS = 40
+"""Most plans of the search of λ, the length price, for ``max_detection_probability``."""
+_PRICE_RTOL = 1e-3
+"""The search stops when the price is bracketed to this relative width."""
+
+
+def _within_detection(scenario, method, keep_details, verify, options):
+    """The shortest route of the hazard-length front whose detection probability is at
+    most ``constraints.max_detection_probability`` (Sec. 5.3.2's multiplier, on the
+    cumulative hazard ``-log(1 - P_d)``).
+
+    The hazard + λ · length plan is found for λ = 0 (least detectable: if it exceeds the
+    limit, no route meets it and that plan is returned as ``INFEASIBLE``), then λ is
+    bracketed by doubling and bisected on log λ; the route at the largest feasible λ
+    tested is returned, its numbers recomputed on ``scenario``.
+    """
+    p = scenario.constraints.max_detection_probability
+    limit = -math.log1p(-p)
+    free = dataclasses.replace(scenario.constraints, max_detection_probability=None)
+
+    def at(price):
+        scn = scenario.replace(objective="detection", constraints=dataclasses.replace(free, length_price=price))
+        res = plan(scn, method, keep_details=keep_details, verify=verify, **options)
+        return res, float(np.dot(list(res.per_threat_exposure.values()), scenario.hazard_scales))
+
+    def final(res, price, status, message):
+        out = PlanResult.from_waypoints(scenario, res.method, res.waypoints, status, message, info=res.info,
+                                        timings=res.timings, nit=res.nit, nfev=res.nfev)
+        return out.with_details(res.details) if keep_details else out
+
+    straight = np.array([scenario.start, scenario.goal])
+    h = float(np.dot(scenario.exposure_field.route_exposure(straight, per_threat=True), scenario.hazard_scales))
+    if route_is_clear(straight, scenario.obstacles):
+        if h <= limit:
+            res = PlanResult.from_waypoints(scenario, method, straight, Status.CONVERGED, "")
+            return final(res, math.inf, Status.CONVERGED,
+                         f"the straight route meets max_detection_probability {p:g} (P = {-math.expm1(-h):.6g})")
+    best, h0 = at(0.0)
+    if h0 > limit:
+        return final(best, 0.0, Status.INFEASIBLE,
+                     f"no route meets max_detection_probability {p:g}: the least detectable has P = "
+                     f"{-math.expm1(-h0):.6g}")
+    # the first price to try: where the straight route's length costs what its hazard does
+    chord = float(np.hypot(*(scenario.goal - scenario.start)))
+    lo, hi = 0.0, (h if math.isfinite(h) and h > 0 else max(h0, limit)) / chord
+    for _ in range(60):  # bracket: the price at which the plan becomes too detectable
+        res, h = at(hi)
+        if h > limit:
+            break
+        best, lo, hi = res, hi, 2.0 * hi
+    else:
+        return final(best, lo, Status.CONVERGED, f"every price meets max_detection_probability {p:g}")
+    for _ in range(_PRICE_STEPS):
+        if lo > 0 and hi <= lo * (1.0 + _PRICE_RTOL):
+            break
+        mid = math.sqrt(lo * hi) if lo > 0 else hi / 16.0
+        res, h = at(mid)
+        if h <= limit:
+            best, lo = res, mid
+        else:
+            hi = mid
+    ok = best.status == Status.CONVERGED
+    return final(best, lo, best.status if not ok else Status.CONVERGED,
+                 f"shortest route found with P(detect) <= {p:g} at length price {lo:.6g} "
+                 f"(bracket [{lo:.6g}, {hi:.6g}]); {best.message}")
 
 
 def _flown(scenario, res):
@@ -263,7 +332,7 @@ def _run_normalised(run, scenario, options):
     recomputed exactly on the original scenario; a route whose exposure overflows
     double precision is refused.
     """
-    powers = scenario.threat_arrays()[1]
+    powers = scenario.field.powers  # what is minimised: hazard weights under objective 'detection'
     top = float(powers.max()) if len(powers) else 1.0
     if _POWER_RANGE[0] <= top <= _POWER_RANGE[1]:
         res = run(scenario, options)

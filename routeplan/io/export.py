@@ -1,8 +1,10 @@
 """Route exports: JSON (the CLI contract), GeoJSON and CSV.
 
-Coordinates are written in scenario units as they are; GeoJSON readers that assume
-longitude/latitude will place a planar scenario somewhere off Africa, which is harmless
-for viewing in planar tools.
+A geographic scenario (positions given as lat/lon, :mod:`routeplan.io.geodoc`) is
+exported in longitude/latitude (GeoJSON's axis order, RFC 7946 §3.1.1) with the
+altitude in metres as the third coordinate; CSV gains ``lat`` and ``lon`` columns. A
+planar scenario is written in its own units as it is (GeoJSON readers that assume
+longitude/latitude will place it somewhere off Africa, harmless in planar tools).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from ..core.geo import LocalFrame
 
 
 __all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable"]
@@ -82,28 +86,70 @@ def route_points(result):
     return result.flight.profile(([], [], []), result.flight.radius / 8)[0]
 
 
+def _frame(result, scenario):
+    """The local plane of a geographic result (from its scenario, else its ``geo``)."""
+    if scenario is not None and getattr(scenario, "frame", None) is not None:
+        return scenario.frame
+    if result.geo is not None:
+        crs = result.geo["crs"]
+        return LocalFrame(tuple(crs["origin"]), crs["units"])
+    return None
+
+
+def _lon_lat(frame, points, alt_m):
+    """[lon, lat, alt] rows (GeoJSON order) of plane points."""
+    ll = frame.points_to_geo(points)
+    return [[float(lon), float(lat), alt_m] for lat, lon in ll]
+
+
 def to_geojson(result, scenario=None):
     """A GeoJSON FeatureCollection with the route as a LineString.
 
-    Properties: scenario, method, status, exposure, length, objective.
+    Properties: scenario, method, status, exposure, length, objective (and the detection
+    probability when the threats have detection models). A geographic route is written
+    as [lon, lat, altitude in metres], with each threat as a Point feature (its id,
+    kind, power, ranges, exposure and detection probability).
     """
     props = {"scenario": result.scenario, "method": result.method, "status": result.status.name.lower(),
              "exposure": result.exposure, "length": result.length, "objective": result.objective}
+    if result.detection_probability is not None:
+        props["detection_probability"] = result.detection_probability
     if result.flight is not None:
         props["turn_radius"] = result.flight.radius
-    feature = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": route_points(result).tolist()},
-               "properties": props}
-    return json.dumps(jsonable({"type": "FeatureCollection", "features": [feature]}), indent=2)
+    frame = _frame(result, scenario)
+    pts = route_points(result)
+    features = []
+    if frame is None:
+        coords = pts.tolist()
+    else:
+        alt_m = float(result.geo["altitude"]) * frame.scale if result.geo else 0.0
+        coords = _lon_lat(frame, pts, alt_m)
+        props.update(units=frame.units, altitude_m=alt_m, crs=frame.to_dict())
+        for t in (scenario.threats if scenario is not None else ()):
+            (lon, lat, _), = _lon_lat(frame, [t.position], 0.0)
+            tp = {"id": t.id, "kind": t.kind, "power": t.power, "elevation_m": t.elevation * frame.scale,
+                  "max_range": t.max_range, "min_range": t.min_range,
+                  "exposure": result.per_threat_exposure.get(t.id)}
+            if t.id in result.per_threat_detection_probability:
+                tp["detection_probability"] = result.per_threat_detection_probability[t.id]
+            features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": [lon, lat]},
+                             "properties": tp})
+    route = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords}, "properties": props}
+    return json.dumps(jsonable({"type": "FeatureCollection", "features": [route] + features}), indent=2)
 
 
 def to_csv(result, scenario):
-    """CSV with columns x, y, cumulative_length, cumulative_exposure (one row per waypoint)."""
+    """CSV with columns x, y, cumulative_length, cumulative_exposure (one row per waypoint);
+    a geographic scenario adds lat, lon (degrees)."""
     points, length, exposure = _profile(result, scenario)
+    frame = _frame(result, scenario)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["x", "y", "cumulative_length", "cumulative_exposure"])
-    for (x, y), ln, ex in zip(points, length, exposure):
-        w.writerow([repr(float(x)), repr(float(y)), repr(float(ln)), repr(float(ex))])
+    w.writerow(["x", "y"] + (["lat", "lon"] if frame is not None else []) + ["cumulative_length",
+                                                                             "cumulative_exposure"])
+    geo = frame.points_to_geo(points) if frame is not None else [()] * len(points)
+    for (x, y), ll, ln, ex in zip(points, geo, length, exposure):
+        w.writerow([repr(float(v)) for v in (x, y, *ll, ln, ex)])
     return buf.getvalue()
 
 

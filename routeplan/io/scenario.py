@@ -38,8 +38,10 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..errors import ScenarioError, ScenarioIssue
+from ..detection import calibrated_power
 from ..model import (
     Constraints,
+    Detection,
     Kinematics,
     NoFlyZone,
     Rendezvous,
@@ -50,12 +52,15 @@ from ..model import (
     geometry_issues_from_parts,
     rendezvous_issues_from_parts,
 )
+from .geodoc import project_document, position_paths
+from .worldcheck import version_issues, world_issues
 from .yaml import key_position, parse_path, parse_yaml, path_str, position, read_text
 
 __all__ = ["load_scenario", "loads_scenario", "scenario_from_dict", "load_rendezvous", "loads_rendezvous",
            "load_any", "capture_warnings", "SCHEMA_VERSION", "StrictModel", "pydantic_message"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""The newest schema version read (version 1 files are read as they always were)."""
 
 Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Point = tuple[Real, Real]
@@ -65,12 +70,24 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", coerce_numbers_to_str=True, frozen=True)
 
 
+class DetectionSpec(StrictModel):
+    model: Literal["hazard"] = "hazard"
+    rate_scale: Real | None = Field(default=None, gt=0)
+    detection_range: Real | None = Field(default=None, gt=0)
+    probability: Real | None = Field(default=None, gt=0, lt=1)
+    dwell: Real | None = Field(default=None, gt=0)
+
+
 class ThreatSpec(StrictModel):
     id: str = Field(min_length=1)
     position: Point
     power: Real = Field(default=1.0, gt=0)
     kind: Literal["radar", "passive"] = "radar"
     keep_out: Real | None = Field(default=None, gt=0)
+    elevation: Real = 0.0
+    max_range: Real | None = Field(default=None, gt=0)
+    min_range: Real | None = Field(default=None, ge=0)
+    detection: DetectionSpec | None = None
 
 
 class NoFlySpec(StrictModel):
@@ -81,6 +98,7 @@ class NoFlySpec(StrictModel):
 class ConstraintsSpec(StrictModel):
     max_length: Real | None = Field(default=None, gt=0)
     length_price: Real = Field(default=0.0, ge=0)
+    max_detection_probability: Real | None = Field(default=None, gt=0, lt=1)
 
 
 class VehicleSpec(StrictModel):
@@ -95,9 +113,17 @@ class KinematicsSpec(StrictModel):
     goal_heading: Real | None = None
 
 
+class CrsSpec(StrictModel):
+    origin: tuple[Real, Real]
+
+
 class ScenarioSpec(StrictModel):
-    version: Literal[1] = 1
+    version: Literal[1, 2] = 2
     name: str | None = None
+    units: Literal["m", "km", "nmi"] | None = None
+    crs: CrsSpec | None = None
+    altitude: Real = 0.0
+    objective: Literal["exposure", "detection"] = "exposure"
     threats: list[ThreatSpec] = Field(default_factory=list)
     start: Point | None = None
     vehicles: list[VehicleSpec] | None = Field(default=None, min_length=1)
@@ -118,11 +144,13 @@ def pydantic_message(err):
     if kind in ("finite_number",):
         return "must be a finite number (NaN and infinity are not allowed)"
     if kind == "literal_error" and "version" in map(str, err["loc"]):
-        return f"unsupported schema version (this routeplan reads version {SCHEMA_VERSION})"
+        return f"unsupported schema version (this routeplan reads versions 1 and {SCHEMA_VERSION})"
     return msg[0].lower() + msg[1:] if msg else kind
 
 
-def _schema_issues(doc, source):
+def _schema_issues(doc, source, data=None):
+    """Schema problems of ``data`` (the projected document), placed in ``doc``."""
+    data = doc if data is None else data
     issues = []
     if "vehicles" in doc and doc.get("vehicle") is not None:
         line, col = key_position(doc, ("vehicle",))
@@ -139,7 +167,7 @@ def _schema_issues(doc, source):
         line, col = position(doc, ("start",))
         issues.append(ScenarioIssue("start", "start must be [x, y] of finite numbers, got null", source, line, col))
     try:
-        ScenarioSpec.model_validate(doc)
+        ScenarioSpec.model_validate(data)
     except ValidationError as exc:
         for err in exc.errors():
             loc = tuple(err["loc"])
@@ -169,8 +197,11 @@ def _parts(doc):
         raw = doc.get(key) or []
         return [(_try(model, it)) for it in raw] if isinstance(raw, list) else []
 
-    threats = [None if t is None else (t.id, t.position, t.power, t.kind, t.keep_out)
-               for t in items("threats", ThreatSpec)]
+    altitude = doc.get("altitude", 0.0)
+    altitude = float(altitude) if isinstance(altitude, (int, float)) and not isinstance(altitude, bool) else 0.0
+    raw_threats = doc.get("threats") if isinstance(doc.get("threats"), list) else []
+    threats = [None if t is None else _threat_part(_threat_kwargs(t), altitude)
+               for t in (_try(ThreatSpec, it) for it in raw_threats)]
     zones = [None if z is None else (z.id, z.polygon) for z in items("no_fly", NoFlySpec)]
     ids = {key: [str(it["id"]) if isinstance(it, dict) and it.get("id") is not None else None
                  for it in (doc.get(key) if isinstance(doc.get(key), list) else [])]
@@ -194,19 +225,45 @@ def _parts(doc):
     return threats, start, goal, bounds, zones, constraints, ids, vehicles
 
 
-def _build(spec, source, default_name):
-    threats = [Threat(t.id, t.position, t.power, t.kind, t.keep_out) for t in spec.threats]
+def _threat_kwargs(t):
+    """Threat keyword arguments of a ThreatSpec (a calibrated detection sets the power)."""
+    det = t.detection
+    power, detection = t.power, None
+    if det is not None:
+        if det.detection_range is not None and det.probability is not None and det.dwell is not None:
+            power = calibrated_power(det.detection_range, det.probability, det.dwell, 4 if t.kind == "radar" else 2)
+            detection = Detection(1.0)
+        else:
+            detection = Detection(det.rate_scale if det.rate_scale is not None else 1.0)
+    return dict(id=t.id, position=t.position, power=power, kind=t.kind, keep_out=t.keep_out,
+                elevation=t.elevation, max_range=t.max_range, min_range=t.min_range, detection=detection)
+
+
+def _threat_part(kw, altitude):
+    """The geometry checks' tuple of a threat (see :func:`routeplan.model.threat_part`)."""
+    signature = (kw["kind"], kw["elevation"], kw["min_range"] or 0.0, kw["max_range"], kw["detection"])
+    planar = altitude == kw["elevation"] and not kw["min_range"]
+    return (kw["id"], kw["position"], kw["power"], kw["kind"], kw["keep_out"],
+            {"signature": signature, "planar": planar})
+
+
+def _build(spec, source, default_name, frame=None):
+    threats = [Threat(**_threat_kwargs(t)) for t in spec.threats]
     zones = [NoFlyZone(z.id, z.polygon) for z in spec.no_fly]
-    constraints = Constraints(spec.constraints.max_length, spec.constraints.length_price)
+    c = spec.constraints
+    constraints = Constraints(c.max_length, c.length_price, c.max_detection_probability)
+    units = spec.units if spec.units is not None else (frame.units if frame is not None else None)
+    world = dict(altitude=spec.altitude, units=units, frame=frame, objective=spec.objective)
     if spec.vehicles is not None:
         return Rendezvous(
             vehicles=[Vehicle(v.id, v.start, v.max_length) for v in spec.vehicles], threats=threats,
             goal=spec.goal, bounds=spec.bounds, no_fly=zones, constraints=constraints,
-            name=spec.name or default_name, source=source,
+            name=spec.name or default_name, source=source, **world,
         )
     return Scenario(
         threats=threats, start=spec.start, goal=spec.goal, bounds=spec.bounds, no_fly=zones,
         constraints=constraints, name=spec.name or default_name, source=source, vehicle=_kinematics(spec.vehicle),
+        **world,
     )
 
 
@@ -218,12 +275,28 @@ def _kinematics(spec):
     return Kinematics(spec.turn_radius, *rad)
 
 
+def _placed(doc, source, found):
+    """ScenarioIssues of ``(path, message)`` pairs (tuple or str paths), placed in ``doc``."""
+    out = []
+    for path, msg in found:
+        loc = parse_path(path) if isinstance(path, str) else tuple(path)
+        line, col = position(doc, loc)
+        out.append(ScenarioIssue(path_str(loc), msg, source, line, col))
+    return out
+
+
 def _validate_document(doc, source, default_name):
     if not isinstance(doc, dict):
         raise ScenarioError([ScenarioIssue("", "a scenario must be a YAML mapping (key: value pairs)", source, 1, 1)])
-    issues = _schema_issues(doc, source)
+    data, frame, geo_found = project_document(doc)
+    issues = _placed(doc, source, geo_found)
+    geo_paths = tuple(path_str(p) for p, v in position_paths(doc) if isinstance(v, dict))
+    geo_paths += ("bounds",) if isinstance(doc.get("bounds"), dict) and frame is None else ()
+    issues += [i for i in _schema_issues(doc, source, data)
+               if not (geo_found and any(i.field == g or i.field.startswith((g + ".", g + "[")) for g in geo_paths))]
+    issues += _placed(doc, source, version_issues(doc) + world_issues(data))
     failed = {i.field for i in issues}
-    threats, start, goal, bounds, zones, constraints, ids, vehicles = _parts(doc)
+    threats, start, goal, bounds, zones, constraints, ids, vehicles = _parts(data)
     if "vehicles" in doc:
         found = rendezvous_issues_from_parts(vehicles, threats, goal, bounds, zones, constraints)
         found = [f for f in found if not f[0].startswith("vehicles") or not f[0].endswith(".id")]
@@ -238,7 +311,7 @@ def _validate_document(doc, source, default_name):
     if issues:
         issues.sort(key=lambda i: (i.line or 0, i.column or 0))
         raise ScenarioError(issues)
-    return _build(ScenarioSpec.model_validate(doc), source, default_name)
+    return _build(ScenarioSpec.model_validate(data), source, default_name, frame)
 
 
 """Deepest nesting of mappings and lists accepted in a YAML document (a scenario needs 4)."""

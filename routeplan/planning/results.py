@@ -39,6 +39,9 @@ class Status(IntEnum):
     """A valid route, but the method stopped at its iteration or time limit."""
     UNREFINED = 2
     """Refinement could not improve or validate the route; the seed route is returned."""
+    INFEASIBLE = 3
+    """No route meets a constraint (``max_detection_probability``): the route closest to
+    meeting it is returned."""
 
 
 def _plain(value):
