@@ -8,9 +8,18 @@ The package is a pipeline in layers (``docs/architecture.md``): :mod:`routeplan.
 Public API
 ----------
 load_scenario, loads_scenario, scenario_from_dict
-    Read and validate scenarios (YAML schema version 1; :mod:`routeplan.io.scenario`).
-Scenario, Threat, NoFlyZone, Constraints, Kinematics, Route
-    The immutable model (``Kinematics``: a turn radius and headings, for flyable plans).
+    Read and validate scenarios (YAML schema versions 1 and 2: units, lat/lon positions,
+    altitude, range-limited threats, detection models; :mod:`routeplan.io.scenario`).
+Scenario, Threat, NoFlyZone, Constraints, Kinematics, Detection, Route
+    The immutable model (``Kinematics``: a turn radius and headings, for flyable plans;
+    ``Detection``: a threat's hazard model).
+ThreatField, LocalFrame
+    Threats as arrays with heights and range limits, and their exact exposure
+    (:mod:`routeplan.core.field`); the local plane of a geographic scenario
+    (:mod:`routeplan.core.geo`).
+detection
+    Probability of detection: the hazard model and single-look curves (Swerling I,
+    steady target, North, Albersheim).
 route_exposure, route_exposure_grad, segment_exposure
     Exact closed-form exposure kernels (:mod:`routeplan.core.exposure`).
 analytic
@@ -83,8 +92,10 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
     sys.meta_path.insert(0, _MovedModuleFinder())
 
-from . import atr, flight
+from . import atr, detection, flight
 from .core import analytic, exposure
+from .core.field import ThreatField
+from .core.geo import LocalFrame
 from .core.exposure import (
     route_exposure,
     route_exposure_grad,
@@ -107,6 +118,7 @@ from .io.scenario import (
 )
 from .model import (
     Constraints,
+    Detection,
     Kinematics,
     NoFlyZone,
     Rendezvous,
@@ -125,7 +137,11 @@ __all__ = [
     "exposure",
     "atr",
     "flight",
+    "detection",
     "Kinematics",
+    "Detection",
+    "ThreatField",
+    "LocalFrame",
     "load_scenario",
     "loads_scenario",
     "scenario_from_dict",

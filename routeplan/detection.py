@@ -129,8 +129,10 @@ def albersheim_snr(pd, pfa, n=1):
         \mathrm{SNR} = -5\log_{10}N + \Big(6.2 + \frac{4.54}{\sqrt{N+0.44}}\Big)
         \log_{10}(A + 0.12AB + 1.7B),\quad A = \ln\frac{0.62}{P_{fa}},\ B = \ln\frac{P_d}{1-P_d}
 
-    (stated within 0.2 dB of the exact curve for :math:`0.1 \le P_d \le 0.9`,
-    :math:`10^{-7} \le P_{fa} \le 10^{-3}`)."""
+    (usually quoted within 0.2 dB of the exact curve for :math:`0.1 \le P_d \le 0.9`,
+    :math:`10^{-7} \le P_{fa} \le 10^{-3}`; against :func:`nonfluctuating_pd` we measure
+    at most 0.08 dB for :math:`P_d \ge 0.5`, but 4.1 dB low at :math:`P_d = 0.1`,
+    :math:`P_{fa} = 10^{-3}`, and 1.2 dB low at :math:`P_{fa} = 10^{-5}`)."""
     pd, pfa = _probability(pd, "pd"), _probability(pfa, "pfa")
     a, c, n = _albersheim_terms(pfa, n)
     b = np.log(pd / (1.0 - pd))

@@ -1,5 +1,6 @@
 """Shared test helpers: an independent high-precision reference for segment exposure."""
 
+import math
 from pathlib import Path
 
 import mpmath as mp
@@ -35,6 +36,41 @@ def reference_segment_exposure(a, b, p, law, dps=40):
 
         cuts = sorted({t1, t2} | {c for c in (-abs(h), mp.mpf(0), abs(h)) if t1 < c < t2})
         return mp.quad(f, cuts)
+
+
+def reference_field_exposure(a, b, p, law, dz=0.0, lo=0.0, hi=math.inf, dps=40):
+    """∫ ds / r^law over the part of segment a → b where the 3-D range r = √(|x−p|² + dz²)
+    lies in [lo, hi], by mpmath quadrature at ``dps`` digits from the exact doubles.
+
+    Independent of the library: the range circles' crossings are the roots of the
+    quadratic t² + h² + dz² = R² in the line parameter t, solved in mpmath; the interval
+    is split there, at the foot of the perpendicular and at ±√(h² + dz²).
+    """
+    with mp.workdps(dps):
+        ax, ay, bx, by, px, py = (mp.mpf(float(v)) for v in (*a, *b, *p))
+        dz = mp.mpf(float(dz))
+        vx, vy = bx - ax, by - ay
+        length = mp.sqrt(vx * vx + vy * vy)
+        ux, uy = vx / length, vy / length
+        t1 = (ax - px) * ux + (ay - py) * uy
+        h = (ax - px) * (-uy) + (ay - py) * ux
+        t2 = t1 + length
+        d2 = h * h + dz * dz
+        k = mp.mpf(int(law)) / 2
+        cuts = {t1, t2} | {c for c in (-mp.sqrt(d2), mp.mpf(0), mp.sqrt(d2)) if t1 < c < t2}
+        for bound in (lo, hi):
+            if 0 < bound < math.inf and mp.mpf(float(bound)) ** 2 > d2:
+                w = mp.sqrt(mp.mpf(float(bound)) ** 2 - d2)
+                cuts |= {c for c in (-w, w) if t1 < c < t2}
+        cuts = sorted(cuts)
+        lo2 = mp.mpf(float(lo)) ** 2
+        hi2 = mp.inf if hi == math.inf else mp.mpf(float(hi)) ** 2
+        total = mp.mpf(0)
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            mid = (c0 + c1) / 2
+            if lo2 <= mid * mid + d2 <= hi2:  # each piece is wholly inside or outside
+                total += mp.quad(lambda t: 1 / (t * t + d2) ** k, [c0, c1])
+        return total
 
 
 @pytest.fixture(scope="session")
