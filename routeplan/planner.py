@@ -64,8 +64,28 @@ def _baseline(name, route_fn):
     return run
 
 
+LATTICE_SEED_RESOLUTION = 101
+"""Lattice nodes (longer side) of the extra seed of ``refined`` on range-limited fields."""
+
+
+def _refined(scenario, options):
+    """The ``refined`` pipeline; with range-limited threats, seeded also by the lattice.
+
+    Outside its range a threat costs nothing, so the least-exposed routes run through
+    zero-cost regions whose shape the Voronoi roadmap does not follow, and the objective
+    has a kink wherever the route crosses a range circle: the roadmap's candidates can
+    be refined into a worse local optimum of the right topology. The lattice baseline
+    (:func:`routeplan.baselines.grid.grid_route`, 101 nodes, 16 moves), exact on its
+    edges, joins the candidates.
+    """
+    seeds = ()
+    if scenario.field.limited.size:
+        seeds = (grid_route(scenario, resolution=LATTICE_SEED_RESOLUTION, connectivity=16)[0],)
+    return plan_refined(scenario, options, seeds=seeds)
+
+
 METHODS = {
-    "refined": Method("refined", plan_refined, OPTIONS["refined"]),
+    "refined": Method("refined", _refined, OPTIONS["refined"]),
     "roadmap": Method("roadmap", plan_roadmap, OPTIONS["roadmap"]),
     "straight": Method("straight", _baseline("straight", straight_route), OPTIONS["straight"]),
     "minimax": Method("minimax", _baseline("minimax", minimax_route), OPTIONS["minimax"]),

@@ -29,8 +29,8 @@ from .options import RefinedOptions, RoadmapOptions
 from .refine import refine_route, resolution_error
 from .results import CandidateRecord, PlanDetails, PlanResult, RefinedInfo, Status
 from .roadmap import build_roadmap
-from .search import distinct_routes, shortest_route
-from .topology import evaluate_passages, passages
+from .search import Candidate, distinct_routes, shortest_route
+from .topology import evaluate_passages, passages, topology_signature
 
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists"]
 
@@ -204,8 +204,20 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03)
     return records, best
 
 
-def plan_refined(scenario, options=RefinedOptions()):
+def _seed_candidate(w, scenario):
+    """A route from outside the roadmap as a :class:`Candidate` (no roadmap nodes)."""
+    w = np.asarray(w, float)
+    e = scenario.field.route_exposure(w)
+    ln = float(np.hypot(*np.diff(w, axis=0).T).sum())
+    sig = tuple(tuple(s) for s in topology_signature(w, scenario.threat_arrays()[0]))
+    return Candidate([], w, sig, e + scenario.length_price * ln, e, ln)
+
+
+def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     """The whole pipeline (method ``refined``): the stages above, in order.
+
+    ``seeds``: extra routes (polylines from start to goal, e.g. a baseline's) that join
+    the roadmap's candidates, costed exactly.
 
     Raises
     ------
@@ -217,6 +229,7 @@ def plan_refined(scenario, options=RefinedOptions()):
     rm = build_roadmap(scenario)
     marks.append(time.perf_counter())
     cands = candidates(rm, scenario, o.k, o.algorithm)
+    cands = sorted(cands + [_seed_candidate(w, scenario) for w in seeds], key=lambda c: c.objective)
     marks.append(time.perf_counter())
     records = screen(rm, scenario, cands, o.prune, o.prune_margin)
     marks.append(time.perf_counter())

@@ -259,6 +259,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     _add_overflights(vor, field, box, add_edge)
     _add_boundary(box, on_boundary, tol, nodes, add_edge)
     obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
+    _add_range_rings(field, box, spacing, 1e-3 * extent, nodes, add_edge)
     s_id, g_id = nodes.add(start), nodes.add(goal)
     owners = cKDTree(all_sites)
     for pt in (start, goal):
@@ -348,6 +349,49 @@ def _add_obstacles(obs, box, margin, nodes, add_edge):
                 add_edge(nodes.points[u], nodes.points[v], None)
             obstacle_nodes += ids
     return obstacle_nodes
+
+
+RING_LINKS = 6
+"""Nearest other roadmap nodes each range-ring node is linked to."""
+
+
+def _add_range_rings(field, box, spacing, margin, nodes, add_edge):
+    """Each range-limited threat's range circles as rings of edges, linked to the roadmap.
+
+    Outside its maximum range (and inside its minimum range) a threat costs nothing, so
+    the least-exposed routes skirt those circles, which the Voronoi edges do not follow.
+    The maximum-range circle (in the route's plane: √(R² − Δ²)) becomes a circumscribed
+    polygon (every edge just outside the disc), the minimum-range circle an inscribed
+    one; each ring node is linked to its :data:`RING_LINKS` nearest nodes off its ring.
+    """
+    rings = []
+    for j in field.limited:
+        dz2 = field.offsets[j] ** 2
+        for radius2, outside in ((field.max_range[j] ** 2 - dz2, True), (field.min_range[j] ** 2 - dz2, False)):
+            if not (0 < radius2 < math.inf):
+                continue
+            r = math.sqrt(radius2)
+            n = int(min(64, max(16, math.ceil(2 * math.pi * r / max(spacing, 1e-300)))))
+            rr = r / math.cos(math.pi / n) + margin if outside else max(r - margin, 0.5 * r)
+            ang = 2 * math.pi * np.arange(n) / n
+            pts = field.sites[j] + rr * np.column_stack([np.cos(ang), np.sin(ang)])
+            inside = (pts[:, 0] >= box[0]) & (pts[:, 0] <= box[2]) & (pts[:, 1] >= box[1]) & (pts[:, 1] <= box[3])
+            ids = [nodes.add(p) for p in pts]
+            for k in range(n):
+                if inside[k] and inside[(k + 1) % n]:
+                    add_edge(nodes.points[ids[k]], nodes.points[ids[(k + 1) % n]], None)
+            rings.append([i for i, ok in zip(ids, inside) if ok])
+    if not rings:
+        return
+    pos = np.array(nodes.points)
+    tree = cKDTree(pos)
+    for ids in rings:
+        own = set(ids)
+        k = min(len(pos), RING_LINKS + len(ids))
+        _, near = tree.query(pos[ids], k=k)
+        for u, row in zip(ids, np.atleast_2d(near)):
+            for v in [int(v) for v in row if int(v) not in own][:RING_LINKS]:
+                add_edge(nodes.points[u], nodes.points[v], None)
 
 
 def _cells_of(vor, owners, pt, n_real, box_poly):

@@ -168,14 +168,23 @@ def generate_scenario(generator, seed, trial, name=None):
     lam = float(rng.uniform(generator.length_price.low, generator.length_price.high)) \
         if generator.length_price.high > generator.length_price.low else float(generator.length_price.low)
     zones = _no_fly(generator.no_fly, side, sites, start, goal, clearance, rng)
+    # drawn last, and only when asked for, so earlier studies keep their scenarios
+    altitude = _draw_real(generator.altitude, rng) * side if generator.altitude is not None else 0.0
+    ranges = (rng.uniform(generator.max_range.low, generator.max_range.high, n) * side
+              if generator.max_range is not None else [None] * n)
     threats = [Threat(f"{'P' if passive[i] else 'R'}{i}", sites[i], float(powers[i]),
-                      "passive" if passive[i] else "radar") for i in range(n)]
+                      "passive" if passive[i] else "radar",
+                      max_range=None if ranges[i] is None else float(ranges[i])) for i in range(n)]
     pad = generator.bounds_margin * side  # around the field and the endpoints
     pts = np.vstack([[start, goal], [[0.0, 0.0], [side, side]]])
     bounds = (float(pts[:, 0].min() - pad), float(pts[:, 1].min() - pad),
               float(pts[:, 0].max() + pad), float(pts[:, 1].max() + pad))
     return Scenario(threats, start=start, goal=goal, bounds=bounds, no_fly=zones,
-                    constraints=Constraints(length_price=lam), name=name or f"trial-{trial}")
+                    constraints=Constraints(length_price=lam), name=name or f"trial-{trial}", altitude=altitude)
+
+
+def _draw_real(spec, rng):
+    return float(rng.uniform(spec.low, spec.high)) if spec.high > spec.low else float(spec.low)
 
 
 def scenario_digest(scenario):
@@ -187,4 +196,8 @@ def scenario_digest(scenario):
     for z in scenario.no_fly:
         h.update(np.ascontiguousarray(z.polygon, dtype=float).tobytes())
     h.update(repr(float(scenario.length_price)).encode())
+    fld = scenario.exposure_field
+    if not fld.plain:  # heights and ranges (planar, unlimited fields hash as they always did)
+        for arr in (fld.offsets, fld.min_range, fld.max_range):
+            h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
     return h.hexdigest()[:16]

@@ -26,6 +26,8 @@ Schema::
       length_price: 1.0           # or [low, high]
       bounds_margin: 0.1          # operating area beyond the endpoints, in field sides
       no_fly: {count: 0, radius: 0.08, vertices: 6}
+      altitude: 0.02              # optional: the route's height above the sites, in field sides (or [low, high])
+      max_range: [0.1, 0.3]       # optional: each threat's range, in field sides, drawn per threat
 """
 
 from __future__ import annotations
@@ -179,6 +181,10 @@ class GeneratorSpec(StrictModel):
     length_price: RealRangeSpec = Field(default_factory=lambda: RealRangeSpec(low=1.0, high=1.0))
     bounds_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.1
     no_fly: NoFlyGenSpec = Field(default_factory=NoFlyGenSpec)
+    altitude: RealRangeSpec | None = None
+    """The route's height above the sites, in field sides, drawn per trial (none: 0)."""
+    max_range: RealRangeSpec | None = None
+    """Each threat's maximum range, in field sides, drawn per threat (none: unlimited)."""
 
     @model_validator(mode="after")
     def _size(self):
