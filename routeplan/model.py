@@ -18,6 +18,7 @@ import numpy as np
 from .core.field import ThreatField
 from .core.geo import LocalFrame, unit_metres
 from .core.geometry import keep_out_polygon, obstacle_union
+from .core.terrain import Terrain
 from .core.polyline import polyline_length
 from .errors import InputError, ScenarioError, ScenarioIssue
 
@@ -313,6 +314,10 @@ class Scenario:
         What the planner minimises: the exposure (powers as given) or the cumulative
         detection hazard, -log(1 - P_d) (each power times its threat's rate scale; every
         threat needs a detection model).
+    terrain : Terrain or None
+        The ground (:mod:`routeplan.core.terrain`): each threat counts only where its
+        line of sight to the route clears it. The route's altitude must clear the
+        highest ground (terrain-following altitudes are not modelled).
 
     Raises
     ------
@@ -339,6 +344,7 @@ class Scenario:
     units: str | None = None
     frame: LocalFrame | None = None
     objective: str = "exposure"
+    terrain: Terrain | None = None
 
     def __post_init__(self):
         if self.vehicle is not None and not isinstance(self.vehicle, Kinematics):
@@ -379,7 +385,7 @@ class Scenario:
         lo = [t.min_range or 0.0 for t in self.threats]
         hi = [np.inf if t.max_range is None else t.max_range for t in self.threats]
         offsets = [self.altitude - t.elevation for t in self.threats]
-        return ThreatField(sites, powers, laws, offsets, lo, hi)
+        return ThreatField(sites, powers, laws, offsets, lo, hi, self.terrain, self.altitude, self.bounds)
 
     @cached_property
     def hazard_scales(self):
@@ -458,7 +464,7 @@ class Scenario:
             threats=self.threats, start=self.start, goal=self.goal, bounds=self.bounds,
             no_fly=self.no_fly, constraints=self.constraints, name=self.name, source=self.source,
             vehicle=self.vehicle, altitude=self.altitude, units=self.units, frame=self.frame,
-            objective=self.objective,
+            objective=self.objective, terrain=self.terrain,
         )
         fields.update(changes)
         return Scenario(**fields)
@@ -556,6 +562,14 @@ def _check_world(scn):
         raise InputError(f"frame must be a LocalFrame or None, got {scn.frame!r}")
     if scn.frame is not None and scn.units != scn.frame.units:
         raise InputError(f"units {scn.units!r} differ from the frame's units {scn.frame.units!r}")
+    terrain = getattr(scn, "terrain", None)
+    if terrain is not None:
+        if not isinstance(terrain, Terrain):
+            raise InputError(f"terrain must be a Terrain or None, got {terrain!r}")
+        if scn.altitude <= terrain.highest:
+            raise InputError(f"altitude {scn.altitude:g} does not clear the highest ground {terrain.highest:g} of "
+                             "the terrain: the route could fly into it (terrain-following altitudes are not "
+                             "modelled)")
     if scn.objective not in OBJECTIVES:
         raise InputError(f"objective must be one of {OBJECTIVES}, got {scn.objective!r}")
     missing = [t.id for t in scn.threats if t.detection is None]

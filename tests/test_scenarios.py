@@ -95,7 +95,7 @@ def test_every_error_is_reported_with_position():
         ("threats: [{id: A, position: [1, 1]}]\nstart: [1, 1]\ngoal: [3, 3]\n", "start", "infinite"),
         ("start: [0, 0]\n", "goal", "missing"),
         ("start: [0, 0, 1]\ngoal: [1, 1]\n", "start", "at most 2"),
-        ("start: [0, 0]\ngoal: [1, 1]\nversion: 2\n", "version", "version"),
+        ("start: [0, 0]\ngoal: [1, 1]\nversion: 3\n", "version", "version"),
         ("start: [0, 0]\ngoal: [1, 1]\nbounds: [2, 0, 1, 5]\n", "bounds", "xmin < xmax"),
         ("start: [0, 0]\ngoal: [3, 3]\nno_fly: [{id: Z, polygon: [[2, 2], [4, 2], [4, 4], [2, 4]]}]\n", "goal", "no-fly"),
         ("start: [0, 0]\ngoal: [1, 1]\nthreats: [{id: A, position: [5, 5], power: .inf}]\n", "threats[0].power", "finite"),

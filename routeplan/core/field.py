@@ -61,6 +61,13 @@ class ThreatField:
         Height of the route above each site (route altitude less site elevation); 0.
     min_range, max_range : array_like, shape (N,), optional
         3-D ranges between which each site counts (0 and ``inf``).
+    terrain : Terrain or None
+        The ground (:mod:`routeplan.core.terrain`): a site then counts only where its
+        line of sight to the route clears it.
+    altitude : float
+        The route's altitude (with ``terrain``: site heights are ``altitude - offsets``).
+    domain : (xmin, ymin, xmax, ymax) or None
+        Where the route may fly (with ``terrain``: the viewsheds' extent; default the DEM's).
     """
 
     sites: np.ndarray
@@ -69,6 +76,9 @@ class ThreatField:
     offsets: np.ndarray | None = None
     min_range: np.ndarray | None = None
     max_range: np.ndarray | None = None
+    terrain: object = None
+    altitude: float = 0.0
+    domain: tuple | None = None
 
     def __post_init__(self):
         sites = np.array(self.sites, dtype=float).reshape(-1, 2)
@@ -95,14 +105,32 @@ class ThreatField:
         return self.sites.shape[0]
 
     @cached_property
+    def _piecewise(self):
+        """Sites costed piece by piece: a range limit, or the terrain's mask."""
+        if self.terrain is not None:
+            return np.ones(len(self), bool)
+        return (self.min_range > 0) | np.isfinite(self.max_range)
+
+    @cached_property
     def limited(self):
-        """Indices of the sites with a range limit."""
-        return np.flatnonzero((self.min_range > 0) | np.isfinite(self.max_range))
+        """Indices of the sites costed piece by piece (a range limit or terrain masking)."""
+        return np.flatnonzero(self._piecewise)
 
     @cached_property
     def unlimited(self):
-        """Indices of the sites that count at any range."""
-        return np.flatnonzero(~((self.min_range > 0) | np.isfinite(self.max_range)))
+        """Indices of the sites that count everywhere (closed form over whole segments)."""
+        return np.flatnonzero(~self._piecewise)
+
+    @property
+    def masked(self):
+        """True when the terrain masks the sites."""
+        return self.terrain is not None
+
+    def viewshed(self, j):
+        """The :class:`~routeplan.core.terrain.Viewshed` of site ``j`` at the route's altitude."""
+        x, y = self.sites[j]
+        return self.terrain.viewshed((float(x), float(y), self.altitude - float(self.offsets[j])), self.altitude,
+                                     self.domain)
 
     @property
     def plain(self):
@@ -118,17 +146,23 @@ class ThreatField:
         """The field of the sites ``idx`` only."""
         idx = np.asarray(idx, dtype=int)
         return ThreatField(self.sites[idx], self.powers[idx], self.laws[idx], self.offsets[idx],
-                           self.min_range[idx], self.max_range[idx])
+                           self.min_range[idx], self.max_range[idx], self.terrain, self.altitude, self.domain)
 
     def shifted(self, origin):
         """The same field with the sites moved by ``-origin`` (a re-centred frame)."""
+        if self.terrain is not None:
+            raise InputError("a terrain-masked field cannot be moved: its viewsheds are in the scenario's frame")
         return ThreatField(self.sites - np.asarray(origin, float), self.powers, self.laws, self.offsets,
                            self.min_range, self.max_range)
+
+    def without_terrain(self):
+        """The same field with no terrain masking (its geometry: sites, heights, ranges)."""
+        return ThreatField(self.sites, self.powers, self.laws, self.offsets, self.min_range, self.max_range)
 
     def scaled(self, weights):
         """The same field with powers multiplied by ``weights`` (N,)."""
         return ThreatField(self.sites, self.powers * np.asarray(weights, float), self.laws, self.offsets,
-                           self.min_range, self.max_range)
+                           self.min_range, self.max_range, self.terrain, self.altitude, self.domain)
 
     # ------------------------------------------------------------------ segments
     def segment_exposure(self, a, b, per_site=False):
@@ -166,44 +200,93 @@ class ThreatField:
         if free.size:
             value, grad_a, grad_b = _exp.segment_exposure_grad_arrays(
                 a, b, self.sites[free], self.powers[free], self.laws[free], self.offsets[free])
-        for e, j, pa, pb, (s, clipped) in self._pieces(a, b):
+        for e, j, pa, pb, (s, normals) in self._pieces(a, b):
             val, g_lo, g_hi = _exp.pair_exposure_grad(pa, pb, self.sites[j], self.powers[j], self.laws[j],
                                                        self.offsets[j])
             np.add.at(value, e, val)
             v = b[e] - a[e]
-            for end, g, x in ((0, g_lo, pa), (1, g_hi, pb)):
+            for end, g in ((0, g_lo), (1, g_hi)):
                 g = g.copy()
-                cut = clipped[:, end]
+                n = normals[:, end]
+                nv = np.einsum("ij,ij->i", n, v)
+                cut = nv != 0  # an end on a boundary curve of normal n moves along it
                 if cut.any():
-                    q = x[cut] - self.sites[j[cut]]
-                    g[cut] -= q * (np.einsum("ij,ij->i", v[cut], g[cut]) / np.einsum("ij,ij->i", q, v[cut]))[:, None]
+                    g[cut] -= n[cut] * (np.einsum("ij,ij->i", v[cut], g[cut]) / nv[cut])[:, None]
                 frac = s[:, end][:, None]
                 np.add.at(grad_a, e, (1.0 - frac) * g)
                 np.add.at(grad_b, e, frac * g)
         return _exp._hits_have_no_gradient(value, grad_a, grad_b)
 
     def _pieces(self, a, b):
-        """Blocks of the clipped pieces of every (segment, range-limited site) pair.
+        """Blocks of the pieces of every (segment, piecewise site) pair that count.
 
-        Yields ``(e, j, pa, pb, (s, clipped))``: segment and site indices of each piece,
-        its ends (m, 2), their fractions along the segment (m, 2) and whether each end
-        lies on a range circle (m, 2) rather than at the segment's end.
+        Yields ``(e, j, pa, pb, (s, normals))``: segment and site indices of each piece,
+        its ends (m, 2), their fractions along the segment (m, 2), and the normal (m, 2, 2)
+        of the boundary curve each end lies on (a range circle: ``x' - p``; a shadow edge:
+        estimated from the viewshed), zero at the segment's own ends.
         """
         lim = self.limited
         if lim.size == 0 or a.shape[0] == 0:
             return
         step = max(1, _BLOCK // lim.size)
         for start in range(0, a.shape[0], step):
-            piece = _clip(a[start:start + step], b[start:start + step], self.sites[lim], self.offsets[lim],
-                          self.min_range[lim], self.max_range[lim])
+            sl = slice(start, start + step)
+            piece = _clip(a[sl], b[sl], self.sites[lim], self.offsets[lim], self.min_range[lim],
+                          self.max_range[lim], keep_all=self.terrain is not None)
             if piece is None:
                 continue
             e, jl, s, clipped = piece
             e = e + start
+            j = lim[jl]
             v = b[e] - a[e]
-            pa = np.where(clipped[:, :1], a[e] + s[:, :1] * v, a[e])
-            pb = np.where(clipped[:, 1:], a[e] + s[:, 1:] * v, b[e])
-            yield e, lim[jl], pa, pb, (s, clipped)
+            ends = [np.where(clipped[:, k:k + 1], a[e] + s[:, k:k + 1] * v, a[e] if k == 0 else b[e]) for k in (0, 1)]
+            normals = np.stack([np.where(clipped[:, k:k + 1], ends[k] - self.sites[j], 0.0) for k in (0, 1)], axis=1)
+            if self.terrain is not None:
+                e, j, s, normals = self._masked(a, b, e, j, s, normals)
+                if e.size == 0:
+                    continue
+                v = b[e] - a[e]
+                ends = [a[e] + s[:, k:k + 1] * v for k in (0, 1)]
+                for k, exact in ((0, a), (1, b)):  # the segment's own ends exactly
+                    own = s[:, k] == float(k)
+                    ends[k][own] = exact[e[own]]
+            yield e, j, ends[0], ends[1], (s, normals)
+
+    def _masked(self, a, b, e, j, s, normals):
+        """The range pieces ``(e, j, s, normals)`` cut to where each site sees the route."""
+        out = []
+        for site in np.unique(j):
+            sel = np.flatnonzero(j == site)
+            view = self.viewshed(site)
+            segs = np.unique(e[sel])
+            ve, v0, v1 = view.pieces(a[segs], b[segs])
+            if ve.size == 0:
+                continue
+            ve = segs[ve]
+            # intersect each visible piece with the range pieces of its segment
+            order = sel[np.argsort(e[sel], kind="stable")]
+            first = np.searchsorted(e[order], ve, side="left")
+            last = np.searchsorted(e[order], ve, side="right")
+            for k in range(int((last - first).max(initial=0))):
+                has = first + k < last
+                r = order[np.minimum(first + k, len(order) - 1)][has]
+                lo = np.maximum(v0[has], s[r, 0])
+                hi = np.minimum(v1[has], s[r, 1])
+                ok = hi > lo
+                if not ok.any():
+                    continue
+                r, lo, hi = r[ok], lo[ok], hi[ok]
+                vv = (b - a)[e[r]]
+                pts = [a[e[r]] + lo[:, None] * vv, a[e[r]] + hi[:, None] * vv]
+                nrm = normals[r].copy()
+                for end, frac, src in ((0, lo, s[r, 0]), (1, hi, s[r, 1])):
+                    mask_end = frac != src  # this end is a shadow edge, not the range piece's end
+                    if mask_end.any():
+                        nrm[mask_end, end] = view.edge_normal(pts[end][mask_end])
+                out.append((e[r], np.full(r.size, site), np.column_stack([lo, hi]), nrm))
+        if not out:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 2, 2))
+        return tuple(np.concatenate(parts) for parts in zip(*out))
 
     # ------------------------------------------------------------------ arcs, points
     def arcs_exposure(self, centers, radii, start_angles, sweeps, per_site=False):
@@ -226,7 +309,18 @@ class ThreatField:
             if lo > 0 or np.isfinite(hi):
                 g = np.where((r2 >= lo * lo) & (r2 <= hi * hi), g, 0.0)
             out += g
+        if self.terrain is not None:  # each site's term only where it sees the point
+            out = np.zeros(pts.shape[:-1])
+            flat = pts.reshape(-1, 2)
+            for j in range(len(self)):
+                seen = self.terrain.sees((*self.sites[j], self.altitude - self.offsets[j]), flat, self.altitude)
+                out += np.where(seen, self.take([j]).density_unmasked(flat), 0.0).reshape(out.shape)
         return out
+
+    def density_unmasked(self, points):
+        """:meth:`density` without the terrain."""
+        return ThreatField(self.sites, self.powers, self.laws, self.offsets, self.min_range,
+                           self.max_range).density(points)
 
     def route_exposure(self, waypoints, per_threat=False):
         """Exposure of a polyline (M, 2): the total, or (N,) per threat."""
@@ -243,17 +337,19 @@ class ThreatField:
         extra = []
         if np.any(self.offsets):
             extra.append("heights")
-        if self.limited.size:
+        if self.terrain is not None:
+            extra.append("terrain-masked")
+        elif self.limited.size:
             extra.append(f"{self.limited.size} range-limited")
         return f"ThreatField({len(self)} sites{', ' + ', '.join(extra) if extra else ''})"
 
 
-def _clip(a, b, sites, offsets, min_range, max_range):
+def _clip(a, b, sites, offsets, min_range, max_range, keep_all=False):
     """The pieces of segments ``a → b`` (E, 2) inside each site's range annulus (3-D).
 
     Returns ``(e, j, s, clipped)`` (None when no piece): for each piece its segment and
     site indices, the fractions (m, 2) of the segment at its ends, and whether each end
-    is on a range circle. Planar: :math:`t` along the line from the foot of the
+    is on a range circle. ``keep_all``: a site of unlimited range gives the whole segment. Planar: :math:`t` along the line from the foot of the
     perpendicular, :math:`h` the distance to it; the annulus meets the line where
     :math:`r_{in}^2 \\le t^2 + h^2 \\le r_{out}^2` with :math:`r^2 = R^2 - \\Delta^2`.
     """
@@ -276,7 +372,7 @@ def _clip(a, b, sites, offsets, min_range, max_range):
             r = np.sqrt(np.maximum(r2, 0.0))
             return np.sqrt(np.maximum((r - h) * (r + h), 0.0))
 
-    seen = (h * h < out2) & ok[:, None]
+    seen = ((h * h < out2) | (keep_all & ~np.isfinite(out2))) & ok[:, None]
     wo = np.where(np.isfinite(out2), half_chord(out2), np.inf)
     hole = seen & (h * h < in2)
     wi = np.where(hole, half_chord(in2), 0.0)

@@ -35,10 +35,13 @@ import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..errors import ScenarioError, ScenarioIssue
+from ..core.terrain import Terrain
 from ..detection import calibrated_power
+from ..errors import InputError
 from ..model import (
     Constraints,
     Detection,
@@ -117,6 +120,12 @@ class CrsSpec(StrictModel):
     origin: tuple[Real, Real]
 
 
+class TerrainSpec(StrictModel):
+    file: str = Field(min_length=1)
+    mast: Real = Field(default=0.0, ge=0)
+    resolution: Real | None = Field(default=None, gt=0)
+
+
 class ScenarioSpec(StrictModel):
     version: Literal[1, 2] = 2
     name: str | None = None
@@ -124,6 +133,7 @@ class ScenarioSpec(StrictModel):
     crs: CrsSpec | None = None
     altitude: Real = 0.0
     objective: Literal["exposure", "detection"] = "exposure"
+    terrain: TerrainSpec | None = None
     threats: list[ThreatSpec] = Field(default_factory=list)
     start: Point | None = None
     vehicles: list[VehicleSpec] | None = Field(default=None, min_length=1)
@@ -247,13 +257,17 @@ def _threat_part(kw, altitude):
             {"signature": signature, "planar": planar})
 
 
-def _build(spec, source, default_name, frame=None):
-    threats = [Threat(**_threat_kwargs(t)) for t in spec.threats]
+def _build(spec, source, default_name, frame=None, raw=None, doc=None):
+    kwargs = [_threat_kwargs(t) for t in spec.threats]
+    terrain = _terrain(spec, source, frame, doc, kwargs, raw or {})
+    threats = [Threat(**kw) for kw in kwargs]
     zones = [NoFlyZone(z.id, z.polygon) for z in spec.no_fly]
     c = spec.constraints
     constraints = Constraints(c.max_length, c.length_price, c.max_detection_probability)
     units = spec.units if spec.units is not None else (frame.units if frame is not None else None)
     world = dict(altitude=spec.altitude, units=units, frame=frame, objective=spec.objective)
+    if terrain is not None:
+        world["terrain"] = terrain
     if spec.vehicles is not None:
         return Rendezvous(
             vehicles=[Vehicle(v.id, v.start, v.max_length) for v in spec.vehicles], threats=threats,
@@ -265,6 +279,55 @@ def _build(spec, source, default_name, frame=None):
         constraints=constraints, name=spec.name or default_name, source=source, vehicle=_kinematics(spec.vehicle),
         **world,
     )
+
+
+def _terrain(spec, source, frame, doc, kwargs, raw):
+    """The scenario's DEM as a :class:`Terrain`; threats without an ``elevation`` stand on
+    the ground (plus ``terrain.mast``). Problems raise ScenarioError at their field."""
+    t = spec.terrain
+    if t is None:
+        return None
+
+    def fail(path, msg):
+        loc = parse_path(path)
+        line, col = position(doc, loc) if doc is not None else (None, None)
+        raise ScenarioError([ScenarioIssue(path, msg, source, line, col)])
+
+    if frame is None:
+        fail("terrain", "a DEM is geographic: give the positions as {lat, lon} or a crs origin")
+    base = Path(source).parent if source and not source.startswith("<") else Path(".")
+    if t.file.startswith("matplotlib:"):  # a DEM of matplotlib's sample data (no download)
+        from matplotlib import cbook
+
+        try:
+            path = Path(cbook.get_sample_data(t.file.split(":", 1)[1], asfileobj=False))
+        except (OSError, ValueError) as exc:
+            fail("terrain.file", f"no such matplotlib sample file: {exc}")
+    else:
+        path = Path(t.file) if Path(t.file).is_absolute() else base / t.file
+    if not path.is_file():
+        fail("terrain.file", f"no such DEM file: {path}")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npz":
+            dem = Terrain.from_npz(path, frame, t.resolution)
+        elif suffix in (".tif", ".tiff"):
+            dem = Terrain.from_geotiff(path, frame, t.resolution)
+        else:
+            fail("terrain.file", f"a DEM must be a GeoTIFF (.tif) or a .npz grid, got {path.name!r}")
+    except (InputError, KeyError, ValueError, OSError) as exc:
+        fail("terrain.file", f"cannot read the DEM {path.name}: {exc}")
+    raw_threats = raw.get("threats") if isinstance(raw.get("threats"), list) else []
+    for i, (kw, item) in enumerate(zip(kwargs, raw_threats)):
+        if isinstance(item, dict) and "elevation" not in item:
+            ground = float(dem.height(np.asarray(kw["position"], float)))
+            if not math.isfinite(ground):
+                fail(f"threats[{i}].position", f"threat {kw['id']!r} is outside the DEM: give its elevation")
+            kw["elevation"] = ground + t.mast
+    if spec.altitude <= dem.highest:
+        fail("altitude", f"altitude {spec.altitude:g} does not clear the highest ground {dem.highest:.6g} of the "
+                         "DEM: the route could fly into it (terrain-following altitudes are not modelled)")
+    return dem
 
 
 def _kinematics(spec):
@@ -311,7 +374,7 @@ def _validate_document(doc, source, default_name):
     if issues:
         issues.sort(key=lambda i: (i.line or 0, i.column or 0))
         raise ScenarioError(issues)
-    return _build(ScenarioSpec.model_validate(data), source, default_name, frame)
+    return _build(ScenarioSpec.model_validate(data), source, default_name, frame, data, doc)
 
 
 """Deepest nesting of mappings and lists accepted in a YAML document (a scenario needs 4)."""

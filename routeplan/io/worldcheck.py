@@ -11,7 +11,7 @@ from __future__ import annotations
 
 __all__ = ["version_issues", "world_issues", "V2_KEYS", "V2_THREAT_KEYS"]
 
-V2_KEYS = ("units", "crs", "altitude", "objective")
+V2_KEYS = ("units", "crs", "altitude", "objective", "terrain")
 V2_THREAT_KEYS = ("elevation", "max_range", "min_range", "detection")
 _CALIBRATION = ("detection_range", "probability", "dwell")
 

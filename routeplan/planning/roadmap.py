@@ -233,7 +233,11 @@ def build_roadmap(scenario, visibility_neighbours=8):
     box = (xmin - centre[0], ymin - centre[1], xmax - centre[0], ymax - centre[1])  # re-centred bounds
     tol = NODE_TOLERANCE * extent
     sites, sentinels, spacing = _voronoi_sites(scenario, centre, extent)
-    field = scenario.field.shifted(centre)
+    # exact weights in the re-centred frame (the kernel is translation invariant); a
+    # terrain-masked field is costed where its viewsheds are, in the scenario's frame
+    masked = scenario.field.masked
+    field = scenario.field if masked else scenario.field.shifted(centre)
+    shape = scenario.field.without_terrain().shifted(centre)  # sites, heights and ranges, re-centred
     start, goal = scenario.start - centre, scenario.goal - centre
     obs = [Polygon(np.asarray(o.exterior.coords) - centre, [np.asarray(h.coords) - centre for h in o.interiors])
            for o in scenario.obstacles]
@@ -256,10 +260,10 @@ def build_roadmap(scenario, visibility_neighbours=8):
     except QhullError as exc:  # pragma: no cover - the sentinels make the input full-dimensional
         raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
     on_boundary = _add_ridges(vor, n_real, box, tol, add_edge)
-    _add_overflights(vor, field, box, add_edge)
+    _add_overflights(vor, shape, box, add_edge)
     _add_boundary(box, on_boundary, tol, nodes, add_edge)
     obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
-    _add_range_rings(field, box, spacing, 1e-3 * extent, nodes, add_edge)
+    _add_range_rings(shape, box, spacing, 1e-3 * extent, nodes, add_edge)
     s_id, g_id = nodes.add(start), nodes.add(goal)
     owners = cKDTree(all_sites)
     for pt in (start, goal):
@@ -273,7 +277,7 @@ def build_roadmap(scenario, visibility_neighbours=8):
     # back to absolute coordinates, inside the bounds to the last bit (the re-centring rounds)
     absolute = np.clip(pos + centre, [xmin, ymin], [xmax, ymax])
     absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
-    graph = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price)
+    graph = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price, absolute if masked else pos)
     if not nx.has_path(graph, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
     return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
@@ -434,15 +438,15 @@ def _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, k_near, add_ed
         add_edge(pos[u], goal, None)
 
 
-def _weighted_graph(edges, pos, absolute, obs, field, lam):
-    """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length."""
+def _weighted_graph(edges, pos, absolute, obs, field, lam, costed):
+    """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length
+    (the exposure computed on the node positions ``costed``)."""
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
     keep = segments_clear(a, b, obs)
     keys, a, b = keys[keep], a[keep], b[keep]
     pairs = [edges[tuple(k)] for k in keys]
-    # exact weights in the re-centred frame (the kernel is translation invariant)
-    exposure = field.segment_exposure(a, b) if len(field) else np.zeros(len(a))
+    exposure = field.segment_exposure(costed[keys[:, 0]], costed[keys[:, 1]]) if len(field) else np.zeros(len(a))
     length = np.hypot(*(b - a).T)
     graph = nx.Graph()
     for idx, pt in enumerate(absolute):
