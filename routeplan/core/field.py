@@ -180,7 +180,7 @@ class ThreatField:
                 out[:, free] = vals
             else:
                 out += vals
-        for e, j, pa, pb, _ in self._pieces(a, b):
+        for e, j, pa, pb, _ in self._pieces(a, b, want_normals=False):
             vals = _exp.pair_exposure(pa, pb, self.sites[j], self.powers[j], self.laws[j], self.offsets[j])
             if per_site:
                 np.add.at(out, (e, j), vals)
@@ -217,7 +217,7 @@ class ThreatField:
                 np.add.at(grad_b, e, frac * g)
         return _exp._hits_have_no_gradient(value, grad_a, grad_b)
 
-    def _pieces(self, a, b):
+    def _pieces(self, a, b, want_normals=True):
         """Blocks of the pieces of every (segment, piecewise site) pair that count.
 
         Yields ``(e, j, pa, pb, (s, normals))``: segment and site indices of each piece,
@@ -242,7 +242,7 @@ class ThreatField:
             ends = [np.where(clipped[:, k:k + 1], a[e] + s[:, k:k + 1] * v, a[e] if k == 0 else b[e]) for k in (0, 1)]
             normals = np.stack([np.where(clipped[:, k:k + 1], ends[k] - self.sites[j], 0.0) for k in (0, 1)], axis=1)
             if self.terrain is not None:
-                e, j, s, normals = self._masked(a, b, e, j, s, normals)
+                e, j, s, normals = self._masked(a, b, e, j, s, normals, want_normals)
                 if e.size == 0:
                     continue
                 v = b[e] - a[e]
@@ -252,7 +252,7 @@ class ThreatField:
                     ends[k][own] = exact[e[own]]
             yield e, j, ends[0], ends[1], (s, normals)
 
-    def _masked(self, a, b, e, j, s, normals):
+    def _masked(self, a, b, e, j, s, normals, with_normals=True):
         """The range pieces ``(e, j, s, normals)`` cut to where each site sees the route."""
         out = []
         for site in np.unique(j):
@@ -281,8 +281,8 @@ class ThreatField:
                 nrm = normals[r].copy()
                 for end, frac, src in ((0, lo, s[r, 0]), (1, hi, s[r, 1])):
                     mask_end = frac != src  # this end is a shadow edge, not the range piece's end
-                    if mask_end.any():
-                        nrm[mask_end, end] = view.edge_normal(pts[end][mask_end])
+                    if mask_end.any() and with_normals:
+                        nrm[mask_end, end] = view.edge_normal(pts[end][mask_end], vv[mask_end])
                 out.append((e[r], np.full(r.size, site), np.column_stack([lo, hi]), nrm))
         if not out:
             return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 2, 2))

@@ -97,51 +97,63 @@ class Terrain:
         """The highest ground."""
         return float(np.nanmax(self.z))
 
-    def sees(self, site, points, altitude, chunk=4096):
+    def sees(self, site, points, altitude, chunk=2048):
         """Does ``site`` (x, y, z) see each point (M, 2) at ``altitude``? bool (M,).
 
-        The line between them is checked every half grid step; it must pass strictly
-        above the ground (no data never blocks).
+        Exact for the bilinear ground: along the line of sight the ground is linear on
+        every cell edge and quadratic inside a cell, so the line is cut at every grid line
+        it crosses and, in each cell, the largest height of the ground above the line is
+        that of the quadratic through the cell's two crossings and its midpoint (at its
+        vertex if that falls inside). The line must pass strictly above the ground; cells
+        with no data never block.
         """
         pts = np.asarray(points, float).reshape(-1, 2)
         sx, sy, sz = (float(v) for v in site)
         out = np.ones(len(pts), bool)
         if sz >= self.highest and altitude >= self.highest:
             return out
-        step = 0.5 * self.spacing
-        xmin, ymin, xmax, ymax = self.extent
         for lo in range(0, len(pts), chunk):
-            p = pts[lo:lo + chunk]
-            dx, dy = p[:, 0] - sx, p[:, 1] - sy
-            dist = np.hypot(dx, dy)
-            # the part of each ray over the DEM (Liang-Barsky): no ground elsewhere
-            t0, t1 = np.zeros(len(p)), np.ones(len(p))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                for d, q0, q1 in ((dx, xmin - sx, xmax - sx), (dy, ymin - sy, ymax - sy)):
-                    ta, tb = q0 / d, q1 / d
-                    lo_t, hi_t = np.minimum(ta, tb), np.maximum(ta, tb)
-                    flat = d == 0
-                    inside = (q0 <= 0) & (q1 >= 0)
-                    lo_t = np.where(flat, np.where(inside, -np.inf, np.inf), lo_t)
-                    hi_t = np.where(flat, np.where(inside, np.inf, -np.inf), hi_t)
-                    t0, t1 = np.maximum(t0, lo_t), np.minimum(t1, hi_t)
-            span = np.where(t1 > t0, t1 - t0, 0.0) * dist
-            k = np.ceil(span / step).astype(int) + 1
-            todo = np.flatnonzero(t1 > t0)
-            if todo.size == 0:
-                continue
-            kmax = int(k[todo].max())
-            j = np.arange(kmax)[None, :]
-            t = t0[todo, None] + (t1 - t0)[todo, None] * j / np.maximum(k[todo, None] - 1, 1)
-            valid = (j < k[todo, None]) & (t > 0) & (t < 1)
-            gx = sx + t * dx[todo, None]
-            gy = sy + t * dy[todo, None]
-            ray = sz + t * (altitude - sz)
-            ground = _bilinear(self.x, self.y, self.z, gx, gy)
-            blocked = valid & (ground >= ray)  # NaN compares False: no data never blocks
-            sub = out[lo:lo + chunk]
-            sub[todo] = ~blocked.any(axis=1)
+            out[lo:lo + chunk] = self._sees_block(sx, sy, sz, pts[lo:lo + chunk], float(altitude))
         return out
+
+    def _sees_block(self, sx, sy, sz, p, altitude):
+        dx, dy = p[:, 0] - sx, p[:, 1] - sy
+        xs, ys = self.x, self.y
+        cuts = [np.zeros((len(p), 1)), np.ones((len(p), 1))]
+        for d, grid, s0 in ((dx, xs, sx), (dy, ys, sy)):
+            # parameters t in (0, 1) where the ray crosses the grid lines of this axis
+            step = grid[1] - grid[0]
+            a, b = np.full(len(p), (s0 - grid[0]) / step), (s0 + d - grid[0]) / step
+            lo_i = np.clip(np.ceil(np.minimum(a, b)), 0, len(grid) - 1)
+            hi_i = np.clip(np.floor(np.maximum(a, b)), 0, len(grid) - 1)
+            count = np.maximum(hi_i - lo_i + 1, 0).astype(int)
+            width = int(count.max(initial=0))
+            if width == 0:
+                continue
+            idx = lo_i[:, None] + np.arange(width)[None, :]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (idx - a[:, None]) / (b - a)[:, None]
+            t = np.where((np.arange(width)[None, :] < count[:, None]) & np.isfinite(t), t, 1.0)
+            cuts.append(np.clip(t, 0.0, 1.0))
+        t = np.sort(np.concatenate(cuts, axis=1), axis=1)
+        mid = 0.5 * (t[:, 1:] + t[:, :-1])
+
+        def above(tt):  # ground height above the line of sight at parameters tt
+            g = _bilinear(xs, ys, self.z, sx + tt * dx[:, None], sy + tt * dy[:, None])
+            return g - (sz + tt * (altitude - sz))
+
+        f0, f1, fm = above(t[:, :-1]), above(t[:, 1:]), above(mid)
+        c = 2.0 * (f0 + f1 - 2.0 * fm)  # the quadratic f0 + b τ + c τ² on each cell piece
+        bq = f1 - f0 - c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = -bq / (2.0 * c)
+            vertex = np.where((c < 0) & (tau > 0) & (tau < 1), f0 - bq * bq / (4.0 * c), -np.inf)
+        # an end on the ground (a site with no mast) does not block; an end below it does
+        f0 = np.where((t[:, :-1] <= 0) & (f0 <= 0), -np.inf, f0)
+        f1 = np.where((t[:, 1:] >= 1) & (f1 <= 0), -np.inf, f1)
+        top = np.fmax(np.fmax(f0, f1), np.fmax(fm, vertex))
+        blocked = (top >= 0) & (t[:, 1:] > t[:, :-1])
+        return ~np.any(blocked, axis=1)
 
     def viewshed(self, site, altitude, domain=None, step=None):
         """The :class:`Viewshed` of ``site`` at ``altitude`` over ``domain`` (xmin, ymin,
@@ -305,8 +317,47 @@ class Viewshed:
         gy, gx = np.gradient(smooth, self.step)
         return gx, gy
 
-    def edge_normal(self, points):
-        """Estimated normal (M, 2) of the shadow edge at points on it (zero where unknown)."""
+    def edge_normal(self, points, along=None):
+        """Normal (M, 2) of the shadow edge at points on it (zero where unknown).
+
+        With ``along`` (M, 2), the directions of the segments the points were found on,
+        the edge is located again by the exact test on two parallel lines 1/100 of a DEM
+        step to either side, to 1e-6 of a step: the normal of the chord between the two
+        is the edge's normal to about 1e-4. Where either line finds no change within four
+        viewshed steps, the blurred raster's gradient is used.
+        """
+        if along is not None:
+            return self._exact_normal(np.asarray(points, float).reshape(-1, 2), np.asarray(along, float))
+        return self._raster_normal(points)
+
+    def _exact_normal(self, pts, along):
+        u = along / np.maximum(np.hypot(along[:, 0], along[:, 1]), 1e-300)[:, None]
+        perp = np.column_stack([-u[:, 1], u[:, 0]])
+        eps, reach = 1e-2 * self.terrain.spacing, 4.0 * self.step
+        found, ok = [], np.ones(len(pts), bool)
+        for side in (-1.0, 1.0):
+            base = pts + side * eps * perp
+            lo_pt, hi_pt = base - reach * u, base + reach * u
+            v_lo = self.terrain.sees(self.site, lo_pt, self.altitude)
+            v_hi = self.terrain.sees(self.site, hi_pt, self.altitude)
+            ok &= v_lo != v_hi
+            lo, hi = np.full(len(pts), -reach), np.full(len(pts), reach)
+            for _ in range(60):
+                if np.all(hi - lo <= 1e-6 * self.terrain.spacing):
+                    break
+                mid = 0.5 * (lo + hi)
+                same = self.terrain.sees(self.site, base + mid[:, None] * u, self.altitude) == v_lo
+                lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+            found.append(base + (0.5 * (lo + hi))[:, None] * u)
+        tangent = found[1] - found[0]
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-300)[:, None]
+        if not ok.all():
+            normal[~ok] = self._raster_normal(pts[~ok])
+        return normal
+
+    def _raster_normal(self, points):
+        """Estimated normal (M, 2) of the shadow edge from the blurred raster."""
         gx, gy = self._normal_field
         pts = np.asarray(points, float).reshape(-1, 2)
         n = np.column_stack([_bilinear(self.xs, self.ys, gx, pts[:, 0], pts[:, 1]),

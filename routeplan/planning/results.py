@@ -223,6 +223,8 @@ def _world(scenario, per, wp):
         out["detection_probability"] = float(-np.expm1(-hazard.sum()))
         out["per_threat_detection_probability"] = {t.id: float(-np.expm1(-h))
                                                    for t, h, ok in zip(scenario.threats, hazard, has) if ok}
+    if getattr(scenario, "terrain", None) is not None:
+        out["terrain"] = scenario.terrain.to_dict()
     if scenario.frame is not None:
         ll = scenario.frame.points_to_geo(wp)
         alt_m = scenario.altitude * scenario.frame.scale
@@ -287,6 +289,9 @@ class PlanResult:
         (:mod:`routeplan.detection`); None when no threat has one.
     per_threat_detection_probability : dict of str to float
         :math:`1 - e^{-k_j J_j}` of each threat with a detection model.
+    terrain : dict or None
+        The DEM that masked the threats: source, extent, spacing, and the resolution to
+        which visibility boundaries were located.
     geo : dict or None
         For a geographic scenario: ``crs`` (the local plane) and ``waypoints_geo``,
         ``[[lat, lon, alt_m], ...]`` (altitude in metres).
@@ -311,6 +316,7 @@ class PlanResult:
     flight: object = None
     flight_exposure: tuple = ()
     flyable: object = None
+    terrain: dict | None = None
     detection_probability: float | None = None
     per_threat_detection_probability: dict = field(default_factory=dict)
     geo: dict | None = None
@@ -399,6 +405,7 @@ class PlanResult:
                 "per_threat_detection_probability": dict(self.per_threat_detection_probability)}
                if self.detection_probability is not None else {}),
             **(dict(self.geo) if self.geo is not None else {}),
+            **({"terrain": dict(self.terrain)} if self.terrain is not None else {}),
             **({"verification": self.verification.to_dict()} if self.verification is not None else {}),
             **({"flight": {**self.flight.to_dict(leg_exposure=self.flight_exposure),
                            **({"stage": self.flyable.to_dict()} if self.flyable is not None else {})}}
