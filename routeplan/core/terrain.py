@@ -53,7 +53,7 @@ class Terrain:
     source : str or None
         Where it was read from.
     resolution : float or None
-        Accuracy to which visibility boundaries are located (default: 1e-4 grid steps).
+        Accuracy to which visibility boundaries are located (default: 1e-7 grid steps).
     """
 
     x: np.ndarray
@@ -75,7 +75,7 @@ class Terrain:
             v.setflags(write=False)
             object.__setattr__(self, name, v)
         if self.resolution is None:
-            object.__setattr__(self, "resolution", 1e-4 * self.spacing)
+            object.__setattr__(self, "resolution", 1e-7 * self.spacing)
 
     @property
     def spacing(self):

@@ -1,0 +1,81 @@
+"""Figures of real-world scenarios under docs/real_world/ (run from the repository root):
+the terrain example's radar shadows and the route that uses them, and a range-limited
+field at altitude in its geographic frame."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import LightSource  # noqa: E402
+
+from routeplan import load_scenario, plan  # noqa: E402
+
+OUT = Path("docs/real_world")
+
+
+def _masked_density(scn, xs, ys):
+    """Hazard rate at the route's altitude, each site counted where it sees the node
+    (its viewshed raster), on the grid xs × ys."""
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx, gy], axis=-1)
+    fld = scn.field
+    out = np.zeros(gx.shape)
+    for j in range(len(fld)):
+        seen = fld.viewshed(j).lookup(pts)
+        out += np.where(seen, fld.without_terrain().take([j]).density(pts), 0.0)
+    return out
+
+
+def terrain_shadows():
+    scn = load_scenario("scenarios/sam_sites_terrain.yaml")
+    masked = plan(scn)
+    blind = plan(scn.replace(terrain=None))
+    blind_true = scn.field.route_exposure(blind.waypoints) + scn.length_price * blind.length
+    t = scn.terrain
+    xmin, ymin, xmax, ymax = t.extent
+    pad = 4.0
+    xs = np.linspace(xmin - pad, xmax + pad, 360)
+    ys = np.linspace(ymin - pad, ymax + pad, 380)
+    rate = _masked_density(scn, xs, ys)
+    fig, ax = plt.subplots(figsize=(8.2, 7.6))
+    shade = LightSource(azdeg=315, altdeg=40).hillshade(np.nan_to_num(t.z, nan=np.nanmin(t.z)),
+                                                          vert_exag=15, dx=t.spacing, dy=t.spacing)
+    ax.imshow(shade, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="gray", alpha=0.9)
+    with np.errstate(divide="ignore"):
+        logr = np.log10(rate)
+    top = np.nanpercentile(logr[np.isfinite(logr)], 99.5)
+    img = ax.imshow(np.ma.masked_less(np.clip(logr, top - 6, top), top - 6), origin="lower",
+                    extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="magma_r", alpha=0.55)
+    fig.colorbar(img, ax=ax, shrink=0.8, label="log10 detection hazard rate at 1.15 km (per km)")
+    for thr in scn.threats:
+        x, y = thr.position
+        ax.plot(x, y, "^", color="#d62728", ms=9, mec="white")
+        ax.annotate(thr.id, (x, y), xytext=(5, 5), textcoords="offset points", fontsize=9, color="#d62728")
+        ring = np.sqrt(thr.max_range**2 - (scn.altitude - thr.elevation) ** 2)
+        a = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(x + ring * np.cos(a), y + ring * np.sin(a), ":", color="#d62728", lw=1)
+    ax.plot(*blind.waypoints.T, color="#1f77b4", lw=2,
+            label=f"planned without terrain: true cost {blind_true:.4f}")
+    ax.plot(*masked.waypoints.T, color="#2ca02c", lw=2.5,
+            label=f"planned with terrain masking: cost {masked.objective:.4f}")
+    ax.plot(*scn.start, "ko")
+    ax.plot(*scn.goal, "k*", ms=12)
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_xlabel("x east (km)")
+    ax.set_ylabel("y north (km)")
+    ax.set_title("Radar shadows of the Jacksboro fault DEM (matplotlib sample data)\n"
+                 "hazard + 0.002 × length; each site counts only where it sees the route")
+    ax.legend(loc="lower right", fontsize=9)
+    OUT.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(OUT / "terrain_shadows.png", dpi=100)
+    plt.close(fig)
+    return masked.objective, blind_true
+
+
+if __name__ == "__main__":
+    print("terrain: masked plan %.6g, unmasked route's masked cost %.6g" % terrain_shadows())
