@@ -46,6 +46,12 @@ def _probability(p, name, open_interval=True):
     return p
 
 
+def _out(x):
+    """A float for a scalar result, the array otherwise."""
+    x = np.asarray(x, float)
+    return float(x) if x.ndim == 0 else x
+
+
 def _snr(snr_db):
     snr_db = np.asarray(snr_db, float)
     if not np.all(np.isfinite(snr_db)):
@@ -59,7 +65,7 @@ def hazard_probability(cumulative):
     h = np.asarray(cumulative, float)
     if np.any(h < 0) or np.any(np.isnan(h)):
         raise InputError("a cumulative hazard must be >= 0")
-    return -np.expm1(-h)
+    return _out(-np.expm1(-h))
 
 
 def calibrated_power(detection_range, probability, dwell, law=4):
@@ -95,7 +101,7 @@ def swerling1_pd(snr_db, pfa):
     r"""Single-pulse detection probability of a Swerling I target, exact:
     :math:`P_d = P_{fa}^{1/(1+S)}` (square-law detector, Rayleigh-fluctuating target)."""
     pfa = _probability(pfa, "pfa")
-    return np.exp(np.log(pfa) / (1.0 + _snr(snr_db)))
+    return _out(np.exp(np.log(pfa) / (1.0 + _snr(snr_db))))
 
 
 def nonfluctuating_pd(snr_db, pfa):
@@ -103,14 +109,14 @@ def nonfluctuating_pd(snr_db, pfa):
     :math:`P_d = Q_1(\sqrt{2S}, \sqrt{-2\ln P_{fa}})`, Marcum's Q function as the survival
     function of a noncentral :math:`\chi^2` with 2 degrees of freedom."""
     pfa = _probability(pfa, "pfa")
-    return stats.ncx2.sf(-2.0 * np.log(pfa), 2, 2.0 * _snr(snr_db))
+    return _out(stats.ncx2.sf(-2.0 * np.log(pfa), 2, 2.0 * _snr(snr_db)))
 
 
 def north_pd(snr_db, pfa):
     r"""North's approximation of the steady-target single-pulse curve:
     :math:`P_d \approx \tfrac12\,\mathrm{erfc}(\sqrt{-\ln P_{fa}} - \sqrt{S + 1/2})`."""
     pfa = _probability(pfa, "pfa")
-    return 0.5 * special.erfc(np.sqrt(-np.log(pfa)) - np.sqrt(_snr(snr_db) + 0.5))
+    return _out(0.5 * special.erfc(np.sqrt(-np.log(pfa)) - np.sqrt(_snr(snr_db) + 0.5)))
 
 
 def _albersheim_terms(pfa, n):
@@ -139,7 +145,7 @@ def albersheim_snr(pd, pfa, n=1):
     z = a + 0.12 * a * b + 1.7 * b
     if np.any(z <= 0):
         raise InputError("Albersheim's equation has no value there (A + 0.12AB + 1.7B <= 0)")
-    return -5.0 * np.log10(n) + c * np.log10(z)
+    return _out(-5.0 * np.log10(n) + c * np.log10(z))
 
 
 def albersheim_pd(snr_db, pfa, n=1):
@@ -149,7 +155,7 @@ def albersheim_pd(snr_db, pfa, n=1):
     snr_db = np.asarray(snr_db, float)
     a, c, n = _albersheim_terms(pfa, n)
     z = 10.0 ** ((snr_db + 5.0 * np.log10(n)) / c)
-    return special.expit((z - a) / (0.12 * a + 1.7))
+    return _out(special.expit((z - a) / (0.12 * a + 1.7)))
 
 
 _PD = {"swerling1": swerling1_pd, "nonfluctuating": nonfluctuating_pd, "north": north_pd,

@@ -150,3 +150,21 @@ def test_cli_validate_reports_geographic_errors_with_exit_2(tmp_path):
     assert out.exit_code == 2
     assert f"{bad}:7:" in out.output and "longitude must be a number in [-180, 180]" in out.output
     assert "Traceback" not in out.output
+
+
+def test_cli_plan_prints_detection_and_geography(tmp_path):
+    from typer.testing import CliRunner
+
+    from routeplan.cli import app
+
+    path = tmp_path / "geo.yaml"
+    path.write_text(GEO)
+    out = CliRunner().invoke(app, ["plan", str(path)])
+    assert out.exit_code == 0, out.output
+    assert "P(detect)" in out.output and "S1" in out.output
+    assert "geo       (46.900000, 7.800000) -> (47.200000, 8.400000) at 300 m" in out.output
+    assert "length" in out.output and " km" in out.output
+    data = json.loads(CliRunner().invoke(app, ["plan", str(path), "--json"]).output)
+    assert {"crs", "altitude", "waypoints_geo", "detection_probability",
+            "per_threat_detection_probability"} <= set(data)
+    assert data["per_threat_detection_probability"]["S1"] == pytest.approx(data["detection_probability"], rel=1e-12)

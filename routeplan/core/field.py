@@ -313,7 +313,11 @@ class ThreatField:
             out = np.zeros(pts.shape[:-1])
             flat = pts.reshape(-1, 2)
             for j in range(len(self)):
-                seen = self.terrain.sees((*self.sites[j], self.altitude - self.offsets[j]), flat, self.altitude)
+                view = self.viewshed(j)
+                seen = view.lookup(flat)
+                doubt = view.uncertain(flat)  # beside a shadow edge: the exact test
+                if doubt.any():
+                    seen[doubt] = self.terrain.sees(view.site, flat[doubt], self.altitude)
                 out += np.where(seen, self.take([j]).density_unmasked(flat), 0.0).reshape(out.shape)
         return out
 
