@@ -99,7 +99,7 @@ def kernels():
         want = sum(_quad(pa + s0 * (pb - pa), pa + s1 * (pb - pa), (0.0, 0.0), 4, 1.3, 0.0, 4.0)
                    for s0, s1 in _brute_visible(mf.terrain, (0.0, 0.0, 0.2), 1.5, pa, pb))
         merr = max(merr, abs(g - want) / max(want, 1e-300))
-    rows.append(("terrain-masked segments (boundaries to 1e-4 DEM steps)", merr, 1e-4))
+    rows.append(("terrain-masked segments (boundaries to 1e-7 DEM steps)", merr, 1e-6))
     mf = _masked_field(resolution=1e-11)
     a3 = np.column_stack([rng.uniform(0.3, 2.5, 12), rng.uniform(-2, 2, 12)])
     b3 = np.column_stack([rng.uniform(3.5, 5.5, 12), rng.uniform(-2, 2, 12)])

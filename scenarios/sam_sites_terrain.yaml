@@ -1,7 +1,8 @@
 # Three SAM sites in and above the valley of the Jacksboro fault (Tennessee), on the
 # 3-arc-second DEM that matplotlib ships as sample data. Positions are lat/lon, lengths
 # in km; each site stands on the ground plus a 20 m mast and sees the route only where
-# the terrain lets it. The route flies at 1.15 km, 75 m above the highest ground.
+# the terrain lets it. The route flies at 1.15 km, 75 m above the highest ground, to a
+# goal in the valley that SAM-B sees: some exposure cannot be avoided.
 version: 2
 name: sam_sites_terrain
 units: km
@@ -21,6 +22,6 @@ threats:
     max_range: 9
     detection: {detection_range: 6, probability: 0.5, dwell: 2}
 start: {lat: 36.455, lon: -84.40}
-goal: {lat: 36.725, lon: -84.20}
+goal: {lat: 36.715, lon: -84.10}
 objective: detection
 constraints: {length_price: 0.002}

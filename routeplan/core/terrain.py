@@ -16,6 +16,7 @@ A shadow narrower than the viewshed step can be missed; the step is recorded.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -107,16 +108,24 @@ class Terrain:
         vertex if that falls inside). The line must pass strictly above the ground; cells
         with no data never block.
         """
+        return self.clearance(site, points, altitude, chunk) > 0
+
+    def clearance(self, site, points, altitude, chunk=2048):
+        """How far the line of sight from ``site`` to each point (M, 2) passes above the
+        ground: the least height of the line above the bilinear ground (negative where the
+        ground blocks), capped at ``altitude`` minus the lowest ground. Continuous in the
+        point, so shadow edges are its zeros (:meth:`sees` is ``clearance > 0``)."""
         pts = np.asarray(points, float).reshape(-1, 2)
         sx, sy, sz = (float(v) for v in site)
-        out = np.ones(len(pts), bool)
+        cap = float(altitude) - float(np.nanmin(self.z)) + 1.0
+        out = np.full(len(pts), cap)
         if sz >= self.highest and altitude >= self.highest:
             return out
         for lo in range(0, len(pts), chunk):
-            out[lo:lo + chunk] = self._sees_block(sx, sy, sz, pts[lo:lo + chunk], float(altitude))
+            out[lo:lo + chunk] = np.minimum(-self._top_block(sx, sy, sz, pts[lo:lo + chunk], float(altitude)), cap)
         return out
 
-    def _sees_block(self, sx, sy, sz, p, altitude):
+    def _top_block(self, sx, sy, sz, p, altitude):
         dx, dy = p[:, 0] - sx, p[:, 1] - sy
         xs, ys = self.x, self.y
         cuts = [np.zeros((len(p), 1)), np.ones((len(p), 1))]
@@ -152,8 +161,8 @@ class Terrain:
         f0 = np.where((t[:, :-1] <= 0) & (f0 <= 0), -np.inf, f0)
         f1 = np.where((t[:, 1:] >= 1) & (f1 <= 0), -np.inf, f1)
         top = np.fmax(np.fmax(f0, f1), np.fmax(fm, vertex))
-        blocked = (top >= 0) & (t[:, 1:] > t[:, :-1])
-        return ~np.any(blocked, axis=1)
+        top = np.where((t[:, 1:] > t[:, :-1]) & ~np.isnan(top), top, -np.inf)
+        return top.max(axis=1)
 
     def viewshed(self, site, altitude, domain=None, step=None):
         """The :class:`Viewshed` of ``site`` at ``altitude`` over ``domain`` (xmin, ymin,
@@ -327,8 +336,29 @@ class Viewshed:
         viewshed steps, the blurred raster's gradient is used.
         """
         if along is not None:
-            return self._exact_normal(np.asarray(points, float).reshape(-1, 2), np.asarray(along, float))
+            return self._cached_normal(np.asarray(points, float).reshape(-1, 2), np.asarray(along, float))
         return self._raster_normal(points)
+
+    @cached_property
+    def _normals(self):
+        return {}
+
+    def _cached_normal(self, pts, along):
+        """:meth:`_exact_normal`, reused for a point within 1e-3 DEM steps of one already
+        done on a line within 1e-4 rad of its direction (the refiner's finite-difference
+        Hessians move boundaries by far less; the normal of a smooth edge does not change)."""
+        q = 1e-3 * self.terrain.spacing
+        keys = [(int(round(x / q)), int(round(y / q)), int(round(math.atan2(v, u) * 1e4)))
+                for (x, y), (u, v) in zip(pts, along)]
+        cache = self._normals
+        todo = [i for i, k in enumerate(keys) if k not in cache]
+        if todo:
+            if len(cache) > 200000:
+                cache.clear()
+            found = self._exact_normal(pts[todo], along[todo])
+            for i, n in zip(todo, found):
+                cache[keys[i]] = n
+        return np.array([cache[k] for k in keys]).reshape(-1, 2)
 
     def _exact_normal(self, pts, along):
         u = along / np.maximum(np.hypot(along[:, 0], along[:, 1]), 1e-300)[:, None]
@@ -337,18 +367,12 @@ class Viewshed:
         found, ok = [], np.ones(len(pts), bool)
         for side in (-1.0, 1.0):
             base = pts + side * eps * perp
-            lo_pt, hi_pt = base - reach * u, base + reach * u
-            v_lo = self.terrain.sees(self.site, lo_pt, self.altitude)
-            v_hi = self.terrain.sees(self.site, hi_pt, self.altitude)
+            v_lo = self.terrain.sees(self.site, base - reach * u, self.altitude)
+            v_hi = self.terrain.sees(self.site, base + reach * u, self.altitude)
             ok &= v_lo != v_hi
-            lo, hi = np.full(len(pts), -reach), np.full(len(pts), reach)
-            for _ in range(60):
-                if np.all(hi - lo <= 1e-6 * self.terrain.spacing):
-                    break
-                mid = 0.5 * (lo + hi)
-                same = self.terrain.sees(self.site, base + mid[:, None] * u, self.altitude) == v_lo
-                lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-            found.append(base + (0.5 * (lo + hi))[:, None] * u)
+            tau = self._edge_root(base, u, np.full(len(pts), -reach), np.full(len(pts), reach),
+                                  1e-6 * self.terrain.spacing)
+            found.append(base + tau[:, None] * u)
         tangent = found[1] - found[0]
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
         normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-300)[:, None]
@@ -421,16 +445,46 @@ class Viewshed:
 
     def _bisect(self, a, v, lo, hi, v0, length):
         """Fractions where visibility changes between ``lo`` (visibility ``v0``) and ``hi``."""
-        lo, hi = lo.copy(), hi.copy()
+        tol = self.terrain.resolution / np.maximum(length, 1e-300)
+        return self._edge_root(a, v, lo, hi, tol)
+
+    def _edge_root(self, origin, direction, lo, hi, tol):
+        """Zeros of the clearance on ``origin + τ direction`` between ``lo`` and ``hi``
+        (where it changes sign), to ``tol`` in τ: Illinois regula falsi on the
+        continuous clearance, every third step a bisection (so the bracket always halves
+        at least every three steps), all at once."""
+        lo, hi = np.array(lo, float), np.array(hi, float)
         if lo.size == 0:
             return lo
-        tol = self.terrain.resolution / np.maximum(length, 1e-300)
-        for _ in range(200):
-            active = np.flatnonzero(hi - lo > tol)
+        clear = self.terrain.clearance
+        f_lo = clear(self.site, origin + lo[:, None] * direction, self.altitude)
+        f_hi = clear(self.site, origin + hi[:, None] * direction, self.altitude)
+        tol = np.broadcast_to(np.asarray(tol, float), lo.shape)
+        side = np.zeros(lo.size, int)  # which end was kept last (Illinois)
+        for it in range(200):
+            active = np.flatnonzero((hi - lo > tol) & (np.sign(f_lo) != np.sign(f_hi)))
             if active.size == 0:
                 break
-            mid = 0.5 * (lo[active] + hi[active])
-            same = self.terrain.sees(self.site, a[active] + mid[:, None] * v[active], self.altitude) == v0[active]
-            lo[active[same]] = mid[same]
-            hi[active[~same]] = mid[~same]
+            a_, b_, fa, fb = lo[active], hi[active], f_lo[active], f_hi[active]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = b_ - fb * (b_ - a_) / (fb - fa)
+            bad = ~np.isfinite(x) | (x <= a_) | (x >= b_) | (it % 3 == 2)
+            x = np.where(bad, 0.5 * (a_ + b_), x)
+            fx = clear(self.site, origin[active] + x[:, None] * direction[active], self.altitude)
+            # the secant's distance to the root from x: far below tol ends the search there
+            with np.errstate(divide="ignore", invalid="ignore"):
+                near = np.abs(fx) * (b_ - a_) / np.abs(fb - fa) < 0.25 * tol[active]
+            left = np.sign(fx) == np.sign(fa)  # the root is in [x, b]
+            lo[active] = np.where(left, x, a_)
+            f_lo[active] = np.where(left, fx, fa)
+            hi[active] = np.where(left, b_, x)
+            f_hi[active] = np.where(left, fb, fx)
+            # Illinois: halve the stale end's value when the same end survives twice
+            kept = np.where(left, 1, -1)
+            stale = side[active] == kept
+            f_hi[active] = np.where(stale & left, 0.5 * f_hi[active], f_hi[active])
+            f_lo[active] = np.where(stale & ~left, 0.5 * f_lo[active], f_lo[active])
+            side[active] = kept
+            done = active[near]
+            lo[done] = hi[done] = x[near]
         return 0.5 * (lo + hi)
