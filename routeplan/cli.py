@@ -218,7 +218,9 @@ def plan(
         help="Planner: refined (default), roadmap, or a baseline: straight, minimax, grid, fmm.")] = "refined",
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as one JSON object.")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the plan.")] = None,
-    export: Annotated[Path | None, typer.Option(help="Write the route as .geojson or .csv.")] = None,
+    export: Annotated[Path | None, typer.Option(
+        help="Write the route by suffix: .geojson, .csv; for a geographic scenario also .plan "
+             "(QGroundControl), .waypoints (QGC WPL 110), .kml, .gpx.")] = None,
     k: Annotated[int | None, typer.Option(help=_option_help(RefinedOptions, "k"), show_default=False)] = None,
     prune: Annotated[bool | None, typer.Option("--prune/--no-prune", help=_option_help(RefinedOptions, "prune"),
                                                show_default=False)] = None,
@@ -230,15 +232,15 @@ def plan(
                          "it, with a warning.")] = False,
 ):
     """Plan the least-exposure route of a scenario."""
-    from .io.export import to_json, write_export
+    from .io.export import EXPORT_SUFFIXES, to_json, write_export
     from .io.scenario import load_scenario
     from .planner import METHODS
     from .planner import plan as plan_route
 
     if method not in METHODS:
         raise ValueError(f"--method must be one of {sorted(METHODS)}, got {method!r}")
-    if export is not None and export.suffix.lower() not in (".geojson", ".json", ".csv"):
-        raise ValueError(f"--export {export}: use a .geojson or .csv file name")
+    if export is not None and export.suffix.lower() not in EXPORT_SUFFIXES:
+        raise ValueError(f"--export {export}: use a {', '.join(EXPORT_SUFFIXES)} file name")
     _check_file_output(export, "--export")
     plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
@@ -285,6 +287,39 @@ def plan(
         from .plotting import plot_plan
 
         _write_figure(plot, lambda ax: plot_plan(res, scn, ax=ax))
+
+
+@app.command("import")
+@_guard
+def import_features(
+    file: Annotated[Path, typer.Argument(help="A KML or GeoJSON file of threats (points) and no-fly zones "
+                                              "(polygons).", show_default=False)],
+    out: Annotated[Path, typer.Option(help="The scenario YAML to write.")] = Path("scenario.yaml"),
+    start: Annotated[str | None, typer.Option(help="LAT,LON of the start (degrees).")] = None,
+    goal: Annotated[str | None, typer.Option(help="LAT,LON of the goal (degrees).")] = None,
+    units: Annotated[str, typer.Option(help="Length unit of the scenario: m, km or nmi.")] = "km",
+):
+    """Write a scenario (schema version 2) from the threats and zones of a KML or GeoJSON file."""
+    from ruamel.yaml import YAML
+
+    from .core.geo import unit_metres
+    from .io.features import read_features
+
+    unit_metres(units)
+    _check_file_output(out, "--out")
+    threats, zones = read_features(file, units)
+    doc = {"version": 2, "name": file.stem, "units": units, "threats": threats, "no_fly": zones}
+    for key, text in (("start", start), ("goal", goal)):
+        if text is not None:
+            lat, lon = _numbers(text, f"--{key}", 2)
+            doc[key] = {"lat": lat, "lon": lon}
+    yaml = YAML()
+    yaml.default_flow_style = None
+    with out.open("w", encoding="utf-8") as fh:
+        yaml.dump(doc, fh)
+    missing = [k for k in ("start", "goal") if k not in doc]
+    _err(f"wrote {out}: {len(threats)} threat(s), {len(zones)} no-fly zone(s)"
+         + (f"; add {' and '.join(missing)} before planning" if missing else ""))
 
 
 def compare_rows(scenario, entries):

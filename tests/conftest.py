@@ -11,7 +11,10 @@ ROOT = Path(__file__).resolve().parent.parent
 ALL_SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
 # single-vehicle scenarios; a rendezvous (Sec. 6.2) gives vehicles instead of a start
 RENDEZVOUS = [p for p in ALL_SCENARIOS if "\nvehicles:" in p.read_text()]
-SCENARIOS = [p for p in ALL_SCENARIOS if p not in RENDEZVOUS]
+# the terrain-masked example costs 15-35 s per plan: it has its own tests (test_terrain.py)
+# instead of joining every parametrisation over the bundled scenarios
+HEAVY = [p for p in ALL_SCENARIOS if p.name == "sam_sites_terrain.yaml"]
+SCENARIOS = [p for p in ALL_SCENARIOS if p not in RENDEZVOUS and p not in HEAVY]
 
 
 def reference_segment_exposure(a, b, p, law, dps=40):

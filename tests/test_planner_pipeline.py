@@ -8,7 +8,7 @@ import pytest
 
 from routeplan import Scenario, Threat, load_scenario, plan
 from routeplan.core.analytic import single_radar
-from routeplan.core.exposure import route_exposure, segment_exposure
+from routeplan.core.exposure import route_exposure
 from routeplan.core.polyline import resample
 from routeplan.planning.refine import refine_route
 from routeplan.planning.roadmap import build_roadmap
@@ -29,7 +29,7 @@ def _check_roadmap(scn, rtol=1e-9):
     # edge weights are the exact exposure of the edge plus the length price
     uv = np.array(list(g.edges()))
     if len(scn.threats):
-        exact = segment_exposure(pos[uv[:, 0]], pos[uv[:, 1]], *scn.threat_arrays())
+        exact = scn.field.segment_exposure(pos[uv[:, 0]], pos[uv[:, 1]])
         got = np.array([g.edges[u, v]["exposure"] for u, v in uv])
         # the roadmap prices each edge in re-centred coordinates: an edge differs from
         # its stored absolute ends by their rounding, which matters for short edges

@@ -222,3 +222,14 @@ def test_a_geotiff_dem_reads_as_the_same_ground(tmp_path):
     ref = loads_scenario(GEO, "t.yaml")
     inner = (slice(5, -5), slice(5, -5))
     assert np.allclose(scn.terrain.z[inner], ref.terrain.z[inner], rtol=0, atol=2e-3)  # km
+
+
+@pytest.mark.parametrize("method", ["straight", "grid", "fmm"])
+def test_baselines_on_the_terrain_example_report_the_exact_masked_cost(method):
+    """(The bundled scenario is left out of the generic parametrisations for its cost.)"""
+    if method == "fmm":
+        pytest.importorskip("skfmm", reason="the fmm baseline needs the [fmm] extra")
+    scn = load_scenario(ROOT / "scenarios" / "sam_sites_terrain.yaml")
+    res = plan(scn, method, **({"polish": False} if method == "fmm" else {}))
+    assert res.objective == pytest.approx(scn.field.route_exposure(res.waypoints) + scn.length_price * res.length,
+                                          rel=1e-12)

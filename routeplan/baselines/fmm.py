@@ -122,6 +122,31 @@ def _trace(xs, ys, T, h, start, goal, radius):
             break
         p = np.clip(p - 0.5 * h * g / norm, lo, hi)
         path.append(p.copy())
+    # a travel time with jumps (a terrain mask's shadow edges) can stall the continuous
+    # descent: descend the lattice itself, node to lowest neighbour, to the goal's node
+    return _descend_lattice(xs, ys, filled, start, goal, radius)
+
+
+def _descend_lattice(xs, ys, t_field, start, goal, radius):
+    """Steepest descent on the lattice (8 neighbours) from the node nearest ``start``."""
+    i = int(np.argmin(np.abs(xs - start[0])))
+    j = int(np.argmin(np.abs(ys - start[1])))
+    path = [np.array(start, float)]
+    for _ in range(len(xs) * len(ys)):
+        p = np.array([xs[i], ys[j]])
+        if np.hypot(*(p - goal)) <= radius + math.hypot(xs[1] - xs[0], ys[1] - ys[0]):
+            path.append(np.array(goal, float))
+            return np.array(path)
+        best = (t_field[i, j], i, j)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if 0 <= a < len(xs) and 0 <= b < len(ys) and t_field[a, b] < best[0]:
+                    best = (t_field[a, b], a, b)
+        if best[1:] == (i, j):
+            break
+        i, j = best[1], best[2]
+        path.append(np.array([xs[i], ys[j]]))
     raise NoRouteError("the fast-marching geodesic did not reach the goal (travel-time field too coarse?)")
 
 

@@ -108,7 +108,8 @@ def to_geojson(result, scenario=None):
     Properties: scenario, method, status, exposure, length, objective (and the detection
     probability when the threats have detection models). A geographic route is written
     as [lon, lat, altitude in metres], with each threat as a Point feature (its id,
-    kind, power, ranges, exposure and detection probability).
+    kind, power, ranges, keep-out, exposure and detection probability) and each no-fly
+    zone as a Polygon.
     """
     props = {"scenario": result.scenario, "method": result.method, "status": result.status.name.lower(),
              "exposure": result.exposure, "length": result.length, "objective": result.objective}
@@ -128,12 +129,17 @@ def to_geojson(result, scenario=None):
         for t in (scenario.threats if scenario is not None else ()):
             (lon, lat, _), = _lon_lat(frame, [t.position], 0.0)
             tp = {"id": t.id, "kind": t.kind, "power": t.power, "elevation_m": t.elevation * frame.scale,
-                  "max_range": t.max_range, "min_range": t.min_range,
+                  "max_range": t.max_range, "min_range": t.min_range, "keep_out": t.keep_out,
                   "exposure": result.per_threat_exposure.get(t.id)}
             if t.id in result.per_threat_detection_probability:
                 tp["detection_probability"] = result.per_threat_detection_probability[t.id]
             features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": [lon, lat]},
                              "properties": tp})
+        for z in (scenario.no_fly if scenario is not None else ()):
+            ring = _lon_lat(frame, z.polygon, 0.0)
+            ring = [p[:2] for p in ring] + ([ring[0][:2]] if ring[0] != ring[-1] else [])
+            features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]},
+                             "properties": {"id": z.id, "role": "no-fly zone"}})
     route = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords}, "properties": props}
     return json.dumps(jsonable({"type": "FeatureCollection", "features": [route] + features}), indent=2)
 
@@ -153,15 +159,21 @@ def to_csv(result, scenario):
     return buf.getvalue()
 
 
+EXPORT_SUFFIXES = (".geojson", ".json", ".csv", ".plan", ".waypoints", ".kml", ".gpx")
+"""File name suffixes :func:`write_export` writes."""
+
+
 def write_export(result, scenario, path):
-    """Write ``path`` as GeoJSON (``.geojson``/``.json``) or CSV (``.csv``), by suffix."""
+    """Write ``path`` by its suffix: GeoJSON (``.geojson``/``.json``), CSV (``.csv``), or a
+    mission file of :mod:`routeplan.io.mission` (``.plan``, ``.waypoints``, ``.kml``,
+    ``.gpx``; geographic scenarios)."""
+    from . import mission
+
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix in (".geojson", ".json"):
-        text = to_geojson(result, scenario)
-    elif suffix == ".csv":
-        text = to_csv(result, scenario)
-    else:
-        raise ValueError(f"cannot export to {path.name!r}: use a .geojson or .csv file name")
-    path.write_text(text, encoding="utf-8")
+    writers = {".geojson": to_geojson, ".json": to_geojson, ".csv": to_csv, ".plan": mission.to_qgc_plan,
+               ".waypoints": mission.to_qgc_waypoints, ".kml": mission.to_kml, ".gpx": mission.to_gpx}
+    if suffix not in writers:
+        raise ValueError(f"cannot export to {path.name!r}: use one of {', '.join(EXPORT_SUFFIXES)}")
+    path.write_text(writers[suffix](result, scenario), encoding="utf-8")
     return path

@@ -338,6 +338,41 @@ def _kinematics(spec):
     return Kinematics(spec.turn_radius, *rad)
 
 
+def _expand_files(doc, source):
+    """``threats: {file: F}`` and ``no_fly: {file: F}`` replaced by the entries of the
+    KML or GeoJSON file F (:mod:`routeplan.io.features`), relative to the scenario."""
+    refs = [key for key in ("threats", "no_fly") if isinstance(doc.get(key), dict)]
+    if not refs:
+        return doc, []
+    from .features import FeatureError, read_features
+
+    out, issues = dict(doc), []
+    base = Path(source).parent if source and not source.startswith("<") else Path(".")
+    for key in refs:
+        ref = doc[key]
+        line, col = position(doc, (key,))
+        if set(ref) != {"file"} or not isinstance(ref.get("file"), str):
+            issues.append(ScenarioIssue(key, f"{key} is a list, or {{file: PATH}} of a KML or GeoJSON file",
+                                        source, line, col))
+            continue
+        path = Path(ref["file"]) if Path(ref["file"]).is_absolute() else base / ref["file"]
+        try:
+            threats, zones = read_features(path, doc.get("units") or "m")
+        except FeatureError as exc:
+            issues.append(ScenarioIssue(f"{key}.file", str(exc), source, *position(doc, (key, "file"))))
+            continue
+        out[key] = threats if key == "threats" else zones
+        other = zones if key == "threats" else threats
+        other_key = "no_fly" if key == "threats" else "threats"
+        same = isinstance(doc.get(other_key), dict) and doc[other_key].get("file") == ref["file"]
+        if other and not same:
+            what = "polygons" if key == "threats" else "points"
+            issues.append(ScenarioIssue(f"{key}.file", f"{path}: has {len(other)} {what} too; give it as "
+                                                       f"{'no_fly' if key == 'threats' else 'threats'} as well, "
+                                                       "or split the file", source, *position(doc, (key, "file"))))
+    return out, issues
+
+
 def _placed(doc, source, found):
     """ScenarioIssues of ``(path, message)`` pairs (tuple or str paths), placed in ``doc``."""
     out = []
@@ -351,6 +386,9 @@ def _placed(doc, source, found):
 def _validate_document(doc, source, default_name):
     if not isinstance(doc, dict):
         raise ScenarioError([ScenarioIssue("", "a scenario must be a YAML mapping (key: value pairs)", source, 1, 1)])
+    doc, file_issues = _expand_files(doc, source)
+    if file_issues:
+        raise ScenarioError(file_issues)
     data, frame, geo_found = project_document(doc)
     issues = _placed(doc, source, geo_found)
     geo_paths = tuple(path_str(p) for p, v in position_paths(doc) if isinstance(v, dict))
