@@ -167,7 +167,12 @@ def read_features(path, units="m"):
         raise FeatureError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix in (".geojson", ".json"):
-        return _geojson(path, unit_metres(units))
-    if suffix == ".kml":
-        return _kml(path, unit_metres(units))
-    raise FeatureError(f"{path}: import reads .kml, .geojson or .json files")
+        threats, zones = _geojson(path, unit_metres(units))
+    elif suffix == ".kml":
+        threats, zones = _kml(path, unit_metres(units))
+    else:
+        raise FeatureError(f"{path}: import reads .kml, .geojson or .json files")
+    if not threats and not zones:
+        hint = " (is the KML namespace http://www.opengis.net/kml/2.2 declared?)" if suffix == ".kml" else ""
+        raise FeatureError(f"{path}: no point (threat) or polygon (no-fly zone) found{hint}")
+    return threats, zones
