@@ -1,6 +1,6 @@
 """Figures of real-world scenarios under docs/real_world/ (run from the repository root):
-the terrain example's radar shadows and the route that uses them, and a range-limited
-field at altitude in its geographic frame."""
+the terrain example's radar shadows and the route that uses them, and its interactive
+HTML map (written, then photographed by headless Chromium when there is one)."""
 
 from pathlib import Path
 
@@ -77,5 +77,30 @@ def terrain_shadows():
     return masked.objective, blind_true
 
 
+def html_map():
+    """docs/real_world/sam_sites_terrain.html and its screenshot."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from routeplan.htmlmap import write_html
+
+    scn = load_scenario("scenarios/sam_sites_terrain.yaml")
+    res = plan(scn, keep_details=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    page = write_html(scn, res, OUT / "sam_sites_terrain.html")
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        return "no Chromium: screenshot not taken"
+    with tempfile.TemporaryDirectory() as profile:
+        subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                        f"--user-data-dir={profile}", "--virtual-time-budget=4000", "--window-size=1200,800",
+                        f"--screenshot={(OUT / 'html_map.png').resolve()}", page.resolve().as_uri()],
+                       check=True, capture_output=True, timeout=120)
+    return f"wrote {OUT / 'html_map.png'}"
+
+
 if __name__ == "__main__":
     print("terrain: masked plan %.6g, unmasked route's masked cost %.6g" % terrain_shadows())
+    print(html_map())

@@ -221,6 +221,8 @@ def plan(
     export: Annotated[Path | None, typer.Option(
         help="Write the route by suffix: .geojson, .csv; for a geographic scenario also .plan "
              "(QGroundControl), .waypoints (QGC WPL 110), .kml, .gpx.")] = None,
+    html_map: Annotated[Path | None, typer.Option("--html", help="Write an interactive map of the plan: one "
+                                                                  "self-contained HTML file that works offline.")] = None,
     k: Annotated[int | None, typer.Option(help=_option_help(RefinedOptions, "k"), show_default=False)] = None,
     prune: Annotated[bool | None, typer.Option("--prune/--no-prune", help=_option_help(RefinedOptions, "prune"),
                                                show_default=False)] = None,
@@ -242,13 +244,15 @@ def plan(
     if export is not None and export.suffix.lower() not in EXPORT_SUFFIXES:
         raise ValueError(f"--export {export}: use a {', '.join(EXPORT_SUFFIXES)} file name")
     _check_file_output(export, "--export")
+    _check_file_output(html_map, "--html")
     plot = _check_file_output(None if plot is None else _figure_path(plot), "--plot")
     scn = load_scenario(file)
     options = _parse_options(option, method)
     options.update({name: v for name, v in (("k", k), ("prune", prune)) if v is not None})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RouteplanWarning)
-        res = plan_route(scn, method=method, keep_details=plot is not None, verify=verify, **options)
+        res = plan_route(scn, method=method, keep_details=plot is not None or html_map is not None, verify=verify,
+                         **options)
     for w in caught:
         _err(f"warning: {w.message}")
     if as_json:
@@ -283,6 +287,11 @@ def plan(
     if export is not None:
         write_export(res, scn, export)
         _err(f"wrote {export}")
+    if html_map is not None:
+        from .htmlmap import write_html
+
+        write_html(scn, res, html_map)
+        _err(f"wrote {html_map}")
     if plot is not None:
         from .plotting import plot_plan
 
@@ -352,6 +361,8 @@ def compare(
         help="Comma-separated methods (default: all; fmm when scikit-fmm is installed).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the table as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG with every method's route.")] = None,
+    html_map: Annotated[Path | None, typer.Option("--html", help="Write an interactive map of every method's route "
+                                                                  "(one self-contained HTML file).")] = None,
 ):
     """Plan a scenario with several methods and compare them side by side."""
     from .io.scenario import load_scenario
@@ -364,6 +375,7 @@ def compare(
         if bad or not chosen:
             raise ValueError(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {sorted(METHODS)}")
     _check_file_output(None if plot is None else _figure_path(plot), "--plot")
+    _check_file_output(html_map, "--html")
     scn = load_scenario(file)
     entries = compare_methods(scn, chosen)
     rows = compare_rows(scn, entries)
@@ -385,6 +397,11 @@ def compare(
 
         found = [c.result for c in entries if c.ok]
         _write_figure(plot, lambda ax: plot_compare(found, scn, ax=ax))
+    if html_map is not None and any(c.ok for c in entries):
+        from .htmlmap import write_html
+
+        write_html(scn, [(c.method, c.result) for c in entries if c.ok], html_map)
+        _err(f"wrote {html_map}")
     if entries and not any(c.ok for c in entries):
         _err("no route: no method found one")
         raise typer.Exit(EXIT_NO_ROUTE)

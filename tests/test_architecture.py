@@ -25,7 +25,7 @@ LAYERS = [
     ("verify", ["routeplan.verify"]),
     ("planner", ["routeplan.planner"]),
     ("analysis", ["routeplan.analysis"]),
-    ("plotting", ["routeplan.plotting"]),
+    ("plotting", ["routeplan.plotting", "routeplan.htmlmap"]),
     ("cli", ["routeplan.cli"]),
     ("api", ["routeplan"]),
 ]

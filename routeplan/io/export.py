@@ -20,7 +20,8 @@ import numpy as np
 from ..core.geo import LocalFrame
 
 
-__all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable"]
+__all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable", "frame_of",
+           "route_points", "EXPORT_SUFFIXES"]
 
 
 def jsonable(obj):
@@ -86,7 +87,7 @@ def route_points(result):
     return result.flight.profile(([], [], []), result.flight.radius / 8)[0]
 
 
-def _frame(result, scenario):
+def frame_of(result, scenario):
     """The local plane of a geographic result (from its scenario, else its ``geo``)."""
     if scenario is not None and getattr(scenario, "frame", None) is not None:
         return scenario.frame
@@ -117,7 +118,7 @@ def to_geojson(result, scenario=None):
         props["detection_probability"] = result.detection_probability
     if result.flight is not None:
         props["turn_radius"] = result.flight.radius
-    frame = _frame(result, scenario)
+    frame = frame_of(result, scenario)
     pts = route_points(result)
     features = []
     if frame is None:
@@ -148,7 +149,7 @@ def to_csv(result, scenario):
     """CSV with columns x, y, cumulative_length, cumulative_exposure (one row per waypoint);
     a geographic scenario adds lat, lon (degrees)."""
     points, length, exposure = _profile(result, scenario)
-    frame = _frame(result, scenario)
+    frame = frame_of(result, scenario)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["x", "y"] + (["lat", "lon"] if frame is not None else []) + ["cumulative_length",

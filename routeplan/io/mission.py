@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from .export import _frame, jsonable, route_points
+from .export import frame_of, jsonable, route_points
 
 __all__ = ["to_qgc_plan", "to_qgc_waypoints", "to_kml", "to_gpx", "MISSION_SUFFIXES", "MAV_CMD_NAV_WAYPOINT",
            "MAV_FRAME_GLOBAL", "MAV_CMD_NAV_LAND"]
@@ -46,7 +46,7 @@ MISSION_SUFFIXES = (".plan", ".waypoints", ".kml", ".gpx")
 
 
 def _geo(result, scenario):
-    frame = _frame(result, scenario)
+    frame = frame_of(result, scenario)
     if frame is None:
         raise InputError("mission files are geographic: give the scenario's positions as {lat, lon} or a "
                          "crs origin (docs/real_world.md)")
