@@ -210,6 +210,36 @@ def _parse_options(pairs, method):
 _PLAN_EPILOG = "Method options (--option NAME=VALUE; --k and --prune are refined's):\n\n" + option_table()
 
 
+def _print_plan(scn, res):
+    """The plan in words: status, numbers, detection, geography, flight, verification."""
+    typer.echo(f"{scn.name}: {res.method} route, {res.status.name.lower()} ({res.message})")
+    typer.echo(f"  exposure  {res.exposure:.10g}")
+    unit = f" {scn.units}" if scn.units else ""
+    typer.echo(f"  length    {res.length:.10g}{unit}")
+    if scn.length_price or scn.objective != "exposure":
+        goal = "exposure" if scn.objective == "exposure" else "hazard"
+        typer.echo(f"  objective {res.objective:.10g}  ({goal} + {scn.length_price:g} x length)")
+    if res.detection_probability is not None:
+        per = ", ".join(f"{k} {v:.4g}" for k, v in res.per_threat_detection_probability.items())
+        typer.echo(f"  P(detect) {res.detection_probability:.6g}  ({per})")
+    if res.geo is not None:
+        (lat0, lon0, alt), (lat1, lon1, _) = res.geo["waypoints_geo"][0], res.geo["waypoints_geo"][-1]
+        typer.echo(f"  geo       ({lat0:.6f}, {lon0:.6f}) -> ({lat1:.6f}, {lon1:.6f}) at {alt:g} m")
+    typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
+    if res.flight is not None:
+        typer.echo(f"  flight    turn radius {res.flight.radius:g}: {len(res.flight.legs)} legs "
+                   f"({sum(leg.kind != 'S' for leg in res.flight.legs)} arcs), headings "
+                   f"{math.degrees(res.flight.start.heading):.6g} deg -> "
+                   f"{math.degrees(res.flight.end_pose().heading):.6g} deg")
+    if res.verification is not None:
+        v = res.verification
+        if v.message:
+            typer.echo(f"  not verified: {v.message}")
+        else:
+            typer.echo(f"  verified  by {v.method} on a {v.grid[0]} x {v.grid[1]} grid: objective "
+                       f"{v.objective:.10g}, plan / check {v.ratio:.8f}{' (replaced)' if v.replaced else ''}")
+
+
 @app.command(epilog=_PLAN_EPILOG)
 @_guard
 def plan(
@@ -258,32 +288,7 @@ def plan(
     if as_json:
         typer.echo(to_json(res))
     else:
-        typer.echo(f"{scn.name}: {res.method} route, {res.status.name.lower()} ({res.message})")
-        typer.echo(f"  exposure  {res.exposure:.10g}")
-        unit = f" {scn.units}" if scn.units else ""
-        typer.echo(f"  length    {res.length:.10g}{unit}")
-        if scn.length_price or scn.objective != "exposure":
-            goal = "exposure" if scn.objective == "exposure" else "hazard"
-            typer.echo(f"  objective {res.objective:.10g}  ({goal} + {scn.length_price:g} x length)")
-        if res.detection_probability is not None:
-            per = ", ".join(f"{k} {v:.4g}" for k, v in res.per_threat_detection_probability.items())
-            typer.echo(f"  P(detect) {res.detection_probability:.6g}  ({per})")
-        if res.geo is not None:
-            (lat0, lon0, alt), (lat1, lon1, _) = res.geo["waypoints_geo"][0], res.geo["waypoints_geo"][-1]
-            typer.echo(f"  geo       ({lat0:.6f}, {lon0:.6f}) -> ({lat1:.6f}, {lon1:.6f}) at {alt:g} m")
-        typer.echo(f"  waypoints {len(res.waypoints)}, time {res.timings.get('total_s', 0.0):.3f} s")
-        if res.flight is not None:
-            typer.echo(f"  flight    turn radius {res.flight.radius:g}: {len(res.flight.legs)} legs "
-                       f"({sum(leg.kind != 'S' for leg in res.flight.legs)} arcs), headings "
-                       f"{math.degrees(res.flight.start.heading):.6g} deg -> "
-                       f"{math.degrees(res.flight.end_pose().heading):.6g} deg")
-        if res.verification is not None:
-            v = res.verification
-            if v.message:
-                typer.echo(f"  not verified: {v.message}")
-            else:
-                typer.echo(f"  verified  by {v.method} on a {v.grid[0]} x {v.grid[1]} grid: objective "
-                           f"{v.objective:.10g}, plan / check {v.ratio:.8f}{' (replaced)' if v.replaced else ''}")
+        _print_plan(scn, res)
     if export is not None:
         write_export(res, scn, export)
         _err(f"wrote {export}")

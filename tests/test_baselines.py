@@ -120,3 +120,15 @@ def test_compare_cli_table_json_and_plot(tmp_path, capsys):
     assert rows["refined"]["ratio"] == 1.0 and rows["straight"]["ratio"] > 10
     assert main(["compare", "scenarios/two_radars_offset.yaml", "--methods", "refined,bogus"]) == 2
     assert "bogus" in capsys.readouterr().err
+
+
+def test_fmm_reaches_the_goal_where_the_continuous_descent_stalls():
+    """A passive sensor 0.01 from the goal stalls the descent of −∇T; the lattice descent
+    (steepest neighbour) finishes the path, and the polished route costs what it reports."""
+    pytest.importorskip("skfmm", reason="the fmm baseline needs scikit-fmm (extra [fmm])")
+    from routeplan import Constraints, Scenario, Threat, plan
+
+    scn = Scenario([Threat("P", (3.0, 1.01), kind="passive")], (0, 0), (3, 1), constraints=Constraints(length_price=0.2))
+    res = plan(scn, "fmm")
+    assert res.waypoints[-1].tolist() == [3.0, 1.0]
+    assert res.objective <= plan(scn).objective * 1.01

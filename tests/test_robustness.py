@@ -187,9 +187,17 @@ def test_verify_replaces_a_worse_route_with_a_warning():
         assert not plan(scn, verify=True).verification.replaced
 
 
-def test_a_check_that_cannot_be_made_keeps_the_plan_and_says_why():
+def test_a_check_that_cannot_be_made_keeps_the_plan_and_says_why(monkeypatch):
     pytest.importorskip("skfmm", reason="the global check needs scikit-fmm (extra [fmm])")
-    # a passive sensor 0.01 from the goal: the fast-marching geodesic does not reach it
+    from routeplan.baselines import fmm
+    from routeplan.errors import NoRouteError
+
+    # a passive sensor 0.01 from the goal: the continuous descent of the travel time does
+    # not reach the goal; with the lattice descent (its fallback) disabled the check fails
+    def stuck(*args, **kwargs):
+        raise NoRouteError("the fast-marching geodesic did not reach the goal")
+
+    monkeypatch.setattr(fmm, "_descend_lattice", stuck)
     scn = Scenario([Threat("P", (3.0, 1.01), kind="passive")], (0, 0), (3, 1), constraints=Constraints(length_price=0.2))
     plain = plan(scn)
     with pytest.warns(RouteplanWarning, match="could not be made"):

@@ -12,32 +12,15 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from ..core.geo import LocalFrame
+from .common import frame_of, jsonable, route_points
 
 
 __all__ = ["to_json", "to_geojson", "to_csv", "write_export", "cumulative_profile", "jsonable", "frame_of",
            "route_points", "EXPORT_SUFFIXES"]
-
-
-def jsonable(obj):
-    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 def to_json(result, indent=2):
@@ -77,24 +60,6 @@ def _profile(result, scenario):
     else:
         seg_exp = np.zeros(len(seg_len))
     return wp, np.concatenate([[0.0], np.cumsum(seg_len)]), np.concatenate([[0.0], np.cumsum(seg_exp)])
-
-
-def route_points(result):
-    """The route's points: its waypoints, or a flyable route's arcs sampled every R/8
-    (the points of :func:`cumulative_profile`)."""
-    if result.flight is None:
-        return result.waypoints
-    return result.flight.profile(([], [], []), result.flight.radius / 8)[0]
-
-
-def frame_of(result, scenario):
-    """The local plane of a geographic result (from its scenario, else its ``geo``)."""
-    if scenario is not None and getattr(scenario, "frame", None) is not None:
-        return scenario.frame
-    if result.geo is not None:
-        crs = result.geo["crs"]
-        return LocalFrame(tuple(crs["origin"]), crs["units"])
-    return None
 
 
 def _lon_lat(frame, points, alt_m):

@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from .export import frame_of, jsonable, route_points
+from .common import frame_of, jsonable, route_points
 
 __all__ = ["to_qgc_plan", "to_qgc_waypoints", "to_kml", "to_gpx", "MISSION_SUFFIXES", "MAV_CMD_NAV_WAYPOINT",
            "MAV_FRAME_GLOBAL", "MAV_CMD_NAV_LAND"]
