@@ -62,6 +62,15 @@ TESTS = {
     "routeplan/analysis/study/report.py": ["tests/test_study.py"],
     "routeplan/analysis/study/generate.py": ["tests/test_study.py"],
     "routeplan/analysis/study/spec.py": ["tests/test_study.py"],
+    "routeplan/core/field.py": ["tests/test_field.py", "tests/test_world_planning.py"],
+    "routeplan/core/arc_exposure.py": ["tests/test_field.py", "tests/test_flight.py"],
+    "routeplan/core/geo.py": ["tests/test_geo.py"],
+    "routeplan/detection.py": ["tests/test_detection.py"],
+    "routeplan/core/terrain.py": ["tests/test_terrain.py"],
+    "routeplan/io/geodoc.py": ["tests/test_geo.py"],
+    "routeplan/io/worldcheck.py": ["tests/test_geo.py", "tests/test_terrain.py"],
+    "routeplan/io/mission.py": ["tests/test_mission.py"],
+    "routeplan/io/features.py": ["tests/test_mission.py"],
 }
 # the numpy kernel is what mutants of exposure.py change: keep numba out of its way
 ENV = {"routeplan/core/exposure.py": {"ROUTEPLAN_KERNEL": "numpy"}}
