@@ -114,6 +114,17 @@ def plot_scenario(scenario, ax=None, heatmap=True):
             ax.add_patch(circle)
             artists.append(circle)
             first = False
+    first = True
+    for t in scenario.threats:  # the range at the route's altitude (in its horizontal plane)
+        if t.max_range is not None:
+            dz = getattr(scenario, "altitude", 0.0) - t.elevation
+            radius = float(np.sqrt(max(t.max_range**2 - dz * dz, 0.0)))
+            if radius > 0:
+                ring = Circle(t.position, radius, fill=False, ls=":", lw=1.0, ec="#d62728", zorder=4,
+                              label="range at route altitude" if first else None)
+                ax.add_patch(ring)
+                artists.append(ring)
+                first = False
     artists += plot_threats(scenario, ax=ax)
     artists.append(ax.scatter(*scenario.start, marker="o", s=70, c="#2ca02c", edgecolors="black", zorder=7,
                               label="start"))

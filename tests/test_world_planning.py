@@ -118,3 +118,22 @@ def test_a_flyable_route_at_altitude_costs_what_its_samples_integrate_to():
     ds = np.hypot(*np.diff(pts, axis=0).T)
     quad = float((scn.field.density(mid) * ds).sum())
     assert res.exposure == pytest.approx(quad, rel=1e-5)
+
+
+def test_the_plan_figure_draws_each_range_ring_at_the_route_altitude(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from routeplan.plotting import plot_scenario
+
+    scn = _world()
+    fig, ax = plt.subplots()
+    plot_scenario(scn, ax=ax)
+    rings = sorted(round(p.radius, 12) for p in ax.patches if isinstance(p, Circle) and p.get_linestyle() == ":")
+    want = sorted(round(math.sqrt(t.max_range**2 - (scn.altitude - t.elevation) ** 2), 12)
+                  for t in scn.threats if t.max_range)
+    plt.close(fig)
+    assert rings == want and len(rings) == 2
