@@ -38,9 +38,9 @@ __all__ = [
 ]
 
 
-def _probability(p, name, open_interval=True):
+def _probability(p, name):
     p = np.asarray(p, float)
-    ok = (p > 0) & (p < 1) if open_interval else (p >= 0) & (p <= 1)
+    ok = (p > 0) & (p < 1)
     if not np.all(ok):
         raise InputError(f"{name} must be in (0, 1), got {p.tolist()!r}")
     return p

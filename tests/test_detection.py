@@ -155,3 +155,16 @@ def test_an_unreachable_detection_limit_is_infeasible_not_silent():
 def test_a_detection_limit_the_straight_route_meets_gives_the_straight_route():
     res = plan(_limited(min(0.999, _straight_probability() * 1.01)))
     assert len(res.waypoints) == 2 and res.success
+
+
+def test_edges_and_defaults_of_the_detection_functions():
+    assert hazard_probability(0.0) == 0.0  # no hazard, no detection (accepted, not refused)
+    assert hazard_probability(1e-20) == pytest.approx(1e-20, rel=1e-15)  # expm1: exact for small hazards
+    # the default law is the radar's, and a dwell shorter than one unit is a dwell
+    assert calibrated_power(2.0, 0.5, 0.25) == pytest.approx(-math.log(0.5) * 2.0**4 / 0.25, rel=1e-15)
+    assert calibrated_power(2.0, 0.5, 0.25, law=2) == pytest.approx(-math.log(0.5) * 2.0**2 / 0.25, rel=1e-15)
+    # one pulse is the default of both directions of Albersheim's equation
+    assert albersheim_pd(12.0, 1e-6) == albersheim_pd(12.0, 1e-6, 1)
+    assert float(albersheim_snr(0.8, 1e-6)) == float(albersheim_snr(0.8, 1e-6, 1))
+    with pytest.raises(InputError, match="dwell must be"):
+        calibrated_power(2.0, 0.5, 0.0)

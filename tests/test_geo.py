@@ -168,3 +168,35 @@ def test_cli_plan_prints_detection_and_geography(tmp_path):
     assert {"crs", "altitude", "waypoints_geo", "detection_probability",
             "per_threat_detection_probability"} <= set(data)
     assert data["per_threat_detection_probability"]["S1"] == pytest.approx(data["detection_probability"], rel=1e-12)
+
+
+def test_units_centroids_and_frames_at_their_edges():
+    import dataclasses
+
+    from routeplan.core.geo import unit_metres
+    from routeplan.errors import InputError
+
+    assert unit_metres(None) == 1.0 and unit_metres("nmi") == 1852.0
+    with pytest.raises(InputError, match="units must be one of"):
+        unit_metres("ft")
+    # the centroid is the normalised mean of unit vectors
+    pts = np.array([[10.0, 20.0], [-30.0, 80.0], [45.0, -60.0]])
+    r = np.radians(pts)
+    v = np.column_stack([np.cos(r[:, 0]) * np.cos(r[:, 1]), np.cos(r[:, 0]) * np.sin(r[:, 1]), np.sin(r[:, 0])])
+    m = v.mean(axis=0)
+    want = (math.degrees(math.atan2(m[2], math.hypot(m[0], m[1]))), math.degrees(math.atan2(m[1], m[0])))
+    assert centroid(pts) == pytest.approx(want, abs=1e-12)
+    assert centroid([[0.0, 0.0], [0.0, 90.0]]) == pytest.approx((0.0, 45.0), abs=1e-12)
+    for ok in [(90.0, 180.0), (-90.0, -180.0)]:
+        LocalFrame(ok)
+    for bad in [(90.5, 0.0), (-91.0, 0.0), (0.0, 180.5), (0.0, -181.0), (float("nan"), 0.0)]:
+        with pytest.raises(InputError, match="crs origin"):
+            LocalFrame(bad)
+    frame = LocalFrame((10.0, 20.0), "km")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frame.units = "m"
+    pts3 = np.array([[1.0, 2.0], [-3.0, 4.0], [5.0, -6.0]])
+    ll = frame.points_to_geo(pts3)
+    assert ll.shape == (3, 2)
+    x, y = frame.to_local(ll[:, 0], ll[:, 1])
+    assert np.allclose(np.column_stack([x, y]), pts3, rtol=0, atol=1e-9)

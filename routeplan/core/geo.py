@@ -61,8 +61,8 @@ class LocalFrame:
 
     def __post_init__(self):
         lat, lon = (float(v) for v in self.origin)
-        if not (math.isfinite(lat) and -90 <= lat <= 90 and math.isfinite(lon) and -180 <= lon <= 360):
-            raise InputError(f"crs origin must be [lat, lon] with |lat| <= 90, got {self.origin!r}")
+        if not (math.isfinite(lat) and -90 <= lat <= 90 and math.isfinite(lon) and -180 <= lon <= 180):
+            raise InputError(f"crs origin must be [lat, lon] with |lat| <= 90 and |lon| <= 180, got {self.origin!r}")
         object.__setattr__(self, "origin", (lat, lon))
         unit_metres(self.units)
 
