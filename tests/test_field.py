@@ -210,3 +210,34 @@ def test_bare_threat_lists_with_heights_or_ranges_are_refused():
 
     with pytest.raises(InputError, match="need their Scenario"):
         route_exposure([[0.0, 1.0], [1.0, 1.0]], [Threat("A", (0.0, 0.0), max_range=2.0)])
+
+
+def test_field_arrays_are_read_only_and_single_segments_are_clipped():
+    fld = ThreatField([[0.0, 0.0], [3.0, 0.0]], [1.0, 2.0], [4, 2], [0.2, 0.0], None, [1.0, np.inf])
+    with pytest.raises(ValueError):
+        fld.sites[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        fld.max_range[0] = 5.0
+    # one segment alone: the range-limited site's chord, the unlimited site's whole segment
+    a, b = np.array([[-2.0, 0.5]]), np.array([[2.0, 0.5]])
+    got = fld.segment_exposure(a, b, per_site=True)[0]
+    want = [float(reference_field_exposure(a[0], b[0], (0.0, 0.0), 4, 0.2, 0.0, 1.0)),
+            2.0 * float(reference_field_exposure(a[0], b[0], (3.0, 0.0), 2))]
+    assert got == pytest.approx(want, rel=1e-13)
+    val, ga, gb = fld.segment_exposure_grad(a, b)
+    assert val[0] == pytest.approx(sum(want), rel=1e-13) and np.all(np.isfinite(ga)) and np.any(ga != 0)
+
+
+def test_route_exposure_and_grad_of_a_field_is_its_segments_summed():
+    rng = np.random.default_rng(16)
+    fld = _random_field(rng, 5)
+    w = np.cumsum(rng.normal(size=(9, 2)) * 0.4, axis=0)
+    e, g = fld.route_exposure_and_grad(w)
+    val, ga, gb = fld.segment_exposure_grad(w[:-1], w[1:])
+    assert e == pytest.approx(val.sum(), rel=1e-14)
+    want = np.zeros_like(w)
+    want[:-1] += ga
+    want[1:] += gb
+    assert np.allclose(g, want, rtol=1e-14, atol=0)
+    assert fld.route_exposure(w) == pytest.approx(e, rel=1e-14)
+    assert fld.route_exposure(w, per_threat=True).sum() == pytest.approx(e, rel=1e-13)

@@ -233,3 +233,15 @@ def test_baselines_on_the_terrain_example_report_the_exact_masked_cost(method):
     res = plan(scn, method, **({"polish": False} if method == "fmm" else {}))
     assert res.objective == pytest.approx(scn.field.route_exposure(res.waypoints) + scn.length_price * res.length,
                                           rel=1e-12)
+
+
+def test_a_masked_threat_of_unlimited_range_counts_wherever_it_sees():
+    """Terrain masks sites without a range too: the segment's visible part, whole pieces."""
+    terrain = _ridge()
+    fld = ThreatField([[0.0, 0.0]], [1.0], [2], [1.3], None, None, terrain, 1.5)
+    a, b = np.array([[0.5, 0.2]]), np.array([[5.5, 0.2]])
+    (piece,) = _brute_visible(terrain, (0.0, 0.0, 0.2), 1.5, a[0], b[0])
+    qa, qb = a[0] + piece[0] * (b[0] - a[0]), a[0] + piece[1] * (b[0] - a[0])
+    want = float(reference_field_exposure(qa, qb, (0.0, 0.0), 2, 1.3))
+    assert fld.segment_exposure(a, b)[0] == pytest.approx(want, rel=1e-9)
+    assert 0.0 < want < float(reference_field_exposure(a[0], b[0], (0.0, 0.0), 2, 1.3))
