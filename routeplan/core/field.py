@@ -232,7 +232,7 @@ class ThreatField:
         for start in range(0, a.shape[0], step):
             sl = slice(start, start + step)
             piece = _clip(a[sl], b[sl], self.sites[lim], self.offsets[lim], self.min_range[lim],
-                          self.max_range[lim], keep_all=self.terrain is not None)
+                          self.max_range[lim])
             if piece is None:
                 continue
             e, jl, s, clipped = piece
@@ -348,12 +348,12 @@ class ThreatField:
         return f"ThreatField({len(self)} sites{', ' + ', '.join(extra) if extra else ''})"
 
 
-def _clip(a, b, sites, offsets, min_range, max_range, keep_all=False):
+def _clip(a, b, sites, offsets, min_range, max_range):
     """The pieces of segments ``a → b`` (E, 2) inside each site's range annulus (3-D).
 
     Returns ``(e, j, s, clipped)`` (None when no piece): for each piece its segment and
     site indices, the fractions (m, 2) of the segment at its ends, and whether each end
-    is on a range circle. ``keep_all``: a site of unlimited range gives the whole segment. Planar: :math:`t` along the line from the foot of the
+    is on a range circle; a site of unlimited range gives the whole segment. Planar: :math:`t` along the line from the foot of the
     perpendicular, :math:`h` the distance to it; the annulus meets the line where
     :math:`r_{in}^2 \\le t^2 + h^2 \\le r_{out}^2` with :math:`r^2 = R^2 - \\Delta^2`.
     """
@@ -376,7 +376,7 @@ def _clip(a, b, sites, offsets, min_range, max_range, keep_all=False):
             r = np.sqrt(np.maximum(r2, 0.0))
             return np.sqrt(np.maximum((r - h) * (r + h), 0.0))
 
-    seen = ((h * h < out2) | (keep_all & ~np.isfinite(out2))) & ok[:, None]
+    seen = (h * h < out2) & ok[:, None]  # an unlimited range (out2 = inf) keeps the whole segment
     wo = np.where(np.isfinite(out2), half_chord(out2), np.inf)
     hole = seen & (h * h < in2)
     wi = np.where(hole, half_chord(in2), 0.0)
