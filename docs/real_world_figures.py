@@ -16,19 +16,6 @@ from routeplan import load_scenario, plan  # noqa: E402
 OUT = Path("docs/real_world")
 
 
-def _masked_density(scn, xs, ys):
-    """Hazard rate at the route's altitude, each site counted where it sees the node
-    (its viewshed raster), on the grid xs × ys."""
-    gx, gy = np.meshgrid(xs, ys)
-    pts = np.stack([gx, gy], axis=-1)
-    fld = scn.field
-    out = np.zeros(gx.shape)
-    for j in range(len(fld)):
-        seen = fld.viewshed(j).lookup(pts)
-        out += np.where(seen, fld.without_terrain().take([j]).density(pts), 0.0)
-    return out
-
-
 def terrain_shadows():
     scn = load_scenario("scenarios/sam_sites_terrain.yaml")
     masked = plan(scn)
@@ -39,7 +26,8 @@ def terrain_shadows():
     pad = 4.0
     xs = np.linspace(xmin - pad, xmax + pad, 360)
     ys = np.linspace(ymin - pad, ymax + pad, 380)
-    rate = _masked_density(scn, xs, ys)
+    gx, gy = np.meshgrid(xs, ys)
+    rate = scn.field.density(np.stack([gx, gy], axis=-1))  # each site only where it sees the point
     fig, ax = plt.subplots(figsize=(8.2, 7.6))
     shade = LightSource(azdeg=315, altdeg=40).hillshade(np.nan_to_num(t.z, nan=np.nanmin(t.z)),
                                                           vert_exag=15, dx=t.spacing, dy=t.spacing)

@@ -202,7 +202,7 @@ def _within_detection(scenario, method, keep_details, verify, options):
         res = plan(scn, method, keep_details=keep_details, verify=verify, **options)
         return res, float(np.dot(list(res.per_threat_exposure.values()), scenario.hazard_scales))
 
-    def final(res, price, status, message):
+    def final(res, status, message):
         out = PlanResult.from_waypoints(scenario, res.method, res.waypoints, status, message, info=res.info,
                                         timings=res.timings, nit=res.nit, nfev=res.nfev)
         return out.with_details(res.details) if keep_details else out
@@ -212,11 +212,11 @@ def _within_detection(scenario, method, keep_details, verify, options):
     if route_is_clear(straight, scenario.obstacles):
         if h <= limit:
             res = PlanResult.from_waypoints(scenario, method, straight, Status.CONVERGED, "")
-            return final(res, math.inf, Status.CONVERGED,
+            return final(res, Status.CONVERGED,
                          f"the straight route meets max_detection_probability {p:g} (P = {-math.expm1(-h):.6g})")
     best, h0 = at(0.0)
     if h0 > limit:
-        return final(best, 0.0, Status.INFEASIBLE,
+        return final(best, Status.INFEASIBLE,
                      f"no route meets max_detection_probability {p:g}: the least detectable has P = "
                      f"{-math.expm1(-h0):.6g}")
     # the first price to try: where the straight route's length costs what its hazard does
@@ -228,7 +228,7 @@ def _within_detection(scenario, method, keep_details, verify, options):
             break
         best, lo, hi = res, hi, 2.0 * hi
     else:
-        return final(best, lo, Status.CONVERGED, f"every price meets max_detection_probability {p:g}")
+        return final(best, Status.CONVERGED, f"every price meets max_detection_probability {p:g}")
     for _ in range(_PRICE_STEPS):
         if lo > 0 and hi <= lo * (1.0 + _PRICE_RTOL):
             break
@@ -238,8 +238,7 @@ def _within_detection(scenario, method, keep_details, verify, options):
             best, lo = res, mid
         else:
             hi = mid
-    ok = best.status == Status.CONVERGED
-    return final(best, lo, best.status if not ok else Status.CONVERGED,
+    return final(best, best.status,
                  f"shortest route found with P(detect) <= {p:g} at length price {lo:.6g} "
                  f"(bracket [{lo:.6g}, {hi:.6g}]); {best.message}")
 

@@ -18,27 +18,14 @@ SCENARIOS = [p for p in ALL_SCENARIOS if p not in RENDEZVOUS and p not in HEAVY]
 
 
 def reference_segment_exposure(a, b, p, law, dps=40):
-    """∫_a^b ds / |x - p|^law by mpmath quadrature at ``dps`` digits, from the exact doubles.
+    """∫_a^b ds / |x - p|^law by mpmath quadrature at ``dps`` digits, from the exact doubles
+    (:func:`reference_field_exposure` with no height and no range limit).
 
     Independent of the library: it parametrises the segment by arc length and splits the
     interval at the foot of the perpendicular and at ±|h| around it, where the integrand
     has its peak.
     """
-    with mp.workdps(dps):
-        ax, ay, bx, by, px, py = (mp.mpf(float(v)) for v in (*a, *b, *p))
-        vx, vy = bx - ax, by - ay
-        length = mp.sqrt(vx * vx + vy * vy)
-        ux, uy = vx / length, vy / length
-        t1 = (ax - px) * ux + (ay - py) * uy
-        h = (ax - px) * (-uy) + (ay - py) * ux
-        t2 = t1 + length
-        k = mp.mpf(law) / 2
-
-        def f(t):
-            return 1 / (t * t + h * h) ** k
-
-        cuts = sorted({t1, t2} | {c for c in (-abs(h), mp.mpf(0), abs(h)) if t1 < c < t2})
-        return mp.quad(f, cuts)
+    return reference_field_exposure(a, b, p, law, dps=dps)
 
 
 def reference_field_exposure(a, b, p, law, dz=0.0, lo=0.0, hi=math.inf, dps=40):

@@ -301,30 +301,28 @@ class ThreatField:
         zero outside each site's range interval; ``inf`` on a site in the route's plane."""
         pts = np.asarray(points, dtype=float)
         out = np.zeros(pts.shape[:-1])
-        for p, w, k, dz, lo, hi in zip(self.sites, self.powers, self.laws, self.offsets, self.min_range,
-                                       self.max_range):
-            r2 = ((pts - p) ** 2).sum(axis=-1) + dz * dz
-            with np.errstate(divide="ignore", invalid="ignore"):
-                g = w / r2 ** (k // 2)
-            if lo > 0 or np.isfinite(hi):
-                g = np.where((r2 >= lo * lo) & (r2 <= hi * hi), g, 0.0)
-            out += g
-        if self.terrain is not None:  # each site's term only where it sees the point
-            out = np.zeros(pts.shape[:-1])
-            flat = pts.reshape(-1, 2)
-            for j in range(len(self)):
+        flat = pts.reshape(-1, 2)
+        for j in range(len(self)):
+            g = self._site_density(j, pts)
+            if self.terrain is not None:  # the site's term only where it sees the point
                 view = self.viewshed(j)
                 seen = view.lookup(flat)
                 doubt = view.uncertain(flat)  # beside a shadow edge: the exact test
                 if doubt.any():
                     seen[doubt] = self.terrain.sees(view.site, flat[doubt], self.altitude)
-                out += np.where(seen, self.take([j]).density_unmasked(flat), 0.0).reshape(out.shape)
+                g = np.where(seen.reshape(out.shape), g, 0.0)
+            out += g
         return out
 
-    def density_unmasked(self, points):
-        """:meth:`density` without the terrain."""
-        return ThreatField(self.sites, self.powers, self.laws, self.offsets, self.min_range,
-                           self.max_range).density(points)
+    def _site_density(self, j, pts):
+        """Site ``j``'s exposure rate at points (..., 2), 3-D range, its range interval."""
+        r2 = ((pts - self.sites[j]) ** 2).sum(axis=-1) + self.offsets[j] ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = self.powers[j] / r2 ** (int(self.laws[j]) // 2)
+        lo, hi = self.min_range[j], self.max_range[j]
+        if lo > 0 or np.isfinite(hi):
+            g = np.where((r2 >= lo * lo) & (r2 <= hi * hi), g, 0.0)
+        return g
 
     def route_exposure(self, waypoints, per_threat=False):
         """Exposure of a polyline (M, 2): the total, or (N,) per threat."""
