@@ -53,9 +53,9 @@ def test_refiner_uses_the_compiled_kernel_for_small_calls(monkeypatch):
     real = exposure._compiled_kernel()
     assert real is segment_exposure_grad_compiled
 
-    def spy(*args):
+    def spy(*args, **kw):
         calls.append(args[0].shape[0])
-        return real(*args)
+        return real(*args, **kw)
 
     monkeypatch.setattr(exposure, "_compiled", spy)
     from routeplan import load_scenario, plan

@@ -94,6 +94,9 @@ __all__ = [
 # Number of segment-site pairs evaluated at once: keeps temporaries in cache-sized
 # blocks and bounds memory for any E x N.
 _BLOCK_PAIRS = 1 << 15
+# Value-only calls of at least this many pairs take the compiled kernel (when installed);
+# smaller ones stay in numpy, whose value-only path is as fast there.
+_COMPILED_PAIRS = 1 << 17
 # Below this many sites a block is laid out (sites, segments) instead of (segments, sites).
 _TRANSPOSE_BELOW = 512
 
@@ -483,6 +486,10 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False, offsets
             raise InputError("offsets must be finite")
         if not np.any(offsets):
             offsets = None
+    if offsets is None and not per_site and n_seg * n_sites >= _COMPILED_PAIRS and (_compiled_kernel()):
+        from .kernel_numba import segment_exposure_grad_compiled
+
+        return segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=False, threads=get_num_threads())[0]
     for k in (RADAR, PASSIVE):
         idx = np.flatnonzero(laws == k)
         if idx.size == 0:
@@ -577,16 +584,18 @@ def _compiled_kernel():
 def segment_exposure_grad_arrays(a, b, sites, powers, laws, offsets=None):
     """:func:`segment_exposure_grad` on already validated arrays (the refiner's hot path).
 
-    Calls of up to one block of pairs go to the compiled kernel when numba is installed
-    (extra ``[fast]``): there the numpy kernel's time is the fixed cost of its array
-    operations. Larger calls stay blocked and threaded in numpy. ``offsets`` (N,), the
-    height of the segments above each site, always takes the numpy kernel.
+    Planar calls go to the compiled kernel when numba is installed (extra ``[fast]``):
+    small ones on one thread (there the numpy kernel's time is the fixed cost of its
+    array operations), large ones on every thread
+    (:data:`routeplan.core.kernel_numba.PARALLEL_PAIRS`). Without numba (or with
+    ``ROUTEPLAN_KERNEL=numpy``) calls are blocked and threaded in numpy. ``offsets``
+    (N,), the height of the segments above each site, always takes the numpy kernel.
     """
     n_seg, n_sites = a.shape[0], sites.shape[0]
     if offsets is not None and not np.any(offsets):
         offsets = None
-    if offsets is None and 0 < n_seg * n_sites <= _BLOCK_PAIRS and (fast := _compiled_kernel()):
-        return _hits_have_no_gradient(*fast(a, b, sites, powers, laws))
+    if offsets is None and 0 < n_seg * n_sites and (fast := _compiled_kernel()):
+        return _hits_have_no_gradient(*fast(a, b, sites, powers, laws, threads=get_num_threads()))
     return _hits_have_no_gradient(*_segment_exposure_grad_numpy(a, b, sites, powers, laws, offsets))
 
 
