@@ -132,6 +132,13 @@ class ThreatField:
         return self.terrain.viewshed((float(x), float(y), self.altitude - float(self.offsets[j])), self.altitude,
                                      self.domain)
 
+    @cached_property
+    def source_tree(self):
+        """The :class:`~routeplan.core.farfield.SourceTree` of a plain field (built once)."""
+        from .farfield import SourceTree
+
+        return SourceTree(*self.triple)
+
     @property
     def plain(self):
         """True when every site is in the route's plane and counts at any range (the seed's model)."""

@@ -27,8 +27,9 @@ __all__ = ["Objective", "NewtonResult", "newton_stage", "banded_hessian", "tange
 class Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
-    def __init__(self, scenario, start, goal, obstacles, penalty_weight, price=None):
-        self.all_threats = self.threats = scenario.field  # a ThreatField
+    def __init__(self, scenario, start, goal, obstacles, penalty_weight, price=None, field=None):
+        # a ThreatField, or a NearFarField of it
+        self.all_threats = self.threats = scenario.field if field is None else field
         self.price = scenario.length_price if price is None else price
         self.start, self.goal = start, goal
         self.obstacles = obstacles

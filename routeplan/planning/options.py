@@ -50,6 +50,9 @@ def _int_range(lo, hi=None):
 BOOL = (_is_bool, "True or False")
 TOL = ((lambda v: _is_real(v) and 0 < v < 1), "a number in (0, 1)")
 MARGIN = ((lambda v: _is_real(v) and v >= 0), "a finite number >= 0")
+FAR_TOL = ((lambda v: _is_real(v) and 0 <= v < 1), "a number in [0, 1)")
+FAR_HELP = ("certified bound on the far threats' part of every roadmap edge and refiner segment, relative to its "
+            "weight (fields of >= 2000 threats; 0: exact everywhere)")
 
 
 def option(default, help, rule):
@@ -116,6 +119,7 @@ class RefinedOptions(MethodOptions):
                                  MARGIN)
     finalist_margin: float = option(0.03, "coarse candidates within this share of the best race to full resolution",
                                     MARGIN)
+    far_field_tol: float = option(1e-6, FAR_HELP, FAR_TOL)
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,7 @@ class RoadmapOptions(MethodOptions):
 
     algorithm: str = option("astar", "roadmap search: 'astar' or 'dijkstra'",
                             ((lambda v: v in ("astar", "dijkstra")), "'astar' or 'dijkstra'"))
+    far_field_tol: float = option(1e-6, FAR_HELP, FAR_TOL)
 
 
 @dataclass(frozen=True)

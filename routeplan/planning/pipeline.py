@@ -48,7 +48,7 @@ def _timings(marks):
 def plan_roadmap(scenario, options=RoadmapOptions()):
     """The least-weight roadmap route (method ``roadmap``)."""
     marks = [time.perf_counter()]
-    rm = build_roadmap(scenario)
+    rm = build_roadmap(scenario, far_field_tol=options.far_field_tol)
     marks.append(time.perf_counter())
     nodes = shortest_route(rm, options.algorithm)
     marks.append(time.perf_counter())
@@ -121,11 +121,12 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     return records
 
 
-def refine_coarse(records, scenario, tol, coarse_points):
+def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0):
     """Every kept candidate refined by one stage at ``coarse_points``, so that they compare alike."""
     obs = scenario.obstacles
     return [r if r.pruned else replace(r, coarse=refine_route(r.candidate.waypoints, scenario, obs, tol=tol,
-                                                              max_points=coarse_points, start_points=coarse_points))
+                                                              max_points=coarse_points, start_points=coarse_points,
+                                                              far_field_tol=far_field_tol))
             for r in records]
 
 
@@ -138,7 +139,7 @@ def _rivals(records, finalists, margin):
     return [i for n, i in enumerate(ranked[:finalists]) if n == 0 or records[i].coarse.objective <= bar]
 
 
-def _race(records, alive, scenario, tol, max_points):
+def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
     """Successive halving among the rivals ``alive``; returns (records, survivors, histories).
 
     Each round doubles every rival's waypoints by one refiner stage, and a rival stays
@@ -157,7 +158,8 @@ def _race(records, alive, scenario, tol, max_points):
         if n_next > max(max_points // 4, 65):
             break
         for i in alive:
-            step = refine_route(current[i].waypoints, scenario, obs, tol=tol, start_points=n_next, max_points=n_next)
+            step = refine_route(current[i].waypoints, scenario, obs, tol=tol, start_points=n_next, max_points=n_next,
+                                far_field_tol=far_field_tol)
             if step.objective <= current[i].objective:
                 current[i] = step
                 history[i] += step.valid_objectives
@@ -171,7 +173,7 @@ def _race(records, alive, scenario, tol, max_points):
     return current, alive, history
 
 
-def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03):
+def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03, far_field_tol=0.0):
     """Refine the best coarse candidates to full resolution; the records, with the winner chosen.
 
     A coarse route's objective can be a few per cent above its topology's optimum, more
@@ -191,12 +193,12 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03)
     alive = _rivals(records, finalists, margin)
     if not alive:
         return records, None
-    current, alive, history = _race(records, alive, scenario, tol, max_points)
+    current, alive, history = _race(records, alive, scenario, tol, max_points, far_field_tol)
     best = None
     for i in alive:
         warm = current[i]
         res = refine_route(warm.waypoints, scenario, scenario.obstacles, tol=tol, max_points=max_points,
-                           prior=history[i])
+                           prior=history[i], far_field_tol=far_field_tol)
         records[i] = replace(records[i], refined=res if res.objective <= warm.objective else warm)
         if best is None or records[i].refined.objective < records[best].refined.objective:
             best = i
@@ -226,15 +228,16 @@ def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     """
     o = options
     marks = [time.perf_counter()]
-    rm = build_roadmap(scenario)
+    rm = build_roadmap(scenario, far_field_tol=o.far_field_tol)
     marks.append(time.perf_counter())
     cands = candidates(rm, scenario, o.k, o.algorithm)
     cands = sorted(cands + [_seed_candidate(w, scenario) for w in seeds], key=lambda c: c.objective)
     marks.append(time.perf_counter())
     records = screen(rm, scenario, cands, o.prune, o.prune_margin)
     marks.append(time.perf_counter())
-    records = refine_coarse(records, scenario, o.tol, o.coarse_points)
-    records, best = race_finalists(records, scenario, o.tol, o.max_points, o.finalists, o.finalist_margin)
+    records = refine_coarse(records, scenario, o.tol, o.coarse_points, o.far_field_tol)
+    records, best = race_finalists(records, scenario, o.tol, o.max_points, o.finalists, o.finalist_margin,
+                                   o.far_field_tol)
     marks.append(time.perf_counter())
     if best is None or not math.isfinite(records[best].refined.objective):
         raise NoRouteError("no feasible route: every candidate violates the length limit or the no-fly zones")

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.exposure import route_exposure
+from ..core import farfield
 from ..core.geometry import (
     nearest_on_boundary,
     route_is_clear,
@@ -94,8 +94,9 @@ class _Run:
 
 
 def _exact(w, threats, price):
-    """(objective, exposure, length) of polyline ``w``, exactly."""
-    e = route_exposure(w, threats)
+    """(objective, exposure, length) of polyline ``w``: exact, or within the certified
+    far-field bound of a :class:`~routeplan.core.farfield.NearFarField`."""
+    e = threats.route_exposure(w)  # a ThreatField, or its NearFarField
     ln = polyline_length(w)
     return e + price * ln, e, ln
 
@@ -148,7 +149,8 @@ def _result(run, obj, status, message, tol):
 
 
 def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
-                    maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=()):
+                    maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=(),
+                    far_field_tol=0.0):
     """:func:`refine_route` for the objective exposure + ``price`` · length, without a hard limit.
 
     The stages double the segments (Eq. 5.2) from ``start_points`` until two successive
@@ -157,10 +159,13 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     """
     seed = np.asarray(seed, float)
     threats = scenario.field
+    if farfield.applies(threats, far_field_tol):  # thousands of threats: the far ones bounded
+        threats = farfield.NearFarField(threats, price, far_field_tol, tree=threats.source_tree)
+        far_field_share = 0.0
     seed_obj, seed_e, seed_len = _exact(seed, threats, price)
     if penalty_weight is None:
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
-    obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price)
+    obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=threats)
     newton = dict(maxiter=maxiter, ftol=1e-3 * tol, soft_iters=stage_iterations, soft_ftol=tol)
     run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior])
     w = resample(seed, max(9, start_points or 2 * len(seed) - 1))
@@ -220,6 +225,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
         stage are linearised during that stage (0 disables; needs >= 50 threats).
+        ``far_field_tol`` (0): on fields of thousands of threats, the far threats'
+        part of every segment is bounded to this share of its weight
+        (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the stages'
+        objectives; 0 costs every threat exactly.
 
     Returns
     -------

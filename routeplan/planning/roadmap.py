@@ -23,7 +23,10 @@ the threat field (its spacing and extent), never from the size of the operating 
    intervene.
 
 Every edge weight is the exact exposure of the edge from all threats
-(:func:`routeplan.exposure.segment_exposure`) plus λ·length: never sampled.
+(:func:`routeplan.exposure.segment_exposure`) plus λ·length: never sampled. On fields
+of thousands of threats the far threats' part is bounded instead
+(:mod:`routeplan.core.farfield`): off by at most ``far_field_tol`` of the edge's weight,
+certified, and reported in :class:`RoadmapInfo`.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import QhullError, Voronoi, cKDTree
 
+from ..core import farfield
 from ..core.geometry import polygons_of, rings, segments_clear
 from ..errors import NoRouteError
 from .results import MethodInfo
@@ -55,6 +59,14 @@ class RoadmapInfo(MethodInfo):
     """The field's spacing (:func:`field_spacing`)."""
     nodes: int
     edges: int
+    far_field_tol: float | None = None
+    """The near/far split's tolerance, when the edge weights used it (else None)."""
+    far_field_bound: float | None = None
+    """Largest certified error of an edge weight, relative to the weight."""
+    near_pairs: int | None = None
+    """Edge-site pairs costed exactly (with the split)."""
+    far_pairs: int | None = None
+    """Edge-monopole pairs (with the split)."""
 
     def topology_entries(self, method: str) -> dict:
         return {"roadmap": self.to_dict()}
@@ -207,7 +219,7 @@ def _voronoi_sites(scenario, centre, extent):
     return sites, sentinels, spacing
 
 
-def build_roadmap(scenario, visibility_neighbours=8):
+def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFAULT_TOLERANCE):
     """Build the Voronoi roadmap of a scenario with exact edge weights.
 
     Parameters
@@ -216,6 +228,10 @@ def build_roadmap(scenario, visibility_neighbours=8):
     visibility_neighbours : int
         How many nearest visible roadmap nodes each obstacle vertex (and the start and
         goal, when obstacles are present) is linked to.
+    far_field_tol : float
+        Bound on the far threats' part of each edge weight, relative to the weight,
+        on fields where the near/far split applies (:func:`routeplan.core.farfield.applies`);
+        0 costs every edge exactly against every threat.
 
     Returns
     -------
@@ -277,12 +293,13 @@ def build_roadmap(scenario, visibility_neighbours=8):
     # back to absolute coordinates, inside the bounds to the last bit (the re-centring rounds)
     absolute = np.clip(pos + centre, [xmin, ymin], [xmax, ymax])
     absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
-    graph = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price, absolute if masked else pos)
+    graph, far = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price, absolute if masked else pos,
+                                 far_field_tol)
     if not nx.has_path(graph, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
     return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
                    info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, graph.number_of_nodes(),
-                                    graph.number_of_edges()))
+                                    graph.number_of_edges(), **far))
 
 
 def _add_ridges(vor, n_real, box, tol, add_edge):
@@ -438,16 +455,28 @@ def _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, k_near, add_ed
         add_edge(pos[u], goal, None)
 
 
-def _weighted_graph(edges, pos, absolute, obs, field, lam, costed):
-    """The graph of the edges clear of obstacles, weighted by exact exposure + λ·length
-    (the exposure computed on the node positions ``costed``)."""
+def _weighted_graph(edges, pos, absolute, obs, field, lam, costed, far_field_tol):
+    """The graph of the edges clear of obstacles, weighted by exposure + λ·length (the
+    exposure computed on the node positions ``costed``: exact, or with the far part
+    bounded), and the far-field entries of :class:`RoadmapInfo`."""
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
     keep = segments_clear(a, b, obs)
     keys, a, b = keys[keep], a[keep], b[keep]
     pairs = [edges[tuple(k)] for k in keys]
-    exposure = field.segment_exposure(costed[keys[:, 0]], costed[keys[:, 1]]) if len(field) else np.zeros(len(a))
     length = np.hypot(*(b - a).T)
+    far = {}
+    if len(field) and farfield.applies(field, far_field_tol):
+        exposure, bound, stats = farfield.bounded_segment_exposure(costed[keys[:, 0]], costed[keys[:, 1]],
+                                                                   field.source_tree, lam, far_field_tol)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = bound / (exposure + lam * length)
+        rel = rel[np.isfinite(rel)]
+        far = dict(far_field_tol=far_field_tol, far_field_bound=float(rel.max(initial=0.0)), **stats)
+    elif len(field):
+        exposure = field.segment_exposure(costed[keys[:, 0]], costed[keys[:, 1]])
+    else:
+        exposure = np.zeros(len(a))
     graph = nx.Graph()
     for idx, pt in enumerate(absolute):
         graph.add_node(idx, pos=pt)
@@ -455,4 +484,4 @@ def _weighted_graph(edges, pos, absolute, obs, field, lam, costed):
         if np.isfinite(e):
             graph.add_edge(int(u), int(v), weight=float(e + lam * ln), exposure=float(e), length=float(ln),
                            sites=pr)
-    return graph
+    return graph, far

@@ -74,13 +74,21 @@ def winding_numbers(loop, points):
         return wind
     p = points[inside]
     a, b = loop[:-1], loop[1:]
-    ax, ay = a[:, :1], a[:, 1:]
-    bx, by = b[:, :1], b[:, 1:]
-    px, py = p[None, :, 0], p[None, :, 1]
+    # each edge meets only the points whose height is in its half-open span [min y, max y):
+    # with the points sorted by height that is one contiguous run per edge
+    order = np.argsort(p[:, 1], kind="stable")
+    ys = p[order, 1]
+    lo_y, hi_y = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
+    first = np.searchsorted(ys, lo_y, side="left")
+    counts = np.searchsorted(ys, hi_y, side="left") - first
+    edge = np.repeat(np.arange(len(a)), counts)
+    pt = order[np.repeat(first - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())]
+    ax, ay, bx, by = a[edge, 0], a[edge, 1], b[edge, 0], b[edge, 1]
+    px, py = p[pt, 0], p[pt, 1]
     cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)  # > 0: point left of edge a -> b
     up = (ay <= py) & (by > py) & (cross > 0)
     down = (by <= py) & (ay > py) & (cross < 0)
-    wind[inside] = up.sum(axis=0) - down.sum(axis=0)
+    wind[inside] = np.bincount(pt, weights=up.astype(float) - down, minlength=len(p)).astype(int)
     return wind
 
 
