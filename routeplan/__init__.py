@@ -27,6 +27,9 @@ analytic
 plan, compare, PlanResult, PlanDetails, Comparison, Status
     Voronoi roadmap → topologies → direct-method refinement (:mod:`routeplan.planner`,
     :mod:`routeplan.planning.pipeline`), and the baselines side by side.
+Planner
+    Keeps a plan and replans in flight (the vehicle moved on, threats appeared, moved or
+    went), warm-started from it (:mod:`routeplan.replan`).
 load_rendezvous, Rendezvous, Vehicle
     Isochronous rendezvous problems (Sec. 6.2; solved by :mod:`routeplan.analysis.rendezvous`).
 atr, flight
@@ -129,6 +132,7 @@ from .model import (
     Vehicle,
 )
 from .planner import Comparison, compare, plan
+from .replan import Planner
 from .planning.results import PlanDetails, PlanResult, Status
 
 __all__ = [
@@ -154,6 +158,7 @@ __all__ = [
     "Constraints",
     "Route",
     "plan",
+    "Planner",
     "compare",
     "PlanResult",
     "PlanDetails",

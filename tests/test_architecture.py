@@ -23,7 +23,7 @@ LAYERS = [
     ("planning", ["routeplan.planning"]),
     ("baselines", ["routeplan.baselines"]),
     ("verify", ["routeplan.verify"]),
-    ("planner", ["routeplan.planner"]),
+    ("planner", ["routeplan.planner", "routeplan.replan"]),
     ("analysis", ["routeplan.analysis"]),
     ("plotting", ["routeplan.plotting", "routeplan.htmlmap"]),
     ("cli", ["routeplan.cli"]),

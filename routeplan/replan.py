@@ -1,0 +1,255 @@
+"""In-flight replanning: :class:`Planner` keeps what it planned and warm-starts from it.
+
+A vehicle flying a planned route replans when it has moved on, when a pop-up threat
+appears, when a threat is gone or has moved. Planning from scratch rebuilds the
+roadmap and refines every topology again; most of that is already known:
+
+* **the vehicle moved on** (``position``): the rest of an optimal route is optimal from
+  any of its points (Bellman), so the route from the nearest point on it is refined
+  warm, at its own resolution (one stage: a few Newton steps);
+* **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
+  ``remove_threats``): the warm route is refined in the changed field; the topologies
+  of the last plan (every refined candidate, cut at the vehicle) and, around each new or
+  moved threat near the route, the two ways past it (one each side) are refined at the
+  coarse resolution; those within ``finalist_margin`` of the warm route race to full
+  resolution (:func:`routeplan.planning.pipeline.race_finalists`), and the best wins.
+
+The result is a :class:`~routeplan.planning.results.PlanResult` of the changed scenario
+with every number recomputed exactly, as a fresh :func:`routeplan.plan` reports it;
+``replan(full=True)`` runs that fresh plan instead (the check the test-suite and
+``benchmarks/replan_latency.py`` run against random edits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from .errors import InputError
+from .model import Threat
+from .planner import plan
+from .planning.options import RefinedOptions
+from .planning.pipeline import _seed_candidate, race_finalists, refine_coarse
+from .planning.refine import refine_route
+from .planning.results import CandidateRecord, PlanResult, Status
+from .planning.roadmap import field_spacing
+
+__all__ = ["Planner", "cut_route"]
+
+
+def cut_route(route, position):
+    """The part of polyline ``route`` after its point nearest ``position``, from ``position``.
+
+    Parameters
+    ----------
+    route : ndarray, shape (K, 2)
+    position : array_like, shape (2,)
+
+    Returns
+    -------
+    ndarray, shape (M, 2)
+        ``position``, then the waypoints after the nearest point (the goal last).
+    """
+    w = np.asarray(route, float)
+    p = np.asarray(position, float)
+    a, b = w[:-1], w[1:]
+    v = b - a
+    vv = np.einsum("ij,ij->i", v, v)
+    t = np.clip(np.divide(np.einsum("ij,ij->i", p - a, v), vv, out=np.zeros(len(v)), where=vv > 0), 0.0, 1.0)
+    d = np.hypot(*(a + t[:, None] * v - p).T)
+    j = int(np.argmin(d))
+    rest = w[j + 1:]
+    if len(rest) and np.array_equal(rest[0], p):
+        rest = rest[1:]
+    out = np.vstack([p, rest]) if len(rest) else np.vstack([p, w[-1]])
+    return out
+
+
+def _passing(route, site, radius, side):
+    """``route`` pushed out of the disc of ``radius`` about ``site``, on one side of it.
+
+    ``side`` +1 keeps each point on its own side of the site (radially out), −1 moves it
+    to the other side (reflected across the line through the site along the route).
+    """
+    w = np.array(route, float)
+    d = w[1:-1] - site
+    r = np.hypot(*d.T)
+    near = np.flatnonzero(r < radius) + 1
+    if near.size == 0:
+        return w
+    u = w[-1] - w[0]
+    u = u / max(float(np.hypot(*u)), 1e-300)
+    for i in near:
+        di = w[i] - site
+        if side < 0:
+            di = 2.0 * float(di @ u) * u - di
+        n = float(np.hypot(*di))
+        if n == 0.0:
+            di, n = np.array([-u[1], u[0]]), 1.0
+        w[i] = site + radius * di / n
+    return w
+
+
+class Planner:
+    """Plans a scenario, keeps the plan, and replans after changes.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    **options
+        Options of method ``refined`` (:class:`~routeplan.planning.options.RefinedOptions`).
+
+    Examples
+    --------
+    >>> from routeplan import Planner, Threat, load_scenario
+    >>> p = Planner(load_scenario("scenarios/two_radars_offset.yaml"))
+    >>> first = p.plan()
+    >>> moved = p.replan(position=first.waypoints[20])
+    >>> bool(moved.objective < first.objective)
+    True
+    """
+
+    def __init__(self, scenario, **options):
+        self.options = RefinedOptions.from_mapping("refined", options)
+        self.scenario = scenario
+        self.result = None
+        self._routes = []  # the last plan's route, then its other refined topologies
+
+    def plan(self):
+        """A fresh plan of the current scenario (:func:`routeplan.plan`, method ``refined``)."""
+        res = plan(self.scenario, keep_details=True, **dataclasses.asdict(self.options))
+        self._keep(res)
+        return res
+
+    def _keep(self, res):
+        self.result = res
+        seen = {()}
+        routes = [np.asarray(res.waypoints, float)]
+        for rec in getattr(res.details, "candidates", ()) or ():
+            best = rec.best
+            if best is not None and rec.candidate.signature not in seen and math.isfinite(best.objective):
+                seen.add(rec.candidate.signature)
+                routes.append(np.asarray(best.waypoints, float))
+        self._routes = routes[: self.options.k + 1]
+
+    def edited(self, position=None, heading=None, add_threats=(), remove_threats=(), move_threats=None):
+        """The current scenario with the changes of :meth:`replan` applied (validated)."""
+        scn = self.scenario
+        threats = list(scn.threats)
+        names = {t.id: i for i, t in enumerate(threats)}
+        gone = set()
+        for name in remove_threats or ():
+            name = getattr(name, "id", name)
+            if name not in names:
+                raise InputError(f"remove_threats: no threat named {name!r}")
+            gone.add(name)
+        for name, pos in (move_threats or {}).items():
+            if name not in names or name in gone:
+                raise InputError(f"move_threats: no threat named {name!r}")
+            p = np.asarray(pos, float)
+            if p.shape != (2,) or not np.all(np.isfinite(p)):
+                raise InputError(f"move_threats[{name!r}] must be a finite (x, y), got {pos!r}")
+            threats[names[name]] = dataclasses.replace(threats[names[name]], position=p)
+        threats = [t for t in threats if t.id not in gone]
+        for t in add_threats or ():
+            if not isinstance(t, Threat):
+                raise InputError(f"add_threats takes Threat objects, got {type(t).__name__}")
+            threats.append(t)
+        changes = {"threats": threats}
+        if position is not None:
+            p = np.asarray(position, float)
+            if p.shape != (2,) or not np.all(np.isfinite(p)):
+                raise InputError(f"position must be a finite (x, y), got {position!r}")
+            changes["start"] = p
+        if heading is not None:
+            if not (isinstance(heading, (int, float)) and math.isfinite(heading)):
+                raise InputError(f"heading must be a finite angle in radians, got {heading!r}")
+            if scn.vehicle is not None:
+                changes["vehicle"] = dataclasses.replace(scn.vehicle, start_heading=float(heading))
+        return dataclasses.replace(scn, **changes)
+
+    def replan(self, position=None, heading=None, add_threats=(), remove_threats=(), move_threats=None,
+               full=False):
+        """Replan after the vehicle moved or the threats changed; warm-started from the last plan.
+
+        Parameters
+        ----------
+        position : array_like, shape (2,), optional
+            The vehicle's position: the new start.
+        heading : float, optional
+            Its heading (radians), the start heading of a scenario with a vehicle
+            (flyable routes); a route without a vehicle has no heading.
+        add_threats : sequence of Threat
+        remove_threats : sequence of str (threat ids)
+        move_threats : dict {id: (x, y)}
+        full : bool
+            Plan the changed scenario from scratch instead.
+
+        Returns
+        -------
+        PlanResult
+            Of the changed scenario, which becomes the planner's scenario.
+        """
+        new = self.edited(position, heading, add_threats, remove_threats, move_threats)
+        if self.result is None or full or new.vehicle is not None or not new.field.plain:
+            self.scenario = new
+            return self.plan()
+        t0 = time.perf_counter()
+        start = new.start
+        o = self.options
+        warm_seed = cut_route(self.result.waypoints, start)
+        edits = bool(add_threats or remove_threats or move_threats)
+        best = None
+        if not edits:  # the vehicle moved on: the rest of the route, refined at its resolution
+            n = max(len(warm_seed), 9)
+            warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=n, max_points=n,
+                                far_field_tol=o.far_field_tol)
+            best = (warm.objective, warm.waypoints, warm.status, warm.message)
+        else:  # the field changed: the warm route races the other topologies from the coarse resolution
+            old, passing = self._alternatives(new, start, add_threats, move_threats)
+            cands, seen = [], set()
+            for c in (_seed_candidate(w, new) for w in [warm_seed] + old + passing):
+                if c.signature not in seen:
+                    seen.add(c.signature)
+                    cands.append(c)
+            records = refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
+                                    o.far_field_tol)
+            records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,
+                                        o.far_field_tol)
+            if i is not None and math.isfinite(records[i].refined.objective):
+                r = records[i].refined
+                best = (r.objective, r.waypoints, r.status, r.message)
+        if best is None:  # no warm candidate is feasible: plan afresh
+            self.scenario = new
+            return self.plan()
+        timings = {"roadmap_s": 0.0, "search_s": 0.0, "topology_s": 0.0, "refine_s": time.perf_counter() - t0,
+                   "total_s": time.perf_counter() - t0}
+        res = PlanResult.from_waypoints(new, "refined", best[1], Status(best[2]), f"replanned (warm): {best[3]}",
+                                        timings=timings)
+        self.scenario = new
+        self.result = res
+        self._routes = [res.waypoints] + [cut_route(w, start) for w in self._routes[1:]]
+        return res
+
+    def _alternatives(self, new, start, add_threats, move_threats):
+        """Seeds besides the warm route: the last plan's other topologies, cut at the vehicle,
+        and both ways past each new or moved threat near the route."""
+        old = [cut_route(w, start) for w in self._routes[1:]]
+        route = self.result.waypoints
+        passing = []
+
+        sites = new.threat_arrays()[0] if new.field.plain else new.field.sites
+        spacing = field_spacing(np.vstack([sites, [new.start], [new.goal]])) if len(sites) > 1 else 1.0
+        changed = [np.asarray(t.position, float) for t in add_threats or ()]
+        changed += [np.asarray(p, float) for p in (move_threats or {}).values()]
+        warm = cut_route(route, start)
+        for site in changed:
+            gap = float(np.min(np.hypot(*(warm - site).T)))
+            if gap > 2.0 * spacing:
+                continue
+            radius = gap + 0.5 * spacing
+            passing += [_passing(warm, site, radius, +1), _passing(warm, site, radius, -1)]
+        return old, passing
