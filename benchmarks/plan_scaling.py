@@ -74,7 +74,7 @@ def main():
             tm = res.timings
             info = res.info.roadmap
             bound = info.far_field_bound if info.far_field_bound is not None else 0.0
-            pairs = ((info.near_pairs or 0) + (info.far_pairs or 0)) / info.edges if info.near_pairs else n
+            pairs = ((info.closed_pairs or 0) + (info.quadrature_pairs or 0)) / info.edges if info.closed_pairs else n
             rows.append([total, tm["roadmap_s"], tm["search_s"], tm["topology_s"], tm["refine_s"],
                          len(res.waypoints), rm_obj, res.objective, bound, pairs, peak_gib()])
             if info.far_field_tol is not None and n < args.exact_below:

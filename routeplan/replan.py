@@ -6,7 +6,8 @@ roadmap and refines every topology again; most of that is already known:
 
 * **the vehicle moved on** (``position``): the rest of an optimal route is optimal from
   any of its points (Bellman), so the route from the nearest point on it is refined
-  warm, at its own resolution (one stage: a few Newton steps);
+  warm, at half its resolution and then at its own (two stages, so that convergence is
+  checked as in a fresh plan);
 * **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
   ``remove_threats``): the warm route is refined in the changed field; the topologies
   of the last plan (every refined candidate, cut at the vehicle) and, around each new or
@@ -28,6 +29,7 @@ import time
 
 import numpy as np
 
+from .core.polyline import resample
 from .errors import InputError
 from .model import Threat
 from .planner import plan
@@ -204,14 +206,16 @@ class Planner:
         edits = bool(add_threats or remove_threats or move_threats)
         best = None
         if not edits:  # the vehicle moved on: the rest of the route, refined at its resolution
-            n = max(len(warm_seed), 9)
-            warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=n, max_points=n,
-                                far_field_tol=o.far_field_tol)
+            # two stages (half, then full resolution) so that convergence is checked, not assumed
+            n = max(len(warm_seed), 17)
+            warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=(n + 1) // 2,
+                                max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
             best = (warm.objective, warm.waypoints, warm.status, warm.message)
         else:  # the field changed: the warm route races the other topologies from the coarse resolution
             old, passing = self._alternatives(new, start, add_threats, move_threats)
             cands, seen = [], set()
-            for c in (_seed_candidate(w, new) for w in [warm_seed] + old + passing):
+            # at the coarse resolution: a seed that refinement cannot improve comes back as it is
+            for c in (_seed_candidate(resample(w, o.coarse_points), new) for w in [warm_seed] + old + passing):
                 if c.signature not in seen:
                     seen.add(c.signature)
                     cands.append(c)

@@ -54,6 +54,10 @@ LEAF_SITES = 8
 """Sites per leaf cell of a uniform field."""
 NEAREST = 4
 """Sites whose exact exposure makes the lower bound of a segment's weight."""
+SHARES = 300
+"""A cell is taken far when its bound is at most 1/SHARES of the group's budget; a group
+that takes more cells than that is walked again with shares by power (module docstring)."""
+"""Sites whose exact exposure makes the lower bound of a segment's weight."""
 _LAWS = (RADAR, PASSIVE)
 _CHUNK_PAIRS = 4_000_000  # (group, cell) pairs examined at once
 
@@ -159,7 +163,7 @@ class SourceTree:
     def kdtree(self):
         return cKDTree(self.sites)
 
-    def interactions(self, lo, hi, q, tol):
+    def interactions(self, lo, hi, q, tol, lmax):
         """Near sites and far monopoles of groups of segments (boxes ``lo``–``hi`` (G, 2)).
 
         Parameters
@@ -169,48 +173,53 @@ class SourceTree:
         q : ndarray, shape (G,)
             A lower bound of weight / length of every segment of the group.
         tol : float
-            Relative bound on the far part.
+            Relative bound on the error: half for the monopoles, half for the quadrature.
+        lmax : ndarray, shape (G,)
+            The longest segment of each group.
 
         Returns
         -------
         Interactions
         """
         groups = np.arange(len(lo))
-        out = []
-        budget = tol * np.asarray(q, float) / self.total_power
+        budget = 0.5 * tol * np.asarray(q, float)
         step = max(1, _CHUNK_PAIRS // max(self.levels[-1].total.size // 4, 1))
-        for start in range(0, len(groups), step):
-            out.append(self._walk(lo, hi, budget, groups[start:start + step]))
-        return Interactions.join(out, len(lo))
+        raw = [self._walk(lo, hi, budget / SHARES, groups[i:i + step], None) for i in range(0, len(groups), step)]
+        raw = _Raw.cat(raw, len(lo))
+        over = np.flatnonzero(raw.coef > budget)
+        if over.size:  # more cells taken than shares: those groups again, by power shares (always within)
+            redo = self._walk(lo, hi, budget / self.total_power, over, "power")
+            raw = _Raw.cat([raw.without(over), redo], len(lo))
+        return raw.assemble(lo, hi, lmax, 0.5 * tol, self.leaf)
 
-    def _walk(self, lo, hi, budget, groups):
+    def _walk(self, lo, hi, budget, groups, rule):
         """Descend the pyramid for ``groups``: per level, cells far enough are monopoles."""
         g = groups
         c = np.arange(self.levels[0].total.size)
         g, c = np.repeat(g, c.size), np.tile(c, g.size)
-        far_g, far_c, far_level, near_g, near_c = [], [], [], [], []
+        far_g, far_c, far_level = [], [], []
         coef_sum = np.zeros(len(lo))
         for li, level in enumerate(self.levels):
             gap = np.maximum(0.0, np.maximum(level.lo[c] - hi[g], lo[g] - level.hi[c]))
             d2 = (gap * gap).sum(axis=1)
             with np.errstate(divide="ignore", invalid="ignore"):
                 err = level.coef[c, 0] / (d2 * d2 * d2) + level.coef[c, 1] / (d2 * d2)
-            ok = (d2 > 0) & (err <= budget[g] * level.total[c])
+            ok = (d2 > 0) & (err <= (budget[g] * level.total[c] if rule == "power" else budget[g]))
             far_g.append(g[ok])
             far_c.append(c[ok])
-            far_level.append(np.full(int(ok.sum()), li))
+            far_level.append(li)
             np.add.at(coef_sum, g[ok], err[ok])
             g, c = g[~ok], c[~ok]
             if li == len(self.levels) - 1:
-                near_g, near_c = g, c
                 break
             counts = level.ptr[c + 1] - level.ptr[c]
             first = np.repeat(level.ptr[c], counts)
             within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
             g, c = np.repeat(g, counts), level.idx[first + within]
-        return self._lists(groups, far_g, far_c, far_level, near_g, near_c, coef_sum)
+        return self._raw(g, c, far_g, far_c, far_level, coef_sum)
 
-    def _lists(self, groups, far_g, far_c, far_level, near_g, near_c, coef_sum):
+    def _raw(self, near_g, near_c, far_g, far_c, far_level, coef_sum):
+        """The sources found by a walk: the sites of the leaves opened, the monopoles taken."""
         leaves = self.levels[-1]
         counts = leaves.ptr[near_c + 1] - leaves.ptr[near_c]
         first = np.repeat(leaves.ptr[near_c], counts)
@@ -218,76 +227,172 @@ class SourceTree:
         site = leaves.idx[first + within]
         src_g = [np.repeat(near_g, counts)]
         src_xy, src_p, src_k = [self.sites[site]], [self.powers[site]], [self.laws[site]]
-        for fg, fc, fl in zip(far_g, far_c, far_level):
-            if fg.size == 0:
-                continue
-            level = self.levels[int(fl[0])]
-            for li, k in enumerate(_LAWS):
-                has = level.power[fc, li] > 0
+        is_site = [np.ones(site.size, bool)]
+        for fg, fc, li in zip(far_g, far_c, far_level):
+            level = self.levels[li]
+            for lj, k in enumerate(_LAWS):
+                has = level.power[fc, lj] > 0
                 src_g.append(fg[has])
-                src_xy.append(level.centre[fc[has], li])
-                src_p.append(level.power[fc[has], li])
+                src_xy.append(level.centre[fc[has], lj])
+                src_p.append(level.power[fc[has], lj])
                 src_k.append(np.full(int(has.sum()), k))
-        gid = np.concatenate(src_g)
-        order = np.argsort(gid, kind="stable")
-        size = groups.max(initial=-1) + 1
-        ptr = np.concatenate([[0], np.cumsum(np.bincount(gid, minlength=size))])
-        near = np.bincount(src_g[0], minlength=size)
-        return Interactions(ptr, np.concatenate(src_xy)[order], np.concatenate(src_p)[order],
-                            np.concatenate(src_k)[order], coef_sum, near)
+                is_site.append(np.zeros(int(has.sum()), bool))
+        return _Raw(np.concatenate(src_g), np.concatenate(src_xy), np.concatenate(src_p), np.concatenate(src_k),
+                    np.concatenate(is_site), coef_sum)
+
+
+N_GAUSS = 6
+"""Gauss-Legendre nodes of the quadrature of distant sources (per piece of a segment)."""
+MAX_PIECES = 8
+"""Most equal pieces a segment is cut into for the quadrature (pieces of about a leaf cell)."""
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(N_GAUSS)
+NODES01, WEIGHTS01 = 0.5 * (_NODES + 1.0), 0.5 * _WEIGHTS  # on [0, 1], weights summing to 1
+
+
+def quadrature_bound(d, far, length, law, n=N_GAUSS):
+    r"""Relative error bound of ``n``-point Gauss-Legendre quadrature of one source.
+
+    For a source at distance ``d`` from a segment of length at most ``length``, and at
+    most ``far`` from any of its points, the integrand :math:`p/|x(s)-c|^k`
+    (:math:`s \in [-1, 1]`) is analytic inside the Bernstein ellipse whose semi-minor
+    axis is :math:`b = d/L` (its singularities are :math:`2d/L` from [−1, 1]) and
+    bounded there by :math:`p (2/d)^k`, so (Trefethen, *Approximation Theory and
+    Approximation Practice*, Thm 19.3) the error is at most
+    :math:`\frac{L}{2}\frac{64}{15} p (2/d)^k \rho^{-2n}/(\rho^2-1)`,
+    :math:`\rho = b + \sqrt{b^2+1}`; the integral is at least :math:`p L / far^k`.
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        b = d / length
+        rho = b + np.sqrt(b * b + 1.0)
+        rel = 0.5 * (64.0 / 15.0) * (2.0 * far / d) ** law * rho ** (-2.0 * n) / (rho * rho - 1.0)
+    return np.where(length > 0, np.where(d > 0, rel, np.inf), 0.0)
+
+
+@dataclass
+class _Raw:
+    """Sources of groups before they are sorted (a walk's output)."""
+
+    gid: np.ndarray
+    xy: np.ndarray
+    p: np.ndarray
+    k: np.ndarray
+    site: np.ndarray
+    coef: np.ndarray
+
+    @staticmethod
+    def cat(parts, n_groups):
+        coef = np.zeros(n_groups)
+        for r in parts:
+            coef += r.coef
+        return _Raw(*(np.concatenate([getattr(r, f) for r in parts]) for f in ("gid", "xy", "p", "k", "site")), coef)
+
+    def without(self, groups):
+        keep = ~np.isin(self.gid, groups)
+        coef = self.coef.copy()
+        coef[groups] = 0.0
+        return _Raw(self.gid[keep], self.xy[keep], self.p[keep], self.k[keep], self.site[keep], coef)
+
+    def assemble(self, lo, hi, lmax, tol_q, piece):
+        """The CSR table: per group, the sources costed in closed form, then those by
+        quadrature (on pieces of the segments no longer than about ``piece``)."""
+        n_groups = len(lo)
+        splits = np.clip(np.ceil(lmax / piece), 1, MAX_PIECES).astype(np.int64)
+        glo, ghi = lo[self.gid], hi[self.gid]
+        gap = np.maximum(0.0, np.maximum(glo - self.xy, self.xy - ghi))
+        d = np.hypot(gap[:, 0], gap[:, 1])
+        reach = np.maximum(np.abs(self.xy - glo), np.abs(self.xy - ghi))
+        rel = quadrature_bound(d, np.hypot(reach[:, 0], reach[:, 1]), (lmax / splits)[self.gid], self.k)
+        quad = rel <= tol_q
+        order = np.lexsort((quad, self.gid))
+        counts = np.bincount(self.gid, minlength=n_groups)
+        closed = np.bincount(self.gid[~quad], minlength=n_groups)
+        qrel = np.zeros(n_groups)
+        if quad.any():
+            np.maximum.at(qrel, self.gid[quad], rel[quad])
+        ptr = np.concatenate([[0], np.cumsum(counts)])
+        return Interactions(ptr, ptr[:-1] + closed, splits, self.xy[order], self.p[order], self.k[order], self.coef,
+                            np.bincount(self.gid[self.site], minlength=n_groups), qrel)
 
 
 @dataclass
 class Interactions:
-    """The sources of each group of segments: near sites and far monopoles (CSR)."""
+    """The sources of each group of segments (CSR): near sites and far monopoles, the
+    closed-form ones first (``ptr[g]:mid[g]``), then those taken by quadrature."""
 
     ptr: np.ndarray  # (G + 1,)
+    mid: np.ndarray  # (G,)
+    splits: np.ndarray  # (G,): pieces of each segment in the quadrature
     sources: np.ndarray  # (S, 2)
     powers: np.ndarray
     laws: np.ndarray
     coef: np.ndarray  # (G,): Σ over the group's monopoles of ½k(k+1) M2 / d^(k+2)
     near: np.ndarray  # (G,): how many of the group's sources are sites (the rest are monopoles)
-
-    @staticmethod
-    def join(parts, n_groups):
-        """One table from the tables of consecutive group ranges (their sources in group order)."""
-        counts = np.zeros(n_groups, np.int64)
-        near = np.zeros(n_groups, np.int64)
-        for p in parts:
-            c = np.diff(p.ptr)
-            counts[:c.size] += c
-            near[:p.near.size] += p.near
-        return Interactions(np.concatenate([[0], np.cumsum(counts)]), np.concatenate([p.sources for p in parts]),
-                            np.concatenate([p.powers for p in parts]), np.concatenate([p.laws for p in parts]),
-                            np.sum([p.coef for p in parts], axis=0), near)
+    qrel: np.ndarray  # (G,): the largest relative error bound of its quadrature sources
 
     def pairs(self, group):
-        """(exact, monopole) closed forms evaluated for segments of groups ``group``."""
+        """(closed-form, quadrature) source evaluations for segments of groups ``group``."""
         total = np.diff(self.ptr)[group]
-        near = self.near[group]
-        return int(near.sum()), int((total - near).sum())
+        closed = (self.mid - self.ptr[:-1])[group]
+        return int(closed.sum()), int(((total - closed) * self.splits[group]).sum())
+
+    def bound(self, length, group, quad_value):
+        """Certified error bound of each segment's value: monopoles and quadrature."""
+        r = self.qrel[group]
+        return length * self.coef[group] + r / (1.0 - r) * quad_value
 
     def evaluate(self, a, b, group, want_grad=True):
-        """Exposure (and endpoint gradients) of segments ``a → b`` of groups ``group``."""
+        """Exposure (and endpoint gradients) of segments ``a → b`` of groups ``group``;
+        also the quadrature part of each value (for :meth:`bound`)."""
         fast = _exp._compiled_kernel()
         if fast:
-            from .kernel_numba import segment_exposure_lists_compiled
+            from .kernel_numba import segment_exposure_lists_compiled, segment_quadrature_lists_compiled
 
-            value, ga, gb = segment_exposure_lists_compiled(a, b, group, self.ptr, self.sources, self.powers,
-                                                            self.laws, want_grad, threads=_exp.get_num_threads())
-            return _exp._hits_have_no_gradient(value, ga, gb)
-        value, ga, gb = np.zeros(len(a)), np.zeros(a.shape), np.zeros(a.shape)
+            threads = _exp.get_num_threads()
+            value, ga, gb = segment_exposure_lists_compiled(a, b, group, self.ptr[:-1], self.mid, self.sources,
+                                                            self.powers, self.laws, want_grad, threads=threads)
+            qv, qa, qb = segment_quadrature_lists_compiled(a, b, group, self.ptr, self.mid, self.splits, self.sources,
+                                                           self.powers, self.laws, NODES01, WEIGHTS01, want_grad,
+                                                           threads=threads)
+            value, ga, gb = _exp._hits_have_no_gradient(value + qv, ga + qa, gb + qb)
+            return value, ga, gb, qv
+        value, ga, gb, qv = np.zeros(len(a)), np.zeros(a.shape), np.zeros(a.shape), np.zeros(len(a))
         order = np.argsort(group, kind="stable")
         cuts = np.flatnonzero(np.diff(group[order])) + 1
         for rows in np.split(order, cuts):
             if rows.size == 0:
                 continue
             gi = group[rows[0]]
-            sl = slice(self.ptr[gi], self.ptr[gi + 1])
+            sl = slice(self.ptr[gi], self.mid[gi])
             v, g1, g2 = _exp.segment_exposure_grad_arrays(a[rows], b[rows], self.sources[sl], self.powers[sl],
                                                           self.laws[sl])
-            value[rows], ga[rows], gb[rows] = v, g1, g2
+            sl = slice(self.mid[gi], self.ptr[gi + 1])
+            q, q1, q2 = _quadrature_numpy(a[rows], b[rows], self.sources[sl], self.powers[sl], self.laws[sl],
+                                          int(self.splits[gi]))
+            value[rows], ga[rows], gb[rows], qv[rows] = v + q, g1 + q1, g2 + q2, q
+        return value, ga, gb, qv
+
+
+def _quadrature_numpy(a, b, sources, powers, laws, pieces=1):
+    """Composite Gauss-Legendre quadrature (``pieces`` equal pieces) of segments against
+    sources, with endpoint gradients (numpy)."""
+    v = b - a
+    length = np.hypot(v[:, 0], v[:, 1])
+    u = np.divide(v, length[:, None], out=np.zeros_like(v), where=length[:, None] > 0)
+    value, ga, gb = np.zeros(len(a)), np.zeros(a.shape), np.zeros(a.shape)
+    if len(sources) == 0:
         return value, ga, gb
+    nodes = [((piece + t) / pieces, w0 / pieces) for piece in range(pieces) for t, w0 in zip(NODES01, WEIGHTS01)]
+    for tau, w in nodes:
+        x = a + tau * v
+        d = x[:, None, :] - sources[None, :, :]
+        inv = 1.0 / (d * d).sum(axis=2)
+        f = powers * np.where(laws == 4, inv * inv, inv)
+        fm = f.sum(axis=1)
+        grad = ((-laws * f * inv)[:, :, None] * d).sum(axis=1)
+        value += w * length * fm
+        ga += w * (-fm[:, None] * u + length[:, None] * (1.0 - tau) * grad)
+        gb += w * (fm[:, None] * u + length[:, None] * tau * grad)
+    return value, ga, gb
 
 
 def _weight_floor(tree, a, b, price):
@@ -338,7 +443,7 @@ def bounded_segment_exposure(a, b, tree, price, tol=DEFAULT_TOLERANCE, group_siz
     tol : float
         Bound on the far part's error, relative to each segment's weight.
     group_size : float or None
-        Side of the cells that group segments (default 2 leaf cells).
+        Side of the cells that group segments (default 4 leaf cells).
 
     Returns
     -------
@@ -346,35 +451,38 @@ def bounded_segment_exposure(a, b, tree, price, tol=DEFAULT_TOLERANCE, group_siz
     bound : ndarray, shape (E,)
         ``|value − exact| <= bound <= tol · (exact + λ·length)`` (to rounding).
     stats : dict
-        ``near_pairs``, ``far_pairs``: closed forms evaluated (exact sites, monopoles).
+        ``closed_pairs``, ``quadrature_pairs``: sources (sites and monopoles) costed in
+        closed form and by Gauss-Legendre quadrature.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if len(a) == 0:
-        return np.zeros(0), np.zeros(0), {"near_pairs": 0, "far_pairs": 0}
+        return np.zeros(0), np.zeros(0), {"closed_pairs": 0, "quadrature_pairs": 0}
     q, length, _ = _weight_floor(tree, a, b, price)
-    group = _grid_groups(a, b, group_size or 2.0 * tree.leaf)
+    group = _grid_groups(a, b, group_size or 4.0 * tree.leaf)
     n_groups = int(group.max()) + 1
     lo, hi = _group_boxes(a, b, group, n_groups)
     gq = np.full(n_groups, np.inf)
     np.minimum.at(gq, group, q)
     gq = np.where(np.isfinite(gq), gq, 0.0)
+    lmax = np.zeros(n_groups)
+    np.maximum.at(lmax, group, length)
     value = np.zeros(len(a))
     bound = np.zeros(len(a))
-    stats = {"near_pairs": 0, "far_pairs": 0}
+    stats = {"closed_pairs": 0, "quadrature_pairs": 0}
     # whole group ranges at a time: memory stays bounded for any E
     per = max(1, int(2e7 // max(len(tree.sites) // 4, 1)))
     order = np.argsort(group, kind="stable")
     for g0 in range(0, n_groups, per):
         g1 = min(n_groups, g0 + per)
-        inter = tree.interactions(lo[g0:g1], hi[g0:g1], gq[g0:g1], tol)
+        inter = tree.interactions(lo[g0:g1], hi[g0:g1], gq[g0:g1], tol, lmax[g0:g1])
         rows = order[np.searchsorted(group[order], g0):np.searchsorted(group[order], g1)]
         local = group[rows] - g0
-        v, _, _ = inter.evaluate(a[rows], b[rows], local, want_grad=False)
+        v, _, _, qv = inter.evaluate(a[rows], b[rows], local, want_grad=False)
         value[rows] = v
-        bound[rows] = length[rows] * inter.coef[local]
-        near, far = inter.pairs(local)
-        stats["near_pairs"] += near
-        stats["far_pairs"] += far
+        bound[rows] = inter.bound(length[rows], local, qv)
+        closed, quad = inter.pairs(local)
+        stats["closed_pairs"] += closed
+        stats["quadrature_pairs"] += quad
     return value, bound, stats
 
 
@@ -417,7 +525,7 @@ class NearFarField:
         if c is not None and c["n"] == n:
             inside = np.all((a >= c["lo"][group]) & (a <= c["hi"][group]) & (b >= c["lo"][group])
                             & (b <= c["hi"][group]))
-            if inside and np.all(q >= c["q"][group]):
+            if inside and np.all(q >= c["q"][group]) and np.all(length <= c["lmax"][group]):
                 return c["inter"], group, length
         n_groups = int(group.max()) + 1
         lo, hi = _group_boxes(a, b, group, n_groups)
@@ -426,8 +534,11 @@ class NearFarField:
         gq = np.full(n_groups, np.inf)
         np.minimum.at(gq, group, q)
         gq = 0.5 * np.where(np.isfinite(gq), gq, 0.0)  # room for the weight to fall while the lists are kept
-        inter = self.tree.interactions(lo, hi, gq, self.tol)
-        self._cache = {"n": n, "lo": lo, "hi": hi, "q": gq, "inter": inter, "near": near}
+        lmax = np.zeros(n_groups)
+        np.maximum.at(lmax, group, length)
+        lmax *= 1.25  # room for the segments to stretch
+        inter = self.tree.interactions(lo, hi, gq, self.tol, lmax)
+        self._cache = {"n": n, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter, "near": near}
         self.rebuilds += 1
         return inter, group, length
 
@@ -448,8 +559,8 @@ class NearFarField:
 
     def segment_exposure_grad(self, a, b):
         inter, group, length = self._interactions(a, b)
-        value, ga, gb = inter.evaluate(a, b, group)
-        self._record(value, length * inter.coef[group], length)
+        value, ga, gb, qv = inter.evaluate(a, b, group)
+        self._record(value, inter.bound(length, group, qv), length)
         return value, ga, gb
 
     def segment_exposure(self, a, b, per_site=False):
@@ -457,8 +568,8 @@ class NearFarField:
             return self.field.segment_exposure(a, b, per_site=True)
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
         inter, group, length = self._interactions(a, b)
-        value = inter.evaluate(a, b, group, want_grad=False)[0]
-        self._record(value, length * inter.coef[group], length)
+        value, _, _, qv = inter.evaluate(a, b, group, want_grad=False)
+        self._record(value, inter.bound(length, group, qv), length)
         return value
 
     def _record(self, value, bound, length):

@@ -63,10 +63,10 @@ class RoadmapInfo(MethodInfo):
     """The near/far split's tolerance, when the edge weights used it (else None)."""
     far_field_bound: float | None = None
     """Largest certified error of an edge weight, relative to the weight."""
-    near_pairs: int | None = None
-    """Edge-site pairs costed exactly (with the split)."""
-    far_pairs: int | None = None
-    """Edge-monopole pairs (with the split)."""
+    closed_pairs: int | None = None
+    """Edge-source pairs (sites and far monopoles) costed in closed form (with the split)."""
+    quadrature_pairs: int | None = None
+    """Edge-source pairs costed by Gauss-Legendre quadrature (with the split)."""
 
     def topology_entries(self, method: str) -> dict:
         return {"roadmap": self.to_dict()}

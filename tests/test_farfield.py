@@ -1,0 +1,165 @@
+"""The near/far split (routeplan/core/farfield.py): certified bounds, kernels, planning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from routeplan import Constraints, Scenario, Threat, plan
+from routeplan.core import exposure as ex
+from routeplan.core import farfield
+from routeplan.core.farfield import NearFarField, SourceTree, bounded_segment_exposure
+from routeplan.core.field import ThreatField
+
+
+def _field(n, seed, passive_share=0.25, side=None):
+    rng = np.random.default_rng(seed)
+    side = side or np.sqrt(n / 0.3125)
+    sites = rng.uniform(0, side, (n, 2))
+    powers = rng.uniform(0.5, 2.0, n)
+    laws = np.where(rng.random(n) < passive_share, 2, 4)
+    return sites, powers, laws, side
+
+
+def _segments(rng, side, m, scale=1.0):
+    a = rng.uniform(0, side, (m, 2))
+    b = a + rng.normal(0, scale, (m, 2))
+    return a, b
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-4, 1e-6])
+@pytest.mark.parametrize("price", [0.0, 1.0])
+def test_far_part_is_within_its_certified_bound(tol, price):
+    sites, powers, laws, side = _field(1500, 3)
+    tree = SourceTree(sites, powers, laws, leaf_sites=4)
+    rng = np.random.default_rng(11)
+    a, b = _segments(rng, side, 400, scale=2.0)
+    a[:50], b[:50] = _segments(rng, side, 50, scale=30.0)  # long ones: quadrature on pieces
+    value, bound, stats = bounded_segment_exposure(a, b, tree, price, tol)
+    exact = ex.segment_exposure(a, b, sites, powers, laws)
+    weight = exact + price * np.hypot(*(b - a).T)
+    assert np.all(np.abs(value - exact) <= bound + 1e-13 * weight)
+    assert np.all(bound <= tol * weight * (1 + 1e-12))
+    assert stats["quadrature_pairs"] > 0  # the monopoles are used
+    assert stats["closed_pairs"] < 0.2 * len(a) * len(sites)  # most sources by quadrature or monopole
+    # the bound is not vacuous: the error it certifies is of its order somewhere
+    assert np.max(np.abs(value - exact) / weight) > 1e-3 * tol
+
+
+def test_bound_tightens_with_the_tolerance_and_zero_is_exact():
+    sites, powers, laws, side = _field(1200, 5)
+    tree = SourceTree(sites, powers, laws)
+    a, b = _segments(np.random.default_rng(2), side, 200)
+    exact = ex.segment_exposure(a, b, sites, powers, laws)
+    errs = []
+    for tol in (1e-3, 1e-5, 1e-7):
+        v, bd, _ = bounded_segment_exposure(a, b, tree, 1.0, tol)
+        errs.append(np.max(np.abs(v - exact) / (exact + np.hypot(*(b - a).T))))
+    assert errs[0] > errs[1] > errs[2]
+    v, bd, st = bounded_segment_exposure(a, b, tree, 1.0, 0.0)
+    assert np.all(bd == 0)  # only exact monopoles (cells of one site) are taken far
+    np.testing.assert_allclose(v, exact, rtol=1e-13)
+
+
+def test_monopole_error_bound_on_one_cell():
+    """The Taylor bound of one cell's monopole against quadrature-free exact sums."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        cell = rng.uniform(0, 1, (12, 2))
+        p = rng.uniform(0.5, 2, 12)
+        law = int(rng.choice([2, 4]))
+        c = (p[:, None] * cell).sum(0) / p.sum()
+        m2 = float((p * ((cell - c) ** 2).sum(1)).sum())
+        a = rng.uniform(3, 6, 2) * rng.choice([-1, 1], 2)
+        b = a + rng.normal(0, 1, 2)
+        exact = ex.segment_exposure([a], [b], cell, p, law)[0]
+        mono = ex.segment_exposure([a], [b], [c], [p.sum()], law)[0]
+        # distance from the segment to the cell's box
+        from shapely.geometry import LineString, box
+
+        d = LineString([a, b]).distance(box(*cell.min(0), *cell.max(0)))
+        bound = 0.5 * law * (law + 1) * m2 * np.hypot(*(b - a)) / d ** (law + 2)
+        assert abs(exact - mono) <= bound
+
+
+@pytest.mark.parametrize("scale", [1.0, 25.0])  # long segments: quadrature on up to 8 pieces
+def test_compiled_source_lists_match_the_numpy_loop(monkeypatch, scale):
+    pytest.importorskip("numba")
+    sites, powers, laws, side = _field(1500, 9)
+    tree = SourceTree(sites, powers, laws)
+    a, b = _segments(np.random.default_rng(4), side, 300, scale=scale)
+    fld = ThreatField(sites, powers, laws)
+    nf = NearFarField(fld, 1.0, 1e-5, tree=tree)
+    v1, ga1, gb1 = nf.segment_exposure_grad(a, b)
+    monkeypatch.setattr(ex, "_compiled", False)
+    nf2 = NearFarField(fld, 1.0, 1e-5, tree=tree)
+    v2, ga2, gb2 = nf2.segment_exposure_grad(a, b)
+    np.testing.assert_allclose(v1, v2, rtol=1e-12)
+    big = np.abs(ga2).max()
+    assert np.abs(ga1 - ga2).max() <= 1e-12 * big and np.abs(gb1 - gb2).max() <= 1e-12 * big
+    if scale > 1:
+        assert nf._cache["inter"].splits.max() > 1
+
+
+def test_parallel_dense_kernel_equals_the_single_thread_one():
+    pytest.importorskip("numba")
+    from routeplan.core import kernel_numba as kn
+
+    sites, powers, laws, side = _field(800, 1)
+    a, b = _segments(np.random.default_rng(5), side, 400)
+    assert len(a) * len(sites) >= kn.PARALLEL_PAIRS
+    many = kn.segment_exposure_grad_compiled(a, b, sites, powers, laws, threads=2)
+    one = kn.segment_exposure_grad_compiled(a, b, sites, powers, laws, threads=1)
+    for x, y in zip(many, one):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_near_far_field_reuses_its_lists_and_follows_the_route():
+    sites, powers, laws, side = _field(1500, 2)
+    fld = ThreatField(sites, powers, laws)
+    nf = NearFarField(fld, 1.0, 1e-6)
+    w = np.linspace([1.0, 1.0], [side - 1, side - 2], 65)
+    e0, g0 = nf.route_exposure_and_grad(w)
+    e_exact, g_exact = fld.route_exposure_and_grad(w)
+    assert abs(e0 - e_exact) <= nf.last_bound.sum() + 1e-13 * e_exact
+    np.testing.assert_allclose(g0, g_exact, rtol=0, atol=1e-5 * np.abs(g_exact).max())
+    nudged = w + 1e-3 * np.random.default_rng(0).normal(size=w.shape)
+    nf.route_exposure_and_grad(nudged)
+    assert nf.rebuilds == 1  # a small step keeps the lists
+    moved = w + np.array([0.0, 3.0])
+    e1, _ = nf.route_exposure_and_grad(moved)
+    assert nf.rebuilds == 2  # a large one chooses them again
+    assert abs(e1 - fld.route_exposure(moved)) <= nf.last_bound.sum() + 1e-13 * e1
+    assert nf.max_relative_bound <= 1e-6
+
+
+def _big_scenario(n=2500, seed=0):
+    sites, powers, laws, side = _field(n, seed, passive_share=0.0)
+    threats = [Threat(f"R{i}", s, p) for i, (s, p) in enumerate(zip(sites, powers))]
+    m = 0.1 * side
+    return Scenario(threats, start=(-m, -m), goal=(side + m, side + m),
+                    bounds=(-2 * m, -2 * m, side + 2 * m, side + 2 * m), constraints=Constraints(length_price=1.0))
+
+
+def test_plan_with_the_split_matches_the_exact_plan():
+    scn = _big_scenario()
+    assert farfield.applies(scn.field, 1e-6)
+    split = plan(scn, k=2, max_points=129)
+    exact = plan(scn, k=2, max_points=129, far_field_tol=0.0)
+    info = split.info.roadmap
+    assert info.far_field_tol == 1e-6 and 0 < info.far_field_bound <= 1e-6
+    assert info.quadrature_pairs > 0 and info.closed_pairs < info.edges * len(scn.threats)
+    assert exact.info.roadmap.far_field_tol is None
+    assert split.objective == pytest.approx(exact.objective, rel=1e-6)
+    # the reported numbers are exact for the returned route
+    assert split.exposure == pytest.approx(scn.field.route_exposure(split.waypoints), rel=1e-14)
+
+
+def test_small_fields_and_non_plain_fields_stay_exact():
+    sites, powers, laws, _ = _field(300, 0)
+    assert not farfield.applies(ThreatField(sites, powers, laws), 1e-6)
+    sites, powers, laws, _ = _field(2500, 0)
+    assert farfield.applies(ThreatField(sites, powers, laws), 1e-6)
+    assert not farfield.applies(ThreatField(sites, powers, laws), 0.0)
+    assert not farfield.applies(ThreatField(sites, powers, laws, offsets=np.full(2500, 0.5)), 1e-6)
+    assert not farfield.applies(ThreatField(sites, powers, laws, max_range=np.full(2500, 5.0)), 1e-6)

@@ -1,0 +1,101 @@
+"""In-flight replanning (routeplan/replan.py): warm replans agree with fresh plans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from routeplan import Constraints, InputError, Planner, Scenario, Threat, plan
+from routeplan.replan import cut_route
+
+
+def _field(n, seed):
+    rng = np.random.default_rng(seed)
+    side = np.sqrt(n / 0.3125)
+    threats = [Threat(f"R{i}", rng.uniform(0, side, 2), float(rng.uniform(0.5, 2))) for i in range(n)]
+    m = 0.1 * side
+    return Scenario(threats, start=(-m, -m), goal=(side + m, side + m),
+                    bounds=(-2 * m, -2 * m, side + 2 * m, side + 2 * m), constraints=Constraints(length_price=1.0))
+
+
+def _along(w, share):
+    seg = np.hypot(*np.diff(w, axis=0).T)
+    cum = np.concatenate([[0], np.cumsum(seg)])
+    s = share * cum[-1]
+    j = min(int(np.searchsorted(cum, s)) - 1, len(seg) - 1)
+    j = max(j, 0)
+    return w[j] + (s - cum[j]) / seg[j] * (w[j + 1] - w[j])
+
+
+def test_cut_route_starts_at_the_position_and_keeps_the_rest():
+    w = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 1.0]])
+    out = cut_route(w, [1.4, 0.1])
+    np.testing.assert_array_equal(out, [[1.4, 0.1], [2.0, 0.0], [3.0, 1.0]])
+    np.testing.assert_array_equal(cut_route(w, [2.0, 0.0]), [[2.0, 0.0], [3.0, 1.0]])
+    np.testing.assert_array_equal(cut_route(w, [9.0, 9.0]), [[9.0, 9.0], [3.0, 1.0]])
+
+
+def _edits(rng, planner, kind):
+    w = planner.result.waypoints
+    names = [t.id for t in planner.scenario.threats]
+    if kind == "advance":
+        return dict(position=_along(w, 0.02))
+    if kind == "popup":
+        q = _along(w, rng.uniform(0.3, 0.7)) + rng.normal(0, 0.3, 2)
+        return dict(position=_along(w, 0.05), add_threats=[Threat("POP", q, float(rng.uniform(0.5, 2)))])
+    if kind == "remove":
+        d = [np.min(np.hypot(*(w - t.position).T)) for t in planner.scenario.threats]
+        return dict(remove_threats=[names[int(np.argmin(d))]])  # the threat closest to the route
+    t = planner.scenario.threats[int(rng.integers(len(names)))]
+    return dict(move_threats={t.id: t.position + rng.normal(0, 0.5, 2)})
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_replans_agree_with_fresh_plans_of_the_changed_scenario(seed):
+    rng = np.random.default_rng(100 + seed)
+    planner = Planner(_field(20, seed))
+    planner.plan()
+    for kind in ("advance", "popup", "remove", "move"):
+        edit = _edits(rng, planner, kind)
+        warm = planner.replan(**edit)
+        fresh = plan(planner.scenario)
+        assert warm.objective <= fresh.objective * (1 + 2e-5), kind
+        assert warm.objective >= fresh.objective * (1 - 2e-5), kind  # a different optimum would show
+        np.testing.assert_array_equal(warm.waypoints[0], planner.scenario.start)
+        assert warm.exposure == pytest.approx(planner.scenario.field.route_exposure(warm.waypoints), rel=1e-14)
+        assert warm.success
+
+
+def test_replan_full_is_a_fresh_plan_and_the_planner_follows_the_edits():
+    planner = Planner(_field(20, 4))
+    first = planner.plan()
+    pos = _along(first.waypoints, 0.1)
+    res = planner.replan(position=pos, add_threats=[Threat("NEW", pos + [3.0, 3.0], 1.0)], full=True)
+    assert [t.id for t in planner.scenario.threats][-1] == "NEW"
+    assert res.objective == pytest.approx(plan(planner.scenario).objective, rel=1e-12)
+    planner.replan(remove_threats=["NEW"])
+    assert "NEW" not in [t.id for t in planner.scenario.threats]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (dict(remove_threats=["nope"]), "remove_threats: no threat named 'nope'"),
+    (dict(move_threats={"nope": (0, 0)}), "move_threats: no threat named 'nope'"),
+    (dict(move_threats={"R1": (0, np.nan)}), "move_threats['R1'] must be a finite"),
+    (dict(position=(1.0, np.inf)), "position must be a finite"),
+    (dict(position=(1.0, 2.0, 3.0)), "position must be a finite"),
+    (dict(add_threats=[(1.0, 2.0)]), "add_threats takes Threat objects"),
+    (dict(heading=float("nan")), "heading must be a finite angle"),
+])
+def test_bad_edits_are_refused_by_name(edit, message):
+    planner = Planner(_field(20, 0))
+    planner.plan()
+    before = planner.scenario
+    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        planner.replan(**edit)
+    assert planner.scenario is before  # nothing changed
+
+
+def test_replan_before_plan_plans():
+    planner = Planner(_field(20, 3))
+    res = planner.replan(position=(-1.0, -1.0))
+    assert res.success and planner.result is res
