@@ -41,7 +41,7 @@ def test_far_part_is_within_its_certified_bound(tol, price):
     assert np.all(np.abs(value - exact) <= bound + 1e-13 * weight)
     assert np.all(bound <= tol * weight * (1 + 1e-12))
     assert stats["quadrature_pairs"] > 0  # the monopoles are used
-    assert stats["closed_pairs"] < 0.2 * len(a) * len(sites)  # most sources by quadrature or monopole
+    assert stats["closed_pairs"] < 0.3 * len(a) * len(sites)  # most sources by quadrature or monopole
     # the bound is not vacuous: the error it certifies is of its order somewhere
     assert np.max(np.abs(value - exact) / weight) > 1e-3 * tol
 

@@ -243,8 +243,10 @@ class SourceTree:
 
 N_GAUSS = 6
 """Gauss-Legendre nodes of the quadrature of distant sources (per piece of a segment)."""
-MAX_PIECES = 8
-"""Most equal pieces a segment is cut into for the quadrature (pieces of about a leaf cell)."""
+MAX_PIECES = 1
+"""Most equal pieces a segment is cut into for the quadrature (pieces of about a leaf cell):
+1, because on the benchmark fields (plan_scaling.py, 10⁴ threats) more pieces cost more time
+than the closed forms they replace (9.9 s against 8.8 s with 8)."""
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(N_GAUSS)
 NODES01, WEIGHTS01 = 0.5 * (_NODES + 1.0), 0.5 * _WEIGHTS  # on [0, 1], weights summing to 1
 
@@ -493,10 +495,11 @@ class NearFarField:
     (``segment_exposure_grad``, ``segment_exposure``, ``route_exposure``,
     ``route_exposure_and_grad``, ``len``). The route's segments are grouped in runs of
     :attr:`RUN` consecutive segments; each group's sources are chosen for its box grown
-    by a margin, and kept while every segment stays in that box and its weight floor
-    stays above the one they were chosen for: the refiner moves the route by small
-    steps, so the choice is made again only a few times per stage. Every value comes
-    with its certified bound (:attr:`last_bound`).
+    by a margin, and kept while every segment stays in that box, no longer than allowed,
+    and its weight (its value less its bound, plus λ·length) above the floor the sources
+    were chosen for: the refiner moves the route by small steps, so the choice is made
+    again only a few times per stage. Every value comes with its certified bound
+    (:attr:`last_bound`).
     """
 
     RUN = 8
@@ -517,16 +520,18 @@ class NearFarField:
     plain = True
     terrain = None
 
-    def _interactions(self, a, b):
+    def _interactions(self, a, b, fresh=False):
+        """The cached source lists if ``a → b`` still fits them, else new ones."""
         n = len(a)
         group = np.arange(n) // self.RUN
-        q, length, near = self._floor(a, b)
+        length = np.hypot(*(b - a).T)
         c = self._cache
-        if c is not None and c["n"] == n:
+        if not fresh and c is not None and c["n"] == n:
             inside = np.all((a >= c["lo"][group]) & (a <= c["hi"][group]) & (b >= c["lo"][group])
                             & (b <= c["hi"][group]))
-            if inside and np.all(q >= c["q"][group]) and np.all(length <= c["lmax"][group]):
+            if inside and np.all(length <= c["lmax"][group]):
                 return c["inter"], group, length
+        q, _, _ = _weight_floor(self.tree, a, b, self.price)
         n_groups = int(group.max()) + 1
         lo, hi = _group_boxes(a, b, group, n_groups)
         margin = 0.25 * np.maximum(hi - lo, self.tree.leaf).max(axis=1, keepdims=True)
@@ -538,39 +543,34 @@ class NearFarField:
         np.maximum.at(lmax, group, length)
         lmax *= 1.25  # room for the segments to stretch
         inter = self.tree.interactions(lo, hi, gq, self.tol, lmax)
-        self._cache = {"n": n, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter, "near": near}
+        self._cache = {"n": n, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter}
         self.rebuilds += 1
         return inter, group, length
 
-    def _floor(self, a, b):
-        c = self._cache
-        if c is not None and c["n"] == len(a):  # the same nearest sites: any subset gives a lower bound
-            near = c["near"]
-            length = np.hypot(*(b - a).T)
-            e0 = np.zeros(len(a))
-            t = self.tree
-            for j in range(near.shape[1]):
-                s = near[:, j]
-                e0 += _exp.pair_exposure(a, b, t.sites[s], t.powers[s], t.laws[s])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.where(length > 0, self.price + e0 / length, np.inf)
-            return q, length, near
-        return _weight_floor(self.tree, a, b, self.price)
+    def _evaluate(self, a, b, want_grad):
+        """Values (and gradients) with their bounds; new lists when the weight fell below
+        the floor they were chosen for (the bound is certified only above it)."""
+        inter, group, length = self._interactions(a, b)
+        for fresh in (False, True):
+            if fresh:
+                inter, group, length = self._interactions(a, b, fresh=True)
+            value, ga, gb, qv = inter.evaluate(a, b, group, want_grad)
+            bound = inter.bound(length, group, qv)
+            with np.errstate(invalid="ignore"):
+                floor = np.maximum(value - bound, 0.0) + self.price * length  # the weight is at least this
+            if np.all(floor >= self._cache["q"][group] * length):
+                break
+        self._record(value, bound, length)
+        return value, ga, gb
 
     def segment_exposure_grad(self, a, b):
-        inter, group, length = self._interactions(a, b)
-        value, ga, gb, qv = inter.evaluate(a, b, group)
-        self._record(value, inter.bound(length, group, qv), length)
-        return value, ga, gb
+        return self._evaluate(a, b, True)
 
     def segment_exposure(self, a, b, per_site=False):
         if per_site:
             return self.field.segment_exposure(a, b, per_site=True)
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
-        inter, group, length = self._interactions(a, b)
-        value, _, _, qv = inter.evaluate(a, b, group, want_grad=False)
-        self._record(value, inter.bound(length, group, qv), length)
-        return value
+        return self._evaluate(a, b, False)[0]
 
     def _record(self, value, bound, length):
         self.last_bound = bound
