@@ -27,14 +27,16 @@ def _segments(rng, side, m, scale=1.0):
     return a, b
 
 
+@pytest.mark.parametrize("pieces", [1, 8])
 @pytest.mark.parametrize("tol", [1e-2, 1e-4, 1e-6])
 @pytest.mark.parametrize("price", [0.0, 1.0])
-def test_far_part_is_within_its_certified_bound(tol, price):
+def test_far_part_is_within_its_certified_bound(monkeypatch, tol, price, pieces):
+    monkeypatch.setattr(farfield, "MAX_PIECES", pieces)  # quadrature on pieces of long segments too
     sites, powers, laws, side = _field(1500, 3)
     tree = SourceTree(sites, powers, laws, leaf_sites=4)
     rng = np.random.default_rng(11)
     a, b = _segments(rng, side, 400, scale=2.0)
-    a[:50], b[:50] = _segments(rng, side, 50, scale=30.0)  # long ones: quadrature on pieces
+    a[:50], b[:50] = _segments(rng, side, 50, scale=30.0)  # long ones
     value, bound, stats = bounded_segment_exposure(a, b, tree, price, tol)
     exact = ex.segment_exposure(a, b, sites, powers, laws)
     weight = exact + price * np.hypot(*(b - a).T)
@@ -85,6 +87,7 @@ def test_monopole_error_bound_on_one_cell():
 @pytest.mark.parametrize("scale", [1.0, 25.0])  # long segments: quadrature on up to 8 pieces
 def test_compiled_source_lists_match_the_numpy_loop(monkeypatch, scale):
     pytest.importorskip("numba")
+    monkeypatch.setattr(farfield, "MAX_PIECES", 8)
     sites, powers, laws, side = _field(1500, 9)
     tree = SourceTree(sites, powers, laws)
     a, b = _segments(np.random.default_rng(4), side, 300, scale=scale)
