@@ -34,7 +34,7 @@ from .errors import InputError
 from .model import Threat
 from .planner import plan
 from .planning.options import RefinedOptions
-from .planning.pipeline import _seed_candidate, race_finalists, refine_coarse
+from .planning.pipeline import seed_candidate, race_finalists, refine_coarse
 from .planning.refine import refine_route
 from .planning.results import CandidateRecord, PlanResult, Status
 from .planning.roadmap import field_spacing
@@ -215,7 +215,7 @@ class Planner:
             old, passing = self._alternatives(new, start, add_threats, move_threats)
             cands, seen = [], set()
             # at the coarse resolution: a seed that refinement cannot improve comes back as it is
-            for c in (_seed_candidate(resample(w, o.coarse_points), new) for w in [warm_seed] + old + passing):
+            for c in (seed_candidate(resample(w, o.coarse_points), new) for w in [warm_seed] + old + passing):
                 if c.signature not in seen:
                     seen.add(c.signature)
                     cands.append(c)

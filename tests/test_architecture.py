@@ -35,6 +35,7 @@ KERNELS = {
     ("routeplan.core.exposure", "__init__"),  # _Pairs: the shared terms of Eqs. (3.2), (4.2)
     ("routeplan.core.exposure", "_segment_exposure_grad_numpy"),
     ("routeplan.core.kernel_numba", "_pair"),  # one pair of the compiled loops, inlined: splitting it costs speed
+    ("routeplan.core.kernel_numba", "_quad_py"),  # six quadrature nodes unrolled in registers
 }
 MAX_LINES = 60
 

@@ -32,7 +32,7 @@ from .roadmap import build_roadmap
 from .search import Candidate, distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
-__all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists"]
+__all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate"]
 
 
 def _timings(marks):
@@ -206,7 +206,7 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03,
     return records, best
 
 
-def _seed_candidate(w, scenario):
+def seed_candidate(w, scenario):
     """A route from outside the roadmap as a :class:`Candidate` (no roadmap nodes)."""
     w = np.asarray(w, float)
     e = scenario.field.route_exposure(w)
@@ -231,7 +231,7 @@ def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     rm = build_roadmap(scenario, far_field_tol=o.far_field_tol)
     marks.append(time.perf_counter())
     cands = candidates(rm, scenario, o.k, o.algorithm)
-    cands = sorted(cands + [_seed_candidate(w, scenario) for w in seeds], key=lambda c: c.objective)
+    cands = sorted(cands + [seed_candidate(w, scenario) for w in seeds], key=lambda c: c.objective)
     marks.append(time.perf_counter())
     records = screen(rm, scenario, cands, o.prune, o.prune_margin)
     marks.append(time.perf_counter())
