@@ -9,11 +9,11 @@ roadmap and refines every topology again; most of that is already known:
   warm, at half its resolution and then at its own (two stages, so that convergence is
   checked as in a fresh plan);
 * **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
-  ``remove_threats``): the warm route is refined in the changed field; the topologies
-  of the last plan (every refined candidate, cut at the vehicle) and, around each new or
+  ``remove_threats``): the warm route, the other topologies of the last plan that were
+  within ``prune_margin`` of its best (each cut at the vehicle) and, around each new or
   moved threat near the route, the two ways past it (one each side) are refined at the
-  coarse resolution; those within ``finalist_margin`` of the warm route race to full
-  resolution (:func:`routeplan.planning.pipeline.race_finalists`), and the best wins.
+  coarse resolution and race to full resolution as the candidates of a fresh plan do
+  (:func:`routeplan.planning.pipeline.race_finalists`); only the roadmap is skipped.
 
 The result is a :class:`~routeplan.planning.results.PlanResult` of the changed scenario
 with every number recomputed exactly, as a fresh :func:`routeplan.plan` reports it;
@@ -118,7 +118,7 @@ class Planner:
         self.options = RefinedOptions.from_mapping("refined", options)
         self.scenario = scenario
         self.result = None
-        self._routes = []  # the last plan's route, then its other refined topologies
+        self._routes = []  # (objective, waypoints): the last plan's route, then its other topologies
 
     def plan(self):
         """A fresh plan of the current scenario (:func:`routeplan.plan`, method ``refined``)."""
@@ -128,14 +128,20 @@ class Planner:
 
     def _keep(self, res):
         self.result = res
-        seen = {()}
-        routes = [np.asarray(res.waypoints, float)]
-        for rec in getattr(res.details, "candidates", ()) or ():
+        self._routes = [(res.objective, np.asarray(res.waypoints, float))] + self._others(
+            getattr(res.details, "candidates", ()) or ())
+
+    def _others(self, records):
+        """(objective, waypoints) of each refined topology of ``records``, best first."""
+        seen, out = set(), []
+        for rec in records:
             best = rec.best
-            if best is not None and rec.candidate.signature not in seen and math.isfinite(best.objective):
+            if best is None or rec.chosen or not math.isfinite(best.objective):
+                continue
+            if rec.candidate.signature not in seen:
                 seen.add(rec.candidate.signature)
-                routes.append(np.asarray(best.waypoints, float))
-        self._routes = routes[: self.options.k + 1]
+                out.append((best.objective, np.asarray(best.waypoints, float)))
+        return sorted(out, key=lambda t: t[0])[: self.options.k]
 
     def edited(self, position=None, heading=None, add_threats=(), remove_threats=(), move_threats=None):
         """The current scenario with the changes of :meth:`replan` applied (validated)."""
@@ -204,7 +210,7 @@ class Planner:
         o = self.options
         warm_seed = cut_route(self.result.waypoints, start)
         edits = bool(add_threats or remove_threats or move_threats)
-        best = None
+        best, seeds, records = None, (), ()
         if not edits:  # the vehicle moved on: the rest of the route, refined at its resolution
             # two stages (half, then full resolution) so that convergence is checked, not assumed
             n = max(len(warm_seed), 17)
@@ -213,9 +219,10 @@ class Planner:
             best = (warm.objective, warm.waypoints, warm.status, warm.message)
         else:  # the field changed: the warm route races the other topologies from the coarse resolution
             old, passing = self._alternatives(new, start, add_threats, move_threats)
+            seeds = [warm_seed] + old + passing
             cands, seen = [], set()
             # at the coarse resolution: a seed that refinement cannot improve comes back as it is
-            for c in (seed_candidate(resample(w, o.coarse_points), new) for w in [warm_seed] + old + passing):
+            for c in (seed_candidate(resample(w, o.coarse_points), new) for w in seeds):
                 if c.signature not in seen:
                     seen.add(c.signature)
                     cands.append(c)
@@ -235,13 +242,16 @@ class Planner:
                                         timings=timings)
         self.scenario = new
         self.result = res
-        self._routes = [res.waypoints] + [cut_route(w, start) for w in self._routes[1:]]
+        others = self._others(records) if records else [(f, cut_route(w, start)) for f, w in self._routes[1:]]
+        self._routes = [(res.objective, res.waypoints)] + others
         return res
 
     def _alternatives(self, new, start, add_threats, move_threats):
         """Seeds besides the warm route: the last plan's other topologies, cut at the vehicle,
         and both ways past each new or moved threat near the route."""
-        old = [cut_route(w, start) for w in self._routes[1:]]
+        # the other topologies that were within the pruning margin of the best
+        best = self._routes[0][0]
+        old = [cut_route(w, start) for f, w in self._routes[1:] if f <= (1.0 + self.options.prune_margin) * best]
         route = self.result.waypoints
         passing = []
 
