@@ -12,8 +12,10 @@ roadmap and refines every topology again; most of that is already known:
   ``remove_threats``): the warm route, the other topologies of the last plan that were
   within ``prune_margin`` of its best (each cut at the vehicle) and, around each new or
   moved threat near the route, the two ways past it (one each side) are refined at the
-  coarse resolution and race to full resolution as the candidates of a fresh plan do
-  (:func:`routeplan.planning.pipeline.race_finalists`); only the roadmap is skipped.
+  coarse resolution with the changed field's own roadmap topologies that none of them
+  has (an edit can open a corridor no route of the last plan is near), and race to full
+  resolution as the candidates of a fresh plan do
+  (:func:`routeplan.planning.pipeline.race_finalists`).
 
 The result is a :class:`~routeplan.planning.results.PlanResult` of the changed scenario
 with every number recomputed exactly, as a fresh :func:`routeplan.plan` reports it;
@@ -34,10 +36,10 @@ from .errors import InputError
 from .model import Threat
 from .planner import plan
 from .planning.options import RefinedOptions
-from .planning.pipeline import seed_candidate, race_finalists, refine_coarse
+from .planning.pipeline import candidates, race_finalists, refine_coarse, screen, seed_candidate
 from .planning.refine import refine_route
 from .planning.results import CandidateRecord, PlanResult, Status
-from .planning.roadmap import field_spacing
+from .planning.roadmap import build_roadmap, field_spacing
 
 __all__ = ["Planner", "cut_route"]
 
@@ -226,6 +228,14 @@ class Planner:
                 if c.signature not in seen:
                     seen.add(c.signature)
                     cands.append(c)
+            # and the changed field's own roadmap topologies that none of those has: an edit
+            # can open a corridor that no route of the last plan is near (measured: a pop-up
+            # on 100-radar fields, 1.1 % missed without them)
+            rm = build_roadmap(new, far_field_tol=o.far_field_tol)
+            for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune, o.prune_margin):
+                if not rec.pruned and rec.candidate.signature not in seen:
+                    seen.add(rec.candidate.signature)
+                    cands.append(rec.candidate)
             records = refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
                                     o.far_field_tol)
             records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,

@@ -50,10 +50,10 @@ def _edits(rng, planner, kind):
     return dict(move_threats={t.id: t.position + rng.normal(0, 0.5, 2)})
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_replans_agree_with_fresh_plans_of_the_changed_scenario(seed):
+@pytest.mark.parametrize("n, seed", [(20, 0), (20, 1), (20, 2), (100, 3), (100, 4)])
+def test_replans_agree_with_fresh_plans_of_the_changed_scenario(n, seed):
     rng = np.random.default_rng(100 + seed)
-    planner = Planner(_field(20, seed))
+    planner = Planner(_field(n, seed))
     planner.plan()
     for kind in ("advance", "popup", "remove", "move"):
         edit = _edits(rng, planner, kind)
