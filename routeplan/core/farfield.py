@@ -18,14 +18,25 @@ the rest is smooth. Here the sites are grouped in a pyramid of uniform grids
      \le \tfrac12 k(k+1) \frac{M_2 L}{d^{k+2}},
 
   because the Hessian of :math:`r^{-k}` has norm :math:`k(k+1) r^{-k-2}`;
-* or **near**: opened, down to the sites of the leaf cells, costed exactly.
+* or **near**: opened, down to the sites of the leaf cells.
 
-A cell is taken as far when its bound is at most ``tol`` × (a lower bound of the
-segment's weight, exposure + λ·length) × (its share of the field's total power). The
-shares of the cells taken sum to at most 1, so the far part of every segment is off by
-at most ``tol`` times its weight: the returned ``bound`` (per segment) certifies it.
-The lower bound of the weight is λ·L plus the exact exposure to the segment's nearest
-few sites (every term is positive).
+Half of the tolerance goes to the monopoles. With ``q`` a lower bound of every segment's
+weight per unit length in the group (λ plus the exact exposure to the segment's
+:data:`NEAREST` nearest sites over its length: every term is positive), a cell is taken
+far when its bound is at most ``tol/2 · q · L`` / :data:`SHARES`; a group whose taken
+bounds sum to more than ``tol/2 · q · L`` is walked again with smaller shares, and at
+last with shares by power (a cell may take ``P_cell / P_total`` of the budget, which
+always fits). So the monopoles of every segment are off by at most ``tol/2`` of its
+weight, and the reported bound is their sum.
+
+The other half goes to the quadrature. The sources kept (sites, and the monopoles'
+pseudo-sites) are costed by 6-node Gauss-Legendre quadrature where its certified
+relative error (:func:`quadrature_bound`, from the integrand's Bernstein ellipse) is at
+most ``tol/2`` of the source's own contribution, and in closed form otherwise (the few
+sites near the segment). A quadrature term costs a third of a closed form.
+
+Every value comes with its certified bound (monopoles + quadrature); the planner
+reports the largest, and the returned route's numbers are recomputed exactly.
 
 The closed forms are the kernels of :mod:`routeplan.core.exposure` (numpy) or of
 :mod:`routeplan.core.kernel_numba` (extra ``[fast]``), to rounding the same.
@@ -56,7 +67,8 @@ NEAREST = 4
 """Sites whose exact exposure makes the lower bound of a segment's weight."""
 SHARES = 300
 """A cell is taken far when its bound is at most 1/SHARES of the group's budget; a group
-that takes more cells than that is walked again with shares by power (module docstring)."""
+that takes more cells than that is walked again with 4 and 16 times smaller shares, and at
+last with shares by power (module docstring), which always fit."""
 """Sites whose exact exposure makes the lower bound of a segment's weight."""
 _LAWS = (RADAR, PASSIVE)
 _CHUNK_PAIRS = 4_000_000  # (group, cell) pairs examined at once
@@ -186,9 +198,14 @@ class SourceTree:
         step = max(1, _CHUNK_PAIRS // max(self.levels[-1].total.size // 4, 1))
         raw = [self._walk(lo, hi, budget / SHARES, groups[i:i + step], None) for i in range(0, len(groups), step)]
         raw = _Raw.cat(raw, len(lo))
-        over = np.flatnonzero(raw.coef > budget)
-        if over.size:  # more cells taken than shares: those groups again, by power shares (always within)
-            redo = self._walk(lo, hi, budget / self.total_power, over, "power")
+        for shares in (4 * SHARES, 16 * SHARES, None):
+            over = np.flatnonzero(raw.coef > budget)
+            if over.size == 0:
+                break
+            # more cells taken than shares: those groups again with smaller shares, at last
+            # with shares by power (always within the budget)
+            redo = (self._walk(lo, hi, budget / shares, over, None) if shares else
+                    self._walk(lo, hi, budget / self.total_power, over, "power"))
             raw = _Raw.cat([raw.without(over), redo], len(lo))
         return raw.assemble(lo, hi, lmax, 0.5 * tol, self.leaf)
 
