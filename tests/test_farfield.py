@@ -166,3 +166,22 @@ def test_small_fields_and_non_plain_fields_stay_exact():
     assert not farfield.applies(ThreatField(sites, powers, laws), 0.0)
     assert not farfield.applies(ThreatField(sites, powers, laws, offsets=np.full(2500, 0.5)), 1e-6)
     assert not farfield.applies(ThreatField(sites, powers, laws, max_range=np.full(2500, 5.0)), 1e-6)
+
+
+def test_source_tree_levels_nest_and_hold_every_site_once():
+    sites, powers, laws, _ = _field(3000, 8)
+    tree = SourceTree(sites, powers, laws)
+    assert tree.levels[0].total.size == 1
+    assert tree.levels[0].total[0] == pytest.approx(powers.sum(), rel=1e-12)
+    for parent, child in zip(tree.levels[:-1], tree.levels[1:]):
+        np.testing.assert_allclose(np.add.reduceat(child.total[parent.idx], parent.ptr[:-1]), parent.total, rtol=1e-12)
+        assert np.all(child.lo[parent.idx] >= np.repeat(parent.lo, np.diff(parent.ptr), axis=0))
+    leaves = tree.levels[-1]
+    assert sorted(leaves.idx) == list(range(len(sites)))
+    for c in range(leaves.total.size):  # each leaf's box holds its sites; its centre of power is theirs
+        own = leaves.idx[leaves.ptr[c]:leaves.ptr[c + 1]]
+        assert np.all(sites[own] >= leaves.lo[c]) and np.all(sites[own] <= leaves.hi[c])
+        radar = own[laws[own] == 4]
+        if radar.size:
+            c_ref = (powers[radar, None] * sites[radar]).sum(0) / powers[radar].sum()
+            np.testing.assert_allclose(leaves.centre[c, 0], c_ref, rtol=1e-12)

@@ -115,31 +115,27 @@ class SourceTree:
         cell = np.floor((self.sites - lo) / self.leaf).astype(np.int64)
         self.total_power = float(self.powers.sum())
         self.levels = []  # finest first
-        inv_prev = None
+        leaf_of_site = inv_prev = None
         while True:
             key = cell[:, 0] * (int(cell[:, 1].max()) + 1) + cell[:, 1]
             uniq, inv = np.unique(key, return_inverse=True)
-            self.levels.append(self._aggregate(inv, len(uniq)))
-            if inv_prev is not None:  # the previous (finer) level's cells as children of these
-                parent = np.zeros(self.levels[-2].total.size, np.int64)
+            level = self._aggregate(inv, len(uniq))
+            if inv_prev is None:  # the leaves: their sites in CSR
+                leaf_of_site = inv
+                self._link(level, leaf_of_site)
+            else:  # the cells of the previous (finer) level as children of these
+                parent = np.zeros(self.levels[-1].total.size, np.int64)
                 parent[inv_prev] = inv
-                self._link(self.levels[-1], parent)
+                self._link(level, parent)
+            self.levels.append(level)
             if len(uniq) == 1:
                 break
             inv_prev = inv
             cell = cell >> 1
-        leaves = self.levels[0]
-        order = np.argsort(self._leaf_of_sites(), kind="stable")
-        leaves.ptr = np.concatenate([[0], np.cumsum(np.bincount(self._leaf_inv, minlength=leaves.total.size))])
-        leaves.idx = order
         self.levels.reverse()  # coarsest first
 
-    def _leaf_of_sites(self):
-        return self._leaf_inv
-
     def _aggregate(self, inv, n_cells):
-        if not self.levels:
-            self._leaf_inv = inv
+        """A level's cells (``inv``: each site's cell): boxes, powers, centres, second moments."""
         s, p = self.sites, self.powers
         lo = np.full((n_cells, 2), np.inf)
         hi = np.full((n_cells, 2), -np.inf)
@@ -167,6 +163,7 @@ class SourceTree:
 
     @staticmethod
     def _link(level, parent):
+        """``level``'s children (finer cells or sites) in CSR: ``parent`` gives each child's cell."""
         order = np.argsort(parent, kind="stable")
         level.ptr = np.concatenate([[0], np.cumsum(np.bincount(parent, minlength=level.total.size))])
         level.idx = order
