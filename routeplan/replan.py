@@ -6,8 +6,8 @@ roadmap and refines every topology again; most of that is already known:
 
 * **the vehicle moved on** (``position``): the rest of an optimal route is optimal from
   any of its points (Bellman), so the route from the nearest point on it is refined
-  warm, at half its resolution and then at its own (two stages, so that convergence is
-  checked as in a fresh plan);
+  warm, at a quarter of its resolution, half, then its own (three stages, so that
+  convergence is checked as in a fresh plan);
 * **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
   ``remove_threats``): the warm route, the other topologies of the last plan that were
   within ``prune_margin`` of its best (each cut at the vehicle) and, around each new or
@@ -214,9 +214,10 @@ class Planner:
         edits = bool(add_threats or remove_threats or move_threats)
         best, seeds, records = None, (), ()
         if not edits:  # the vehicle moved on: the rest of the route, refined at its resolution
-            # two stages (half, then full resolution) so that convergence is checked, not assumed
-            n = max(len(warm_seed), 17)
-            warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=(n + 1) // 2,
+            # three stages (a quarter, half, then full resolution) so that convergence is
+            # checked, not assumed: the resolution error is estimated from their objectives
+            n = max(len(warm_seed), 33)
+            warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=(n + 3) // 4,
                                 max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
             best = (warm.objective, warm.waypoints, warm.status, warm.message)
         else:  # the field changed: the warm route races the other topologies from the coarse resolution
