@@ -45,6 +45,8 @@ TESTS = {
                                    "tests/test_seed_table_5_1.py"],
     "routeplan/core/series.py": ["tests/test_exposure.py", "tests/test_kernel_compiled.py"],
     "routeplan/core/kernel_numba.py": ["tests/test_kernel_compiled.py"],
+    "routeplan/core/farfield.py": ["tests/test_farfield.py"],
+    "routeplan/replan.py": ["tests/test_replan.py"],
     "routeplan/core/analytic/single_radar.py": ["tests/test_analytic_single_radar.py", "tests/test_seed_table_5_1.py"],
     "routeplan/core/analytic/passive.py": ["tests/test_analytic_passive.py"],
     "routeplan/core/analytic/two_radar.py": ["tests/test_two_radar.py"],

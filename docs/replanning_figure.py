@@ -8,6 +8,7 @@ checked against a fresh plan of the same scenario. The figure shows the flown pa
 each abandoned remainder and the pop-up threats.
 """
 
+import dataclasses
 from pathlib import Path
 
 import matplotlib
@@ -36,7 +37,7 @@ def main():
     planner = Planner(scn)
     first = planner.plan()
     flown = [first.waypoints[0]]
-    remainders, pops, lines = [first.waypoints], [], []
+    remainders, pops, lines, turns = [first.waypoints], [], [], []
     route = first.waypoints
     offsets = [(0.6, -0.4), (-0.5, 0.5), (0.4, 0.6)]
     for k, off in enumerate(offsets):
@@ -44,6 +45,7 @@ def main():
         here, j = along(route, 0.25)
         flown.extend(route[1:j + 1])
         flown.append(here)
+        turns.append(here)
         ahead, _ = along(route, 0.55)
         threat = Threat(f"POP{k + 1}", ahead + np.array(off), 1.5)
         res = planner.replan(position=here, add_threats=[threat])
@@ -56,14 +58,15 @@ def main():
     flown.extend(route[1:])
     flown = np.array(flown)
     fig, ax = plt.subplots(figsize=(8, 7))
-    plot_scenario(planner.scenario, ax=ax)
+    plot_scenario(dataclasses.replace(planner.scenario, start=scn.start), ax=ax)  # every threat, the first start
     for i, r in enumerate(remainders[:-1]):
         ax.plot(r[:, 0], r[:, 1], "--", color="#bbbbbb", lw=1.0, zorder=5,
                 label="plan before the next pop-up" if i == 0 else None)
     ax.plot(flown[:, 0], flown[:, 1], "-", color="#00a0ff", lw=2.2, zorder=6, label="flown, replanning at each pop-up")
+    ax.plot(*np.array(turns).T, "o", ms=5, color="white", mec="#00a0ff", zorder=7, label="replanned here")
     for k, p in enumerate(pops):
-        ax.annotate(f"pop-up {k + 1}", p, xytext=(6, 6), textcoords="offset points", color="white", fontsize=9,
-                    zorder=8)
+        ax.annotate(f"pop-up {k + 1}", p, xytext=(6, -12), textcoords="offset points", color="white", fontsize=9,
+                    zorder=8, annotation_clip=False)
     ax.set_title("In-flight replanning: Planner.replan at three pop-up radars")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
