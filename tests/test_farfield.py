@@ -185,3 +185,27 @@ def test_source_tree_levels_nest_and_hold_every_site_once():
         if radar.size:
             c_ref = (powers[radar, None] * sites[radar]).sum(0) / powers[radar].sum()
             np.testing.assert_allclose(leaves.centre[c, 0], c_ref, rtol=1e-12)
+
+
+def test_quadrature_bound_holds_against_the_closed_form():
+    """The Bernstein-ellipse bound of 6-node Gauss-Legendre against the exact integral."""
+    from routeplan.core.farfield import _quadrature_numpy, quadrature_bound
+
+    rng = np.random.default_rng(12)
+    checked = 0
+    for _ in range(400):
+        a = rng.uniform(-1, 1, (1, 2))
+        b = a + rng.normal(0, 1, (1, 2))
+        law = int(rng.choice([2, 4]))
+        site = rng.uniform(-6, 6, (1, 2))
+        exact = ex.segment_exposure(a, b, site, [1.0], law)[0]
+        quad = _quadrature_numpy(a, b, site, np.array([1.0]), np.array([law]))[0][0]
+        from shapely.geometry import LineString, Point
+
+        d = LineString([a[0], b[0]]).distance(Point(site[0]))
+        far = max(np.hypot(*(a[0] - site[0])), np.hypot(*(b[0] - site[0])))
+        rel = quadrature_bound(np.array([d]), np.array([far]), np.array([np.hypot(*(b - a)[0])]), law)[0]
+        if np.isfinite(rel):
+            assert abs(quad - exact) <= rel * exact + 1e-15 * exact
+            checked += rel < 1e-3
+    assert checked > 50  # many cases where the bound is tight enough to be used

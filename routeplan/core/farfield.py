@@ -279,8 +279,14 @@ def quadrature_bound(d, far, length, law, n=N_GAUSS):
     """
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         b = d / length
-        rho = b + np.sqrt(b * b + 1.0)
-        rel = 0.5 * (64.0 / 15.0) * (2.0 * far / d) ** law * rho ** (-2.0 * n) / (rho * rho - 1.0)
+        rho2 = b + np.sqrt(b * b + 1.0)
+        rho2 *= rho2
+        ratio = 2.0 * far / d
+        ratio *= ratio  # (2 far / d)^2, squared again for a radar
+        ratio = np.where(np.asarray(law) == 4, ratio * ratio, ratio)
+        inv = 1.0 / rho2
+        decay = inv ** n if n != 6 else (inv * inv * inv) ** 2  # rho^(-2n)
+        rel = (0.5 * 64.0 / 15.0) * ratio * decay / (rho2 - 1.0)
     return np.where(length > 0, np.where(d > 0, rel, np.inf), 0.0)
 
 
@@ -319,7 +325,7 @@ class _Raw:
         reach = np.maximum(np.abs(self.xy - glo), np.abs(self.xy - ghi))
         rel = quadrature_bound(d, np.hypot(reach[:, 0], reach[:, 1]), (lmax / splits)[self.gid], self.k)
         quad = rel <= tol_q
-        order = np.lexsort((quad, self.gid))
+        order = np.argsort(2 * self.gid + quad, kind="stable")  # by group, closed forms first
         counts = np.bincount(self.gid, minlength=n_groups)
         closed = np.bincount(self.gid[~quad], minlength=n_groups)
         qrel = np.zeros(n_groups)
@@ -537,15 +543,16 @@ class NearFarField:
     def _interactions(self, a, b, fresh=False):
         """The cached source lists if ``a → b`` still fits them, else new ones."""
         n = len(a)
-        group = np.arange(n) // self.RUN
         length = np.hypot(*(b - a).T)
         c = self._cache
         if not fresh and c is not None and c["n"] == n:
+            group = c["group"]
             inside = np.all((a >= c["lo"][group]) & (a <= c["hi"][group]) & (b >= c["lo"][group])
                             & (b <= c["hi"][group]))
             if inside and np.all(length <= c["lmax"][group]):
                 return c["inter"], group, length
         q, _, _ = _weight_floor(self.tree, a, b, self.price)
+        group = self._runs(length)
         n_groups = int(group.max()) + 1
         lo, hi = _group_boxes(a, b, group, n_groups)
         margin = 0.25 * np.maximum(hi - lo, self.tree.leaf).max(axis=1, keepdims=True)
@@ -557,9 +564,15 @@ class NearFarField:
         np.maximum.at(lmax, group, length)
         lmax *= 1.25  # room for the segments to stretch
         inter = self.tree.interactions(lo, hi, gq, self.tol, lmax)
-        self._cache = {"n": n, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter}
+        self._cache = {"n": n, "group": group, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter}
         self.rebuilds += 1
         return inter, group, length
+
+    def _runs(self, length):
+        """Groups of :attr:`RUN` consecutive segments. (Runs cut also at two leaf cells of
+        length met 8× fewer closed-form sources in the coarse stage but chose their lists
+        twice as often; no faster on the benchmark field.)"""
+        return np.arange(len(length)) // self.RUN
 
     def _evaluate(self, a, b, want_grad):
         """Values (and gradients) with their bounds; new lists when the weight fell below
