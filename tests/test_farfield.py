@@ -209,3 +209,42 @@ def test_quadrature_bound_holds_against_the_closed_form():
             assert abs(quad - exact) <= rel * exact + 1e-15 * exact
             checked += rel < 1e-3
     assert checked > 50  # many cases where the bound is tight enough to be used
+
+
+def test_quadrature_bound_is_the_theorem_s_formula():
+    """(64/15) M rho^(-2n) / (rho^2 - 1) with M = p (2/d)^k on the ellipse of semi-minor axis
+    d/L, over the least contribution p L / far^k: pinned for both laws and n = 6."""
+    from routeplan.core.farfield import quadrature_bound
+
+    rng = np.random.default_rng(3)
+    d = rng.uniform(0.1, 20, 200)
+    far = d + rng.uniform(0, 10, 200)
+    length = rng.uniform(0.1, 5, 200)
+    for law in (2, 4):
+        b = d / length
+        rho = b + np.sqrt(b * b + 1)
+        want = 0.5 * (64 / 15) * (2 / d) ** law * rho ** -12.0 / (rho**2 - 1) * far**law
+        np.testing.assert_allclose(quadrature_bound(d, far, length, np.full(200, law)), want, rtol=1e-12)
+    assert quadrature_bound(np.array([0.0]), np.array([1.0]), np.array([1.0]), 4)[0] == np.inf  # on the segment
+    assert quadrature_bound(np.array([1.0]), np.array([2.0]), np.array([0.0]), 4)[0] == 0.0  # no length
+
+
+def test_groups_over_their_budget_retry_with_smaller_shares(monkeypatch):
+    """With one share per group every group overflows: the retries (4, 16 shares, then by
+    power) must still keep every value within its bound and the bound within tol."""
+    monkeypatch.setattr(farfield, "SHARES", 1)
+    sites, powers, laws, side = _field(1500, 6)
+    tree = SourceTree(sites, powers, laws)
+    a, b = _segments(np.random.default_rng(8), side, 300)
+    exact = ex.segment_exposure(a, b, sites, powers, laws)
+    weight = exact + np.hypot(*(b - a).T)
+    value, bound, _ = bounded_segment_exposure(a, b, tree, 1.0, 1e-4)
+    assert np.all(np.abs(value - exact) <= bound + 1e-13 * weight)
+    assert np.all(bound <= 1e-4 * weight * (1 + 1e-12))
+
+
+def test_no_segments_no_work():
+    sites, powers, laws, _ = _field(500, 1)
+    value, bound, stats = bounded_segment_exposure(np.zeros((0, 2)), np.zeros((0, 2)), SourceTree(sites, powers, laws),
+                                                   1.0)
+    assert value.shape == bound.shape == (0,) and stats == {"closed_pairs": 0, "quadrature_pairs": 0}

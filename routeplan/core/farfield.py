@@ -444,13 +444,13 @@ def _grid_groups(a, b, size):
     return group
 
 
-def _group_boxes(a, b, group, n_groups, margin=0.0):
+def _group_boxes(a, b, group, n_groups):
     lo = np.full((n_groups, 2), np.inf)
     hi = np.full((n_groups, 2), -np.inf)
     for p in (a, b):
         np.minimum.at(lo, group, p)
         np.maximum.at(hi, group, p)
-    return lo - margin, hi + margin
+    return lo, hi
 
 
 def bounded_segment_exposure(a, b, tree, price, tol=DEFAULT_TOLERANCE, group_size=None):
