@@ -99,3 +99,46 @@ def test_replan_before_plan_plans():
     planner = Planner(_field(20, 3))
     res = planner.replan(position=(-1.0, -1.0))
     assert res.success and planner.result is res
+
+
+def test_cut_route_keeps_the_suffix_after_the_nearest_point():
+    """Property, on random polylines: the cut route is the position, then exactly the
+    waypoints from the point of the route nearest to it on (by arc length, via shapely)."""
+    from shapely.geometry import LineString, Point
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        w = np.cumsum(rng.normal(0, 1, (int(rng.integers(2, 12)), 2)), axis=0)
+        if np.any(np.hypot(*np.diff(w, axis=0).T) < 1e-9):
+            continue
+        p = w[int(rng.integers(len(w)))] if rng.random() < 0.2 else rng.normal(0, 3, 2)
+        line = LineString(w)
+        s = line.project(Point(p))
+        arc = np.concatenate([[0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
+        out = cut_route(w, p)
+        np.testing.assert_array_equal(out[0], p)
+        # the waypoints from the nearest point on (a vertex that is the nearest point
+        # itself included, unless it is the position), never the old start
+        beyond = w[1:][arc[1:] >= s - 1e-9]
+        if len(beyond) and np.array_equal(beyond[0], p):
+            beyond = beyond[1:]
+        if len(beyond) == 0:
+            beyond = w[-1:]
+        np.testing.assert_allclose(out[1:], beyond, atol=0)
+
+
+def test_ways_past_a_threat_clear_its_disc_on_each_side():
+    from routeplan.replan import _passing
+
+    w = np.linspace([0.0, 0.0], [10.0, 0.0], 41)
+    site = np.array([5.0, 0.3])
+    own, other = _passing(w, site, 1.0, +1), _passing(w, site, 1.0, -1)
+    for out in (own, other):
+        np.testing.assert_array_equal(out[[0, -1]], w[[0, -1]])
+        assert np.all(np.hypot(*(out[1:-1] - site).T) >= 1.0 - 1e-12)
+        moved = np.any(out != w, axis=1)
+        assert moved.sum() == np.sum(np.hypot(*(w[1:-1] - site).T) < 1.0)
+    # the route passes below the site: +1 stays below, -1 goes above
+    assert np.all(own[np.any(own != w, axis=1), 1] < site[1])
+    assert np.all(other[np.any(other != w, axis=1), 1] > site[1])
+    np.testing.assert_array_equal(_passing(w, np.array([5.0, 30.0]), 1.0, +1), w)  # far: unchanged
