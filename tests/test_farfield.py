@@ -125,7 +125,11 @@ def test_near_far_field_reuses_its_lists_and_follows_the_route():
     e0, g0 = nf.route_exposure_and_grad(w)
     e_exact, g_exact = fld.route_exposure_and_grad(w)
     assert abs(e0 - e_exact) <= nf.last_bound.sum() + 1e-13 * e_exact
-    np.testing.assert_allclose(g0, g_exact, rtol=0, atol=1e-5 * np.abs(g_exact).max())
+    # the far part is within 1.4e-11 of the value here; its gradient is as close (observed 1e-15)
+    np.testing.assert_allclose(g0, g_exact, rtol=0, atol=1e-9 * np.abs(g_exact).max())
+    assert abs(nf.route_exposure(w) - e_exact) <= nf.last_bound.sum() + 1e-13 * e_exact
+    seg = nf.segment_exposure(w[:-1], w[1:])
+    assert np.all(np.abs(seg - fld.segment_exposure(w[:-1], w[1:])) <= nf.last_bound + 1e-13 * seg)
     nudged = w + 1e-3 * np.random.default_rng(0).normal(size=w.shape)
     nf.route_exposure_and_grad(nudged)
     assert nf.rebuilds == 1  # a small step keeps the lists
@@ -181,10 +185,13 @@ def test_source_tree_levels_nest_and_hold_every_site_once():
     for c in range(leaves.total.size):  # each leaf's box holds its sites; its centre of power is theirs
         own = leaves.idx[leaves.ptr[c]:leaves.ptr[c + 1]]
         assert np.all(sites[own] >= leaves.lo[c]) and np.all(sites[own] <= leaves.hi[c])
-        radar = own[laws[own] == 4]
-        if radar.size:
-            c_ref = (powers[radar, None] * sites[radar]).sum(0) / powers[radar].sum()
-            np.testing.assert_allclose(leaves.centre[c, 0], c_ref, rtol=1e-12)
+        for li, law in enumerate((4, 2)):  # centre of power and ½ k (k + 1) M2, per law
+            mine = own[laws[own] == law]
+            if mine.size:
+                c_ref = (powers[mine, None] * sites[mine]).sum(0) / powers[mine].sum()
+                np.testing.assert_allclose(leaves.centre[c, li], c_ref, rtol=1e-12)
+                m2 = (powers[mine] * ((sites[mine] - c_ref) ** 2).sum(1)).sum()
+                assert leaves.coef[c, li] == pytest.approx(0.5 * law * (law + 1) * m2, rel=1e-9, abs=1e-12)
 
 
 def test_quadrature_bound_holds_against_the_closed_form():
