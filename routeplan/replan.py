@@ -212,7 +212,7 @@ class Planner:
         o = self.options
         warm_seed = cut_route(self.result.waypoints, start)
         edits = bool(add_threats or remove_threats or move_threats)
-        best, seeds, records = None, (), ()
+        best, records = None, ()
         if not edits:  # the vehicle moved on: the rest of the route, refined at its resolution
             # three stages (a quarter, half, then full resolution) so that convergence is
             # checked, not assumed: the resolution error is estimated from their objectives

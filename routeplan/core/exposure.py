@@ -486,10 +486,8 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False, offsets
             raise InputError("offsets must be finite")
         if not np.any(offsets):
             offsets = None
-    if offsets is None and not per_site and n_seg * n_sites >= _COMPILED_PAIRS and (_compiled_kernel()):
-        from .kernel_numba import segment_exposure_grad_compiled
-
-        return segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=False, threads=get_num_threads())[0]
+    if offsets is None and not per_site and n_seg * n_sites >= _COMPILED_PAIRS and (fast := _compiled_kernel()):
+        return fast(a, b, sites, powers, laws, want_grad=False, threads=get_num_threads())[0]
     for k in (RADAR, PASSIVE):
         idx = np.flatnonzero(laws == k)
         if idx.size == 0:

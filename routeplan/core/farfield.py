@@ -429,7 +429,7 @@ def _weight_floor(tree, a, b, price):
         e0 += _exp.pair_exposure(a, b, tree.sites[s], tree.powers[s], tree.laws[s])
     with np.errstate(divide="ignore", invalid="ignore"):
         q = price + e0 / length
-    return np.where(length > 0, q, np.inf), length, near
+    return np.where(length > 0, q, np.inf), length
 
 
 def _grid_groups(a, b, size):
@@ -479,7 +479,7 @@ def bounded_segment_exposure(a, b, tree, price, tol=DEFAULT_TOLERANCE, group_siz
     a, b = np.asarray(a, float), np.asarray(b, float)
     if len(a) == 0:
         return np.zeros(0), np.zeros(0), {"closed_pairs": 0, "quadrature_pairs": 0}
-    q, length, _ = _weight_floor(tree, a, b, price)
+    q, length = _weight_floor(tree, a, b, price)
     group = _grid_groups(a, b, group_size or 4.0 * tree.leaf)
     n_groups = int(group.max()) + 1
     lo, hi = _group_boxes(a, b, group, n_groups)
@@ -551,8 +551,11 @@ class NearFarField:
                             & (b <= c["hi"][group]))
             if inside and np.all(length <= c["lmax"][group]):
                 return c["inter"], group, length
-        q, _, _ = _weight_floor(self.tree, a, b, self.price)
-        group = self._runs(length)
+        q, _ = _weight_floor(self.tree, a, b, self.price)
+        # runs of RUN consecutive segments (runs also cut at two leaf cells of length met 8×
+        # fewer closed-form sources in the coarse stage but chose their lists twice as
+        # often: no faster on the benchmark field)
+        group = np.arange(n) // self.RUN
         n_groups = int(group.max()) + 1
         lo, hi = _group_boxes(a, b, group, n_groups)
         margin = 0.25 * np.maximum(hi - lo, self.tree.leaf).max(axis=1, keepdims=True)
@@ -567,12 +570,6 @@ class NearFarField:
         self._cache = {"n": n, "group": group, "lo": lo, "hi": hi, "q": gq, "lmax": lmax, "inter": inter}
         self.rebuilds += 1
         return inter, group, length
-
-    def _runs(self, length):
-        """Groups of :attr:`RUN` consecutive segments. (Runs cut also at two leaf cells of
-        length met 8× fewer closed-form sources in the coarse stage but chose their lists
-        twice as often; no faster on the benchmark field.)"""
-        return np.arange(len(length)) // self.RUN
 
     def _evaluate(self, a, b, want_grad):
         """Values (and gradients) with their bounds; new lists when the weight fell below

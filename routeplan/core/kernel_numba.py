@@ -172,20 +172,26 @@ PARALLEL_PAIRS = 1 << 17
 _pool = threading.Lock()  # numba's default thread pool takes one parallel call at a time
 
 
-def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
-    value = np.zeros(n_seg)
-    grad_a = np.zeros((n_seg, 2))
-    grad_b = np.zeros((n_seg, 2))
-    tail = (want_grad, _C3, _C5, _CUT, value, grad_a, grad_b)
+def _launch(serial, parallel, pairs, threads, args):
+    """Run the threaded build on at most ``threads`` threads for a large call, else the serial one."""
     threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
         try:
             numba.set_num_threads(threads)
-            parallel(*args, *tail)
+            parallel(*args)
         finally:
             _pool.release()
     else:  # small, single-threaded by request, or another thread holds the pool
-        serial(*args, *tail)
+        serial(*args)
+
+
+def _outputs(n_seg):
+    return np.zeros(n_seg), np.zeros((n_seg, 2)), np.zeros((n_seg, 2))
+
+
+def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
+    value, grad_a, grad_b = _outputs(n_seg)
+    _launch(serial, parallel, pairs, threads, (*args, want_grad, _C3, _C5, _CUT, value, grad_a, grad_b))
     return value, grad_a, grad_b
 
 
@@ -326,20 +332,10 @@ def segment_quadrature_lists_compiled(a, b, group, ptr, mid, splits, sources, po
     mid = np.ascontiguousarray(mid, dtype=np.int64)
     splits = np.ascontiguousarray(splits, dtype=np.int64)
     pairs = int(((ptr[group + 1] - mid[group]) * splits[group]).sum()) * len(nodes) // 8 if group.size else 0
-    value = np.zeros(a.shape[0])
-    grad_a = np.zeros((a.shape[0], 2))
-    grad_b = np.zeros((a.shape[0], 2))
+    value, grad_a, grad_b = _outputs(a.shape[0])
     args = (_f64(a), _f64(b), group, ptr, mid, splits, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
             np.ascontiguousarray(laws, dtype=np.int64), _f64(nodes), _f64(weights), want_grad, value, grad_a, grad_b)
-    threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
-    if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
-        try:
-            numba.set_num_threads(threads)
-            _quad_parallel(*args)
-        finally:
-            _pool.release()
-    else:
-        _quad_serial(*args)
+    _launch(_quad_serial, _quad_parallel, pairs, threads, args)
     return value, grad_a, grad_b
 
 
