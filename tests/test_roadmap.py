@@ -138,3 +138,217 @@ def test_the_roadmap_contains_the_voronoi_diagram_of_the_sites():
     # the point equidistant from the three sites is a node
     assert np.hypot(*(rm.positions - centre).T).min() < 1e-9 * scn.field_frame[1] + 1e-12
     assert math.isfinite(rm.info.spacing) and rm.info.spacing > 0
+
+
+# --- the roadmap's parts, each against an independent construction ---------------------
+
+from routeplan.planning import roadmap as rmod  # noqa: E402
+
+
+def _recorder():
+    """An ``add_edge`` that records (p, q, pair) triples."""
+    got = []
+    return got, lambda p, q, pair: got.append((tuple(map(float, p)), tuple(map(float, q)), pair))
+
+
+@pytest.mark.parametrize("angle", np.arange(8) * np.pi / 4)
+def test_node_index_merges_within_its_tolerance_in_every_direction(angle):
+    u = np.array([math.cos(angle), math.sin(angle)])
+    for base in ([0.0, 0.0], [0.04, -0.03], [3.05, 7.0]):  # on and off the hashing grid's cell centres
+        idx = rmod._NodeIndex(0.1)
+        b = np.array(base)
+        assert idx.add(b) == 0
+        assert idx.add(b + 0.099 * u) == 0  # within tol: the same node, whichever grid cell it hashes to
+        assert idx.points == [tuple(b)]
+        assert idx.add(b + 0.101 * u) == 1  # beyond: a new node, stored as given
+        assert idx.points[1] == pytest.approx(tuple(b + 0.101 * u), abs=0)
+        assert idx.add(b + 0.101 * u) == 1 and len(idx.points) == 2
+
+
+def test_clip_segment_agrees_with_shapely_on_random_segments():
+    rng = np.random.default_rng(7)
+    box = (-1.0, -0.5, 2.0, 1.5)
+    poly = shapely.box(*box)
+    n_in = n_out = 0
+    for _ in range(400):
+        p, q = rng.uniform(-3, 4, 2), rng.uniform(-3, 4, 2)
+        if rng.random() < 0.15:  # axis-parallel ones too (a zero direction component)
+            k = rng.integers(2)
+            q[k] = p[k]
+        got = rmod._clip_segment(p, q, box)
+        ref = shapely.LineString([p, q]).intersection(poly)
+        if ref.is_empty or ref.length == 0:
+            assert got is None or math.dist(*got) < 1e-12
+            n_out += 1
+            continue
+        n_in += 1
+        assert got is not None
+        c = np.asarray(ref.coords)
+        # the same piece, in the direction p -> q
+        if np.dot(c[-1] - c[0], q - p) < 0:
+            c = c[::-1]
+        np.testing.assert_allclose(np.array(got), c, atol=1e-12)
+    assert n_in > 100 and n_out > 50
+    # parallel to a side and outside it: nothing; inside: unchanged
+    assert rmod._clip_segment((-2.0, 0.0), (-2.0, 1.0), box) is None
+    assert rmod._clip_segment((0.0, 2.0), (1.0, 2.0), box) is None
+    assert rmod._clip_segment((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
+
+
+def test_boundary_edges_run_around_the_box_through_every_clipped_end():
+    box = (-1.0, -0.5, 2.0, 1.5)
+    ends = [(0.3, -0.5), (2.0, 0.2), (2.0, 1.0), (-0.2, 1.5), (-1.0, 0.9), (1.7, -0.5)]
+    nodes = rmod._NodeIndex(1e-9)
+    got, add = _recorder()
+    rmod._add_boundary(box, ends, 1e-9, nodes, add)
+    # ten points (six ends, four corners) make ten edges, each along one side
+    assert len(got) == 10
+    total = 0.0
+    for p, q, pair in got:
+        assert pair is None
+        assert (p[0] == q[0] and p[0] in (box[0], box[2])) or (p[1] == q[1] and p[1] in (box[1], box[3]))
+        total += math.dist(p, q)
+    assert total == pytest.approx(2 * (3.0 + 2.0), rel=1e-15)
+    # every end and corner is an endpoint of exactly two boundary edges
+    ends_seen = [e for p, q, _ in got for e in (p, q)]
+    for pt in ends + [(-1.0, -0.5), (2.0, -0.5), (2.0, 1.5), (-1.0, 1.5)]:
+        assert ends_seen.count(tuple(map(float, pt))) == 2
+    assert rmod._on_box((0.3, -0.5), box, 1e-9) and rmod._on_box((2.0 - 5e-10, 0.7), box, 1e-9)
+    assert not rmod._on_box((0.3, -0.5 + 2e-9), box, 1e-9) and not rmod._on_box((0.5, 0.5), box, 1e-9)
+
+
+def test_one_ring_of_sentinels_when_the_bounds_are_near():
+    pts = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 3.0]])
+    hull = shapely.MultiPoint(pts).convex_hull
+    length = hull.buffer(0.5, quad_segs=8).exterior.length
+    ring = sentinel_rings(pts, 0.5, 0.4, 1000)  # the first ring already lies beyond the reach
+    assert len(ring) == math.ceil(length / 0.5)  # sentinels a spacing apart
+    d = np.array([hull.distance(shapely.Point(p)) for p in ring])
+    assert np.all((d > 0.49) & (d <= 0.5 + 1e-12))
+    assert len(sentinel_rings(pts, 0.5, 0.4, 20)) == 20  # the cap
+    assert len(sentinel_rings(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 5.0, 1.0, 100)) == 12  # the floor
+    two = sentinel_rings(pts, 0.5, 1.2, 1000)  # 0.5 < 1.2 <= 1.5: a second ring, a third of its growth apart
+    outer = two[len(ring):]
+    assert len(outer) == math.ceil(hull.buffer(1.5, quad_segs=8).exterior.length / 0.5)
+
+
+def test_voronoi_sites_are_recentred_with_a_far_ring_and_no_duplicates():
+    scn = _scenario()
+    centre, extent = scn.field_frame
+    sites, sentinels, spacing = rmod._voronoi_sites(scn, centre, extent)
+    np.testing.assert_array_equal(sites, scn.threat_arrays()[0] - centre)
+    base = np.vstack([sites, scn.start - centre, scn.goal - centre])
+    assert spacing == field_spacing(base)
+    far = sentinels[-rmod._RING_SITES:]
+    r = np.hypot(*far.T)
+    assert np.ptp(r) < 1e-9 * r[0]
+    inner = sentinels[:-rmod._RING_SITES]
+    assert r[0] == pytest.approx(2 * np.hypot(*inner.T).max() + extent, rel=1e-12)
+    # a sentinel that would fall on a site is dropped
+    on_site = routeplan.Scenario([routeplan.Threat("A", (0.0, 0.0)), routeplan.Threat("B", (1.0, 0.0))],
+                                 (-1.0, 0.0), (2.0, 0.0), bounds=(-2, -2, 3, 2))
+    c, e = on_site.field_frame
+    s, sent, sp = rmod._voronoi_sites(on_site, c, e)
+    assert _nearest_distance(sent, s) > 1e-6 * sp
+
+
+def _nearest_distance(a, b):
+    from scipy.spatial import cKDTree
+
+    return float(cKDTree(b).query(a)[0].min())
+
+
+def test_a_site_below_the_route_gets_overflight_edges_to_its_cell():
+    threats = [routeplan.Threat("A", (0.0, 0.0)), routeplan.Threat("B", (3.0, 0.5)), routeplan.Threat("C", (1.0, 3.0))]
+    flat = routeplan.Scenario(threats, (-2.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 6))
+    high = routeplan.Scenario(threats, (-2.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 6), altitude=0.3)
+    for scn, over in ((flat, False), (high, True)):
+        rm = build_roadmap(scn)
+        for site in scn.threat_arrays()[0]:
+            i = int(np.argmin(np.hypot(*(rm.positions - site).T)))
+            at = np.hypot(*(rm.positions[i] - site)) < 1e-9
+            assert at == over  # a site is a node only where the route may fly over it
+            if over:
+                # linked to every vertex of its Voronoi cell, each equidistant from it and a neighbour
+                nbrs = [rm.positions[j] for j in rm.graph.neighbors(i)]
+                assert len(nbrs) >= 3
+                sites = scn.threat_arrays()[0]
+                for q in nbrs:
+                    d = np.sort(np.hypot(*(sites - q).T))
+                    assert d[0] == pytest.approx(np.hypot(*(q - site)), rel=1e-9)
+
+
+def test_range_rings_circumscribe_the_maximum_and_inscribe_the_minimum_range():
+    threats = [routeplan.Threat("A", (0.0, 0.0), max_range=1.5, min_range=0.4), routeplan.Threat("B", (3.0, 0.5))]
+    scn = routeplan.Scenario(threats, (-3.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 4))
+    rm = build_roadmap(scn)
+    spacing, margin = rm.info.spacing, 1e-3 * scn.field_frame[1]
+    n_out = int(min(64, max(16, math.ceil(2 * math.pi * 1.5 / spacing))))
+    n_in = int(min(64, max(16, math.ceil(2 * math.pi * 0.4 / spacing))))
+    r = np.hypot(*rm.positions.T)
+    outer = np.flatnonzero(np.abs(r - (1.5 / math.cos(math.pi / n_out) + margin)) < 1e-9)
+    inner = np.flatnonzero(np.abs(r - (0.4 - margin)) < 1e-9)
+    assert len(outer) == n_out and len(inner) == n_in
+    for ring, radius, outside in ((outer, 1.5, True), (inner, 0.4, False)):
+        ring_set = set(ring.tolist())
+        ring_edges = [(u, v) for u in ring for v in rm.graph.neighbors(u) if v in ring_set and u < v]
+        assert len(ring_edges) == len(ring)  # a closed polygon
+        for u, v in ring_edges:
+            seg = shapely.LineString(rm.positions[[u, v]])
+            if outside:  # circumscribed: the whole edge clear of the range disc
+                assert seg.distance(shapely.Point(0, 0)) >= radius
+            else:  # inscribed: within the blind disc
+                assert max(np.hypot(*rm.positions[u]), np.hypot(*rm.positions[v])) <= radius
+        for u in ring:  # linked off the ring to its nearest nodes
+            off = [v for v in rm.graph.neighbors(u) if v not in ring_set]
+            assert len(off) >= 1
+    assert rmod.RING_LINKS == 6
+
+
+def test_cells_of_returns_the_cell_of_the_point_and_of_its_nearest_threat():
+    from shapely.geometry import Polygon
+
+    gx, gy = np.meshgrid([0.0, 1.0, 2.0], [0.0, 1.0, 2.0])
+    sites = np.column_stack([gx.ravel(), gy.ravel()])
+    unit = np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])
+    allp = np.vstack([sites, 10.0 * unit + 1.0, 40.0 * unit + 1.0])  # the inner ring's cells are bounded
+    vor = Voronoi(allp)
+    from scipy.spatial import cKDTree
+
+    box = Polygon([(-20, -20), (20, -20), (20, 20), (-20, 20)])
+    cells = rmod._cells_of(vor, cKDTree(allp), np.array([1.1, 0.95]), 9, box)
+    assert len(cells) == 1  # inside the centre site's cell: one cell, the unit square around (1, 1)
+    np.testing.assert_allclose(np.sort(cells[0], axis=0), np.sort([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5]],
+                                                                   axis=0), atol=1e-12)
+    # a point in a sentinel's cell: that cell and the nearest threat's (corner) cell
+    cells = rmod._cells_of(vor, cKDTree(allp), np.array([7.0, 1.2]), 9, box)
+    assert len(cells) == 2
+    own = [c for c in cells if shapely.Polygon(c).contains(shapely.Point(11.0, 1.0))]
+    corner = [c for c in cells if shapely.Polygon(c).contains(shapely.Point(2.0, 1.0))]
+    assert len(own) == 1 and len(corner) == 1  # the sentinel's cell, and the nearest threat's at (2, 1)
+    # an unbounded cell (the outer ring's) is skipped: then the bounds themselves
+    far = rmod._cells_of(Voronoi(allp[9:17]), cKDTree(allp[9:17]), np.array([50.0, 1.0]), 0, box)
+    np.testing.assert_allclose(np.sort(far[0], axis=0), np.sort(np.asarray(box.exterior.coords)[:-1], axis=0))
+    # clipped to the bounds
+    small = Polygon([(0.8, 0.8), (1.2, 0.8), (1.2, 1.2), (0.8, 1.2)])
+    cells = rmod._cells_of(vor, cKDTree(allp), np.array([1.0, 1.0]), 9, small)
+    np.testing.assert_allclose(np.sort(cells[0], axis=0), np.sort(np.asarray(small.exterior.coords)[:-1], axis=0))
+
+
+def test_visibility_links_each_obstacle_node_to_its_nearest_and_to_each_other():
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(0, 10, (30, 2))
+    obstacle, s_id, g_id = [3, 7, 11], 0, 1
+    got, add = _recorder()
+    rmod._add_visibility(pos, obstacle, s_id, g_id, pos[s_id], pos[g_id], 4, add)
+    links = {frozenset((p, q)) for p, q, _ in got}
+    key = [tuple(map(float, p)) for p in pos]
+    for u in obstacle + [s_id, g_id]:
+        d = np.hypot(*(pos - pos[u]).T)
+        nearest = np.argsort(d)[1:5]
+        for v in nearest:
+            assert frozenset((key[u], key[v])) in links
+    for i, u in enumerate(obstacle):
+        for v in obstacle[i + 1:] + [s_id, g_id]:
+            assert frozenset((key[u], key[v])) in links
+    assert all(p != q for p, q, _ in got)
