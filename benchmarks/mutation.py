@@ -225,8 +225,11 @@ def run_module(module, tests, sample, jobs, seed):
     results = []
     with cf.ProcessPoolExecutor(jobs, initializer=_init_worker) as pool:
         futs = [pool.submit(_job, module, source, n, tests, timeout, env_extra) for n in numbers]
-        for f in cf.as_completed(futs):
+        for done, f in enumerate(cf.as_completed(futs), 1):
             results.append(f.result())
+            n, status, elapsed, _ = results[-1]
+            print(f"  [{done}/{len(futs)}] {module}:{sites[n][3]}: {sites[n][2]}: {status} ({elapsed:.0f} s)",
+                  file=sys.stderr, flush=True)
     results.sort()
     counted = [r for r in results if r[1] != "invalid"]
     killed = sum(r[1] in ("killed", "timeout") for r in counted)

@@ -160,3 +160,68 @@ def test_repair_gives_up_when_no_detour_exists():
     wall = Polygon([(0.3, -2.5), (0.7, -2.5), (0.7, 2.5), (0.3, 2.5)])  # bounds to bounds
     scn = routeplan.Scenario([routeplan.Threat("R", (0.5, 1.5))], (-1.0, 0.0), (2.0, 0.0), bounds=(-2, -2, 3, 2))
     assert _repair(np.array([[-1.0, 0.0], [2.0, 0.0]]), [wall], scn) is None
+
+
+def test_a_seed_that_is_the_optimum_by_symmetry_converges_back_to_itself():
+    """Two equal radars mirrored across the straight route: the straight route is the
+    optimum, every stage returns it, and the result says so (converged, the seed's own
+    numbers, no resolution estimate since nothing was refined)."""
+    pair = [routeplan.Threat("A", (0.0, 5.0), power=1e-9), routeplan.Threat("B", (0.0, -5.0), power=1e-9)]
+    scn = routeplan.Scenario(pair, (-1.0, 0.0), (1.0, 0.0), bounds=(-2, -6, 2, 6),
+                             constraints=Constraints(length_price=1.0))
+    seed = np.array([[-1.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    res = refine_route(seed, scn)
+    assert res.status == Status.CONVERGED and res.success
+    assert res.message == "the seed route is optimal to the tolerance: refinement converged back to it"
+    assert np.array_equal(res.waypoints, seed)
+    assert res.objective == route_exposure(seed, scn) + 2.0 and math.isnan(res.error_estimate)
+    assert [s.objective for s in res.stages] == [res.objective] * len(res.stages)  # no stage does better
+    bent = refine_route(np.array([[-1.0, 0.0], [0.0, 0.3], [1.0, 0.0]]), scn)  # a seed that is not optimal
+    assert bent.status == Status.CONVERGED and bent.message.startswith("objective changed by <")
+    assert bent.objective == pytest.approx(res.objective, rel=1e-12) and bent.objective < 2 * math.hypot(1, 0.3)
+
+
+def test_the_documented_defaults_are_the_defaults(radar):
+    """refine_route / refine_at_price without options are the same run as with the
+    values their docstrings state (stage_iterations 6, maxiter 100, max_points 513,
+    penalty weight 100 × the seed's objective per unit area)."""
+    seed = _arc_seed()
+    plain = refine_route(seed, radar)
+    stated = refine_route(seed, radar, tol=1e-5, max_points=513, stage_iterations=6, maxiter=100)
+    assert np.array_equal(plain.waypoints, stated.waypoints) and plain.nit == stated.nit
+    other = refine_route(seed, radar, stage_iterations=7)
+    assert other.nit != plain.nit  # the option matters: the comparison above can fail
+    at_price = refine_at_price(seed, radar, 0.0)
+    assert np.array_equal(at_price.waypoints, plain.waypoints) and at_price.nit == plain.nit
+    zone = [[0.55, 0.25], [0.75, 0.25], [0.75, 0.45], [0.55, 0.45]]
+    scn = routeplan.Scenario(radar.threats, radar.start, radar.goal, bounds=radar.bounds,
+                             no_fly=[NoFlyZone("Z", zone)])
+    w0 = refine_route(seed, scn, obstacles=scn.obstacles)
+    weight = 100.0 * route_exposure(seed, scn) / scn.field_frame[1] ** 2
+    w1 = refine_route(seed, scn, obstacles=scn.obstacles, penalty_weight=weight)
+    assert np.array_equal(w0.waypoints, w1.waypoints) and route_is_clear(w0.waypoints, scn.obstacles)
+
+
+def test_the_penalty_is_stiffened_three_times_before_the_repair(monkeypatch, radar):
+    """A stage whose optimum stays inside an obstacle is solved again with the penalty
+    ×10, up to three times; what is still inside is then repaired."""
+    from routeplan.planning import refine as refine_mod
+
+    calls = []
+    real = refine_mod.newton_stage
+
+    def stuck(obj, w, scenario, **kw):
+        calls.append(obj.penalty_weight)
+        res = real(obj, w, scenario, **kw)
+        inside = res.waypoints.copy()
+        inside[len(inside) // 2] = [0.65, 0.35]  # keep one waypoint in the zone
+        return type(res)(**{**res.__dict__, "waypoints": inside})
+
+    monkeypatch.setattr(refine_mod, "newton_stage", stuck)
+    zone = [[0.55, 0.25], [0.75, 0.25], [0.75, 0.45], [0.55, 0.45]]
+    scn = routeplan.Scenario(radar.threats, radar.start, radar.goal, bounds=radar.bounds,
+                             no_fly=[NoFlyZone("Z", zone)])
+    res = refine_route(_arc_seed(), scn, obstacles=scn.obstacles, max_points=9)
+    assert len(calls) == 4
+    assert calls[1:] == pytest.approx([10 * calls[0], 100 * calls[0], 1000 * calls[0]], rel=1e-15)
+    assert route_is_clear(res.waypoints, scn.obstacles)  # repaired
