@@ -40,6 +40,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 _FAST_PLANNER = ["tests/test_planner_pipeline.py", "tests/test_planner_acceptance.py"]
+# the study tests without the multi-process and cluster runs (those exercise the runner)
+_FAST_STUDY = ["tests/test_study.py", "-k", "not dask and not pool_one and not sigkill and not process_pool"]
 TESTS = {
     "routeplan/core/exposure.py": ["tests/test_exposure.py", "tests/test_exposure_properties.py",
                                    "tests/test_seed_table_5_1.py"],
@@ -60,10 +62,11 @@ TESTS = {
     "routeplan/planning/refine.py": ["tests/test_refine.py", *_FAST_PLANNER, "tests/test_baselines.py"],
     "routeplan/planning/newton.py": [*_FAST_PLANNER, "tests/test_baselines.py"],
     "routeplan/planning/length_limit.py": [*_FAST_PLANNER, "tests/test_pareto.py"],
-    "routeplan/analysis/study/storage.py": ["tests/test_study.py"],
-    "routeplan/analysis/study/report.py": ["tests/test_study.py"],
-    "routeplan/analysis/study/generate.py": ["tests/test_study.py"],
-    "routeplan/analysis/study/spec.py": ["tests/test_study.py"],
+    "routeplan/analysis/study/storage.py": _FAST_STUDY,
+    "routeplan/analysis/study/report.py": _FAST_STUDY,
+    "routeplan/analysis/study/generate.py": _FAST_STUDY,
+    "routeplan/analysis/study/spec.py": _FAST_STUDY,
+    "routeplan/analysis/study/runner.py": ["tests/test_study.py"],
     "routeplan/core/field.py": ["tests/test_field.py", "tests/test_world_planning.py",
                                 "tests/test_terrain.py::test_masked_segments_match_quadrature_over_their_visible_pieces",
                                 "tests/test_terrain.py::test_masked_gradients_follow_the_shadow_edge",

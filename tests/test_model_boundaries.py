@@ -1,0 +1,245 @@
+"""The model's checks at their boundaries: each limit accepted where it holds with
+equality (or just inside) and refused just beyond, naming the field; the repairs a
+scenario makes (merging, bounds) and the rendezvous' per-vehicle checks."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from routeplan import Constraints, InputError, NoFlyZone, Scenario, ScenarioError, Threat
+from routeplan.core.geo import LocalFrame
+from routeplan.model import (
+    COORDINATE_LIMIT,
+    NEAR_SITE_LIMIT,
+    RELATIVE_EXTENT_LIMIT,
+    Detection,
+    Kinematics,
+    Rendezvous,
+    RouteplanWarning,
+    Vehicle,
+    range_problem,
+)
+
+
+def _fields(build):
+    """The field paths of the ScenarioError ``build`` raises ([] when it builds)."""
+    try:
+        build()
+    except ScenarioError as err:
+        return sorted(i.field for i in err.issues)
+    return []
+
+
+def _scn(threats=(("R", (0.0, 1.0)),), start=(0.0, 0.0), goal=(4.0, 0.0), **kw):
+    return Scenario([t if isinstance(t, Threat) else Threat(*t) for t in threats], start, goal, **kw)
+
+
+def test_endpoints_on_the_bounds_are_inside_and_a_hair_beyond_is_outside():
+    assert _fields(lambda: _scn(bounds=(0.0, -1.0, 4.0, 2.0))) == []  # start and goal on the edges
+    beyond = math.nextafter(4.0, 5.0)
+    assert _fields(lambda: _scn(goal=(beyond, 0.0), bounds=(0.0, -1.0, 4.0, 2.0))) == ["goal"]
+    assert _fields(lambda: _scn(start=(0.0, math.nextafter(-1.0, -2.0)), bounds=(0.0, -1.0, 4.0, 2.0))) == ["start"]
+    assert _fields(lambda: _scn(bounds=(0.0, -1.0, 0.0, 2.0))) == ["bounds"]  # xmin = xmax
+    assert _fields(lambda: _scn(bounds=(0.0, 2.0, 4.0, 2.0))) == ["bounds"]  # ymin = ymax
+    assert _fields(lambda: _scn(bounds=(0.0, -1.0, 4.0))) == ["bounds"]
+    assert _fields(lambda: _scn(bounds=(0.0, -1.0, 4.0, float("inf")))) == ["bounds"]
+    assert _scn(bounds=(0, -1, 4, 2)).bounds == (0.0, -1.0, 4.0, 2.0)
+    assert all(type(v) is float for v in _scn(bounds=(0, -1, 4, 2)).bounds)
+
+
+def test_an_endpoint_on_a_zone_boundary_is_inside_it():
+    zone = NoFlyZone("Z", [[3.0, -1.0], [4.0, -1.0], [4.0, 1.0], [3.0, 1.0]])  # the goal on its edge
+    err = pytest.raises(ScenarioError, _scn, no_fly=[zone]).value
+    assert [i.field for i in err.issues] == ["goal"] and "inside no-fly zone 'Z' (no_fly[0])" in str(err)
+    clear = NoFlyZone("Z", [[3.0, 0.1], [4.0, 0.1], [4.0, 1.0], [3.0, 1.0]])
+    assert _fields(lambda: _scn(no_fly=[clear])) == []
+
+
+def test_keep_out_distance_counts_as_inside():
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 1.0), keep_out=1.0)])) == ["start"]  # at exactly 1
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 1.0), keep_out=math.nextafter(1.0, 0.0))])) == []
+
+
+def test_near_site_limit_of_the_endpoints():
+    d = 4.0 * NEAR_SITE_LIMIT  # the start-goal distance is 4
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 1.01 * d))])) == []
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 0.99 * d))])) == ["start"]
+    err = pytest.raises(ScenarioError, _scn, threats=[("R", (0.0, 0.0))]).value
+    assert "start is on threat 'R' (threats[0])" in str(err)
+
+
+def test_a_site_below_the_route_may_be_flown_over_but_not_its_keep_out():
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 0.0))], altitude=0.5)) == []  # the start above the site
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 0.0), elevation=0.5)], altitude=0.5)) == ["start"]
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 0.0), keep_out=0.1)], altitude=0.5)) == ["start"]
+    # a minimum range makes the site non-planar too (blind right above it)
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 0.0), min_range=0.1)], altitude=0.5)) == []
+
+
+def test_max_length_equal_to_the_straight_line_is_feasible():
+    assert _fields(lambda: _scn(constraints=Constraints(max_length=4.0))) == []
+    assert _fields(lambda: _scn(constraints=Constraints(max_length=math.nextafter(4.0, 0.0)))) == \
+        ["constraints.max_length"]
+
+
+def test_coordinate_and_extent_limits():
+    big = COORDINATE_LIMIT
+    ok = _scn(threats=[("R", (0.0, 0.5 * big))], start=(0.0, 0.0), goal=(big, 0.0), bounds=(-big, -big, big, big))
+    assert ok.bounds[2] == big
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * big))], goal=(1.01 * big, 0.0))) == ["goal"]
+    assert _fields(lambda: _scn(bounds=(-2 * big, -1, 5, 5))) == ["bounds"]
+    tiny = 1.0 / COORDINATE_LIMIT
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * tiny))], goal=(0.9 * tiny, 0.0))) == ["start"]
+    assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * tiny))], goal=(1.1 * tiny, 0.0), bounds=(-1, -1, 1, 1))) \
+        == []
+    far = 1e6
+    span = 2.0 * RELATIVE_EXTENT_LIMIT * far
+    assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == []
+    span = 0.5 * RELATIVE_EXTENT_LIMIT * far
+    assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == \
+        ["start"]
+
+
+def test_threats_sharing_a_position():
+    mixed = [Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0), kind="passive")]
+    err = pytest.raises(ScenarioError, _scn, threats=mixed).value
+    assert [i.field for i in err.issues] == ["threats[1].position"]
+    assert "passive 'B' is at the same position as radar 'A' (threats[0]); sites of different kinds" in str(err)
+    heights = [Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0), elevation=0.2)]
+    err = pytest.raises(ScenarioError, _scn, threats=heights).value
+    assert "must agree in elevation, ranges and detection" in str(err)
+    with pytest.warns(RouteplanWarning) as record:
+        scn = _scn(threats=[Threat("A", (1.0, 1.0), keep_out=0.2), Threat("B", (1.0, 1.0), 2.0, keep_out=0.3),
+                            Threat("C", (2.0, 1.0), max_range=3.0), Threat("D", (2.0, 1.0), max_range=3.0)])
+    assert [(t.id, t.power, t.keep_out, t.max_range) for t in scn.threats] == \
+        [("A+B", 3.0, 0.3, None), ("C+D", 2.0, None, 3.0)]
+    assert [str(w.message) for w in record] == [
+        "threats 'A' and 'B' are at the same position: merged into one radar of power 3",
+        "threats 'C' and 'D' are at the same position: merged into one radar of power 2"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert len(_scn(threats=[Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.000001))]).threats) == 2
+
+
+@pytest.mark.parametrize("lo, hi, ok", [(None, None, True), (0.0, None, True), (None, 1e-300, True), (0.5, 0.6, True),
+                                        (0.5, 0.5, False), (-1e-300, None, False), (None, 0.0, False),
+                                        (float("nan"), None, False), (None, float("inf"), False), (True, None, False),
+                                        (None, "3", False)])
+def test_range_intervals(lo, hi, ok):
+    assert (range_problem(lo, hi) is None) == ok
+    if ok:
+        t = Threat("R", (0, 0), min_range=lo, max_range=hi)
+        assert t.range_limited == (hi is not None or bool(lo))
+    else:
+        with pytest.raises(InputError, match="range"):
+            Threat("R", (0, 0), min_range=lo, max_range=hi)
+
+
+@pytest.mark.parametrize("build, ok", [
+    (lambda: Threat("R", (0, 0), power=5e-324), True),
+    (lambda: Threat("R", (0, 0), power=float("inf")), False),
+    (lambda: Threat("R", (0, 0), power=np.float32(2.0)), True),
+    (lambda: Threat("R", (0, 0), keep_out=5e-324), True),
+    (lambda: Threat("R", (0, 0), keep_out=True), False),
+    (lambda: Threat("R", (0, 0), elevation=float("nan")), False),
+    (lambda: Threat("R", (0, 0), elevation=-3), True),
+    (lambda: Threat("R", (0, 0), detection=1.0), False),
+    (lambda: Detection(0.0), False), (lambda: Detection(float("inf")), False), (lambda: Detection(1e-300), True),
+    (lambda: Constraints(max_detection_probability=0.0), False),
+    (lambda: Constraints(max_detection_probability=1.0), False),
+    (lambda: Constraints(max_detection_probability=0.999), True),
+    (lambda: Constraints(length_price=0), True), (lambda: Constraints(max_length=5e-324), True),
+    (lambda: Kinematics(0.0), False), (lambda: Kinematics(1e-300), True), (lambda: Kinematics(float("inf")), False),
+    (lambda: Kinematics(1.0, start_heading=float("nan")), False), (lambda: Kinematics(1.0, goal_heading="1"), False),
+    (lambda: Kinematics(1.0, start_heading=-7.0, goal_heading=0), True),
+])
+def test_every_number_is_checked_at_its_boundary(build, ok):
+    if ok:
+        obj = build()
+        for name in ("power", "elevation", "rate_scale", "turn_radius", "start_heading", "goal_heading"):
+            v = getattr(obj, name, None)
+            assert v is None or type(v) is float  # stored as Python floats
+    else:
+        with pytest.raises(InputError):
+            build()
+
+
+def test_world_fields_of_a_scenario():
+    with pytest.raises(InputError, match="altitude must be a finite number"):
+        _scn(altitude=float("nan"))
+    with pytest.raises(InputError, match="altitude must be a finite number"):
+        _scn(altitude=True)
+    assert type(_scn(altitude=2).altitude) is float
+    with pytest.raises(InputError, match="units"):
+        _scn(units="furlong")
+    with pytest.raises(InputError, match="frame must be a LocalFrame"):
+        _scn(units="m", frame=(0.0, 0.0))
+    with pytest.raises(InputError, match="differ from the frame's units"):
+        _scn(units="km", frame=LocalFrame((10.0, 20.0), "m"))
+    assert _scn(units="km", frame=LocalFrame((10.0, 20.0), "km")).frame.units == "km"
+    with pytest.raises(InputError, match="objective must be one of"):
+        _scn(objective="fuel")
+    with pytest.raises(InputError, match="needs a detection model on every threat; none on 'R'"):
+        _scn(objective="detection")
+    with pytest.raises(InputError, match="max_detection_probability needs a detection model"):
+        _scn(constraints=Constraints(max_detection_probability=0.5))
+    det = [Threat("R", (0.0, 1.0), detection=Detection(2.0))]
+    assert _scn(threats=det, objective="detection").has_detection
+    with pytest.raises(InputError, match="finds its own length price"):
+        _scn(threats=det, constraints=Constraints(length_price=0.1, max_detection_probability=0.5))
+    with pytest.raises(InputError, match="finds its own length price"):
+        _scn(threats=det, constraints=Constraints(max_length=9.0, max_detection_probability=0.5))
+    with pytest.raises(InputError, match="vehicle must be a Kinematics"):
+        _scn(vehicle=1.0)
+
+
+def test_a_detection_objective_scales_each_threat_by_its_rate():
+    det = [Threat("R", (0.0, 1.0), 2.0, detection=Detection(3.0)), Threat("S", (2.0, 1.0), detection=Detection(0.5))]
+    scn = _scn(threats=det, objective="detection")
+    np.testing.assert_array_equal(scn.hazard_scales, [3.0, 0.5])
+    np.testing.assert_array_equal(scn.field.powers, [6.0, 0.5])
+    np.testing.assert_array_equal(scn.exposure_field.powers, [2.0, 1.0])
+    assert not _scn().has_detection and np.isnan(_scn().hazard_scales).all()
+    plain = _scn(threats=det)
+    assert plain.field is plain.exposure_field
+
+
+def test_exposure_field_carries_heights_and_ranges():
+    t = [Threat("A", (0.0, 1.0), elevation=0.25, max_range=3.0), Threat("B", (2.0, 1.0), min_range=0.5)]
+    f = _scn(threats=t, altitude=1.0).exposure_field
+    np.testing.assert_array_equal(f.offsets, [0.75, 1.0])
+    np.testing.assert_array_equal(f.max_range, [3.0, np.inf])
+    np.testing.assert_array_equal(f.min_range, [0.0, 0.5])
+
+
+def test_rendezvous_checks_each_vehicle_where_it_is():
+    threats = [Threat("R", (0.0, 1.0))]
+    ok = Rendezvous([Vehicle("a", (-2.0, 0.0)), Vehicle("b", (0.0, -2.0), max_length=3.0)], threats, (2.0, 0.0))
+    assert ok.scenario(0).start.tolist() == [-2.0, 0.0] and ok.scenario("b").constraints.max_length == 3.0
+    assert ok.scenario(ok.vehicles[1]).name == "rendezvous:b" and ok.scenario("a").constraints.max_length is None
+    shared = Rendezvous([Vehicle("a", (-2.0, 0.0)), Vehicle("b", (0.0, -2.0), max_length=4.0)], threats, (2.0, 0.0),
+                        constraints=Constraints(max_length=5.0))
+    assert shared.scenario("a").constraints.max_length == 5.0 and shared.scenario("b").constraints.max_length == 4.0
+
+    def issues(vehicles, **kw):
+        try:
+            Rendezvous(vehicles, threats, (2.0, 0.0), **kw)
+        except ScenarioError as err:
+            return [(i.field, i.message) for i in err.issues]
+        return []
+
+    assert issues([]) == [("vehicles", "a rendezvous needs at least one vehicle")]
+    got = issues([Vehicle("a", (2.0, 0.0)), Vehicle("b", (0.0, 1.0)), Vehicle("b", (-9.0, 0.0), max_length=1.0)],
+                 bounds=(-5, -5, 5, 5))
+    fields = [f for f, _ in got]
+    assert "vehicles[2].id" in fields
+    assert ("vehicles[0].start", "vehicle 'a' starts at the goal") in got
+    assert any(f == "vehicles[1].start" and m.startswith("vehicle 'b': its start is on threat 'R'") for f, m in got)
+    assert any(f == "vehicles[2].start" and "outside bounds" in m for f, m in got)
+    assert any(f == "vehicles[2].max_length" and m.startswith("vehicle 'b': max_length 1") for f, m in got)
+    got = issues([Vehicle("a", (-2.0, 0.0))], constraints=Constraints(max_length=1.0))
+    assert [f for f, _ in got] == ["constraints.max_length"]
+    r = Rendezvous([Vehicle("a", (-2.0, 0.0))], threats, (2.0, 0.0))
+    assert r.bounds == pytest.approx((-4.0, -2.0, 4.0, 3.0))  # every start, the goal and the threats, grown
