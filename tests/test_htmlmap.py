@@ -14,6 +14,8 @@ from routeplan import compare, load_scenario, plan
 from routeplan.htmlmap import plan_html, write_html
 from routeplan.io.export import cumulative_profile
 
+from .conftest import coloured_pixels
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -82,4 +84,5 @@ def test_the_map_runs_in_headless_chromium_without_console_errors(tmp_path):
     assert not console, console
     shot = tmp_path / "compare.png"
     run = _browse(page, tmp_path, f"--screenshot={shot}")
-    assert run.returncode == 0 and shot.stat().st_size > 20000
+    assert run.returncode == 0
+    assert coloured_pixels(shot) > 2000  # the routes and the field drawn in colour, not a blank page
