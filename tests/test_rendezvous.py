@@ -44,9 +44,9 @@ def test_fixed_length_agrees_with_shooting_when_shortened(radar45, length):
     shot = single_radar_with_length(1.0, 1.0, TH45, length)
     assert direct.converged and direct.minimum
     assert direct.length == pytest.approx(length, rel=1e-12)
-    assert direct.exposure == pytest.approx(shot.cost, rel=1e-4)
+    assert direct.exposure == pytest.approx(shot.cost, rel=2e-5)  # measured 6.2e-6, 5.6e-6 (257 points)
     assert direct.exposure >= shot.cost * (1 - 1e-12)  # a polyline cannot beat the extremal
-    assert direct.price == pytest.approx(shot.price, rel=1e-3)
+    assert direct.price == pytest.approx(shot.price, rel=1e-4)  # measured 3.3e-5, 2.3e-5
     assert direct.exposure == pytest.approx(route_exposure(direct.waypoints, radar45), rel=1e-15)
 
 

@@ -124,7 +124,9 @@ def test_cli_invalid_study_exits_2(tmp_path, capsys):
 def test_yaml_syntax_error_has_position():
     with pytest.raises(ScenarioError) as info:
         loads_study("trials: [1, 2\nseed: 3\n", "s.yaml")
-    assert info.value.issues[0].line is not None
+    issue = info.value.issues[0]
+    assert (issue.line, issue.column) == (2, 5)  # where the flow sequence is found unclosed
+    assert str(info.value).startswith("s.yaml:2:5: invalid YAML: expected ',' or ']'")
 
 
 # --- generators ---------------------------------------------------------------------
