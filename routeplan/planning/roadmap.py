@@ -127,24 +127,36 @@ class _NodeIndex:
         return len(self.points) - 1
 
 
+def _clip_segments(p, q, box):
+    """Liang-Barsky clip of segments ``p[i] -> q[i]`` (E, 2) to ``box`` (xmin, ymin, xmax, ymax).
+
+    Returns ``(inside, p_clipped, q_clipped)``: a mask of the segments that meet the box
+    and, for those, their clipped ends (rows of the other segments are unspecified).
+    """
+    p, q = np.asarray(p, float).reshape(-1, 2), np.asarray(q, float).reshape(-1, 2)
+    x0, y0 = p[:, 0], p[:, 1]
+    dx, dy = q[:, 0] - x0, q[:, 1] - y0
+    t0, t1 = np.zeros(len(p)), np.ones(len(p))
+    inside = np.ones(len(p), bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for pk, qk in ((-dx, x0 - box[0]), (dx, box[2] - x0), (-dy, y0 - box[1]), (dy, box[3] - y0)):
+            parallel = pk == 0.0
+            inside &= ~(parallel & (qk < 0.0))
+            t = qk / pk
+            t0 = np.where(~parallel & (pk < 0.0), np.maximum(t0, t), t0)
+            t1 = np.where(~parallel & (pk > 0.0), np.minimum(t1, t), t1)
+    inside &= t0 <= t1
+    a = np.column_stack([x0 + t0 * dx, y0 + t0 * dy])
+    b = np.column_stack([x0 + t1 * dx, y0 + t1 * dy])
+    return inside, a, b
+
+
 def _clip_segment(p, q, box):
-    """Liang-Barsky clip of segment p->q to box (xmin, ymin, xmax, ymax); None if outside."""
-    x0, y0 = p
-    dx, dy = q[0] - x0, q[1] - y0
-    t0, t1 = 0.0, 1.0
-    for pk, qk in ((-dx, x0 - box[0]), (dx, box[2] - x0), (-dy, y0 - box[1]), (dy, box[3] - y0)):
-        if pk == 0.0:
-            if qk < 0.0:
-                return None
-            continue
-        t = qk / pk
-        if pk < 0.0:
-            t0 = max(t0, t)
-        else:
-            t1 = min(t1, t)
-        if t0 > t1:
-            return None
-    return (x0 + t0 * dx, y0 + t0 * dy), (x0 + t1 * dx, y0 + t1 * dy)
+    """One segment p->q clipped to ``box``: its clipped ends, or None if it misses the box."""
+    inside, a, b = _clip_segments(p, q, box)
+    if not inside[0]:
+        return None
+    return (float(a[0, 0]), float(a[0, 1])), (float(b[0, 0]), float(b[0, 1]))
 
 
 def field_spacing(points):
@@ -263,11 +275,7 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
     edges = {}  # (u, v) -> site pair or None
 
     def add_edge(p, q, pair):
-        u, v = nodes.add(p), nodes.add(q)
-        if u != v:
-            key = (min(u, v), max(u, v))
-            if key not in edges or edges[key] is None:
-                edges[key] = pair
+        _put_edge(edges, nodes.add(p), nodes.add(q), pair)
 
     n_real = len(sites)
     all_sites = np.vstack([sites, sentinels])
@@ -275,7 +283,7 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
         vor = Voronoi(all_sites)
     except QhullError as exc:  # pragma: no cover - the sentinels make the input full-dimensional
         raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
-    on_boundary = _add_ridges(vor, n_real, box, tol, add_edge)
+    on_boundary = _add_ridges(vor, n_real, box, tol, nodes, edges)
     _add_overflights(vor, shape, box, add_edge)
     _add_boundary(box, on_boundary, tol, nodes, add_edge)
     obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
@@ -302,22 +310,42 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
                                     graph.number_of_edges(), **far))
 
 
-def _add_ridges(vor, n_real, box, tol, add_edge):
-    """Finite Voronoi ridges clipped to ``box`` as edges; returns their ends on the box."""
-    on_boundary = []
-    for (i, j), (va, vb) in zip(vor.ridge_points, vor.ridge_vertices):
-        if va < 0 or vb < 0:
-            continue
-        seg = _clip_segment(vor.vertices[va], vor.vertices[vb], box)
-        if seg is None:
-            continue
-        p, q = seg
-        pair = (int(i), int(j)) if i < n_real and j < n_real else None
-        if pair is None and (i < n_real or j < n_real):
-            pair = (int(min(i, j)), -1)  # between a real site and a sentinel
-        add_edge(p, q, pair)
-        on_boundary += [pt for pt in (p, q) if _on_box(pt, box, tol)]
-    return on_boundary
+def _add_ridges(vor, n_real, box, tol, nodes, edges):
+    """Finite Voronoi ridges clipped to ``box`` as edges; returns their ends on the box.
+
+    Vectorised: the ridges are clipped at once, and each distinct end point is merged
+    into ``nodes`` once, in the order the ridges list them."""
+    rv = np.asarray(vor.ridge_vertices, dtype=int).reshape(-1, 2)
+    finite = np.all(rv >= 0, axis=1)
+    rp = np.asarray(vor.ridge_points, dtype=int)[finite]
+    inside, p, q = _clip_segments(vor.vertices[rv[finite, 0]], vor.vertices[rv[finite, 1]], box)
+    rp, p, q = rp[inside], p[inside], q[inside]
+    ends = np.empty((2 * len(p), 2))
+    ends[0::2], ends[1::2] = p, q  # p0, q0, p1, q1, ...: the order of the ridge-by-ridge merge
+    uniq, first, inv = np.unique(ends, axis=0, return_index=True, return_inverse=True)
+    ids = np.empty(len(uniq), dtype=int)
+    for k in np.argsort(first, kind="stable"):
+        ids[k] = nodes.add(uniq[k])
+    node = ids[inv.reshape(-1)]
+    real = rp < n_real
+    for (i, j), (u, v), (ri, rj) in zip(rp.tolist(), node.reshape(-1, 2).tolist(), real.tolist()):
+        if ri and rj:
+            pair = (i, j)
+        elif ri or rj:
+            pair = (min(i, j), -1)  # between a real site and a sentinel
+        else:
+            pair = None
+        _put_edge(edges, u, v, pair)
+    on = _on_box_mask(ends, box, tol)
+    return [tuple(pt) for pt in ends[on].tolist()]
+
+
+def _put_edge(edges, u, v, pair):
+    """Record edge u-v (a site pair wins over None)."""
+    if u != v:
+        key = (u, v) if u < v else (v, u)
+        if edges.get(key) is None:
+            edges[key] = pair
 
 
 def _add_overflights(vor, field, box, add_edge):
@@ -337,6 +365,14 @@ def _add_overflights(vor, field, box, add_edge):
 def _on_box(pt, box, tol):
     x, y = pt
     return min(abs(x - box[0]), abs(x - box[2]), abs(y - box[1]), abs(y - box[3])) <= tol
+
+
+def _on_box_mask(pts, box, tol):
+    """:func:`_on_box` of each row of ``pts`` (K, 2)."""
+    x, y = pts[:, 0], pts[:, 1]
+    d = np.minimum(np.minimum(np.abs(x - box[0]), np.abs(x - box[2])), np.minimum(np.abs(y - box[1]),
+                                                                                   np.abs(y - box[3])))
+    return d <= tol
 
 
 def _add_boundary(box, on_boundary, tol, nodes, add_edge):
