@@ -772,7 +772,7 @@ def _no_fly_issues(no_fly, endpoints):
 
 
 def _constraint_issues(constraints, start, goal):
-    """A max_length shorter than the straight line; a length price that is not finite and >= 0."""
+    """A max_length shorter than the straight line (a :class:`Constraints` checks its own numbers)."""
     if constraints is None:
         return []
     issues = []
@@ -782,8 +782,6 @@ def _constraint_issues(constraints, start, goal):
             issues.append(("constraints.max_length",
                            f"max_length {constraints.max_length:g} is shorter than the straight line "
                            f"from start to goal ({direct:.6g}): no route can meet it"))
-    if not math.isfinite(constraints.length_price) or constraints.length_price < 0:
-        issues.append(("constraints.length_price", "length_price must be finite and >= 0"))
     return issues
 
 

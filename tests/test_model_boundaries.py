@@ -95,7 +95,7 @@ def test_coordinate_and_extent_limits():
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * tiny))], goal=(1.1 * tiny, 0.0), bounds=(-1, -1, 1, 1))) \
         == []
     far = 1e6
-    span = 2.0 * RELATIVE_EXTENT_LIMIT * far
+    span = 1.5 * RELATIVE_EXTENT_LIMIT * far
     assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == []
     span = 0.5 * RELATIVE_EXTENT_LIMIT * far
     assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == \
@@ -243,3 +243,57 @@ def test_rendezvous_checks_each_vehicle_where_it_is():
     assert [f for f, _ in got] == ["constraints.max_length"]
     r = Rendezvous([Vehicle("a", (-2.0, 0.0))], threats, (2.0, 0.0))
     assert r.bounds == pytest.approx((-4.0, -2.0, 4.0, 3.0))  # every start, the goal and the threats, grown
+
+
+def test_threats_without_and_with_a_zero_minimum_range_merge():
+    with pytest.warns(RouteplanWarning, match="merged"):
+        scn = _scn(threats=[Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0), min_range=0.0)])
+    assert [t.id for t in scn.threats] == ["A+B"]
+
+
+def test_a_threat_blind_at_short_range_may_sit_under_the_start():
+    # at the route's height (planar) but blind within 0.1: the start on its site is fine
+    assert _fields(lambda: _scn(threats=[Threat("R", (0.0, 0.0), min_range=0.1)])) == []
+
+
+def test_model_values_compare_and_hash_by_identity():
+    zone = NoFlyZone("Z", [[0, 0], [1, 0], [1, 1]])
+    same = NoFlyZone("Z", [[0, 0], [1, 0], [1, 1]])
+    from routeplan import Route
+
+    route, vehicle = Route([[0, 0], [1, 1]]), Vehicle("v", (0.0, 0.0))
+    for a, b in ((zone, same), (route, Route([[0, 0], [1, 1]])), (vehicle, Vehicle("v", (0.0, 0.0)))):
+        assert a == a and a != b and len({a, b}) == 2  # arrays inside: identity, never elementwise
+
+
+def test_field_points_are_read_only():
+    scn = _scn()
+    with pytest.raises(ValueError):
+        scn.field_points[0, 0] = 9.0
+    for arr in scn.threat_arrays():
+        assert not arr.flags.writeable
+    assert not scn.field_frame[0].flags.writeable
+
+
+@pytest.mark.parametrize("vertices, says", [
+    ([[0, 0], [1, 0], [0, 1], [1, 0]], "is not a simple polygon"),  # last equals the second: not a closing point
+    ([[0, 0], [1, 0], [1, 0], [0, 0]], "needs at least 3 distinct vertices, got 2"),
+    ([[0, 0], [1, 0], [0, 1], [0, 0]], None),  # closed
+])
+def test_polygon_rings_closed_or_not(vertices, says):
+    from routeplan.model import polygon_problem
+
+    got = polygon_problem(vertices)
+    assert (got is None) if says is None else got.startswith(says)
+
+
+def test_the_altitude_must_clear_the_highest_ground():
+    from routeplan.core.terrain import Terrain
+
+    ground = Terrain([-1.0, 2.0, 5.0], [-1.0, 2.0], [[0.0, 0.3, 0.1], [0.2, 0.5, 0.0]])
+    assert ground.highest == 0.5
+    with pytest.raises(InputError, match="does not clear the highest ground 0.5"):
+        _scn(terrain=ground, altitude=0.5)
+    assert _scn(terrain=ground, altitude=math.nextafter(0.5, 1.0)).terrain is ground
+    with pytest.raises(InputError, match="terrain must be a Terrain"):
+        _scn(terrain="dem.tif", altitude=1.0)
