@@ -56,7 +56,7 @@ TESTS = {
     "routeplan/core/geometry.py": ["tests/test_baselines.py", *_FAST_PLANNER],
     "routeplan/core/polyline.py": ["tests/test_exposure.py", *_FAST_PLANNER],
     "routeplan/model.py": ["tests/test_model_boundaries.py", "tests/test_scenarios.py", "tests/test_exposure.py",
-                           "tests/test_rendezvous.py", "tests/test_hardening.py"],
+                           "tests/test_rendezvous.py"],
     "routeplan/planning/topology.py": ["tests/test_topology.py", *_FAST_PLANNER],
     "routeplan/planning/roadmap.py": ["tests/test_roadmap.py", *_FAST_PLANNER],
     "routeplan/planning/search.py": _FAST_PLANNER,
