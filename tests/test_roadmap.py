@@ -352,3 +352,22 @@ def test_visibility_links_each_obstacle_node_to_its_nearest_and_to_each_other():
         for v in obstacle[i + 1:] + [s_id, g_id]:
             assert frozenset((key[u], key[v])) in links
     assert all(p != q for p, q, _ in got)
+
+
+def test_the_rings_reach_the_farthest_corner_of_the_bounds_wherever_the_field_is():
+    """The number of rings depends on the bounds' farthest corner from the field's
+    centre, so a field far from the origin gets the rings a field at the origin gets."""
+    counts = []
+    for shift in (0.0, 500.0):
+        threats = [routeplan.Threat("A", (shift + 0.8, shift + 1.2)), routeplan.Threat("B", (shift + 0.9, shift - 1.3))]
+        scn = routeplan.Scenario(threats, (shift - 1.0, shift), (shift + 3.0, shift + 0.2),
+                                 bounds=(shift - 20.0, shift - 3.0, shift + 4.0, shift + 3.0))
+        centre, extent = scn.field_frame
+        sites, sentinels, spacing = rmod._voronoi_sites(scn, centre, extent)
+        corners = np.array([[-20.0, -3.0], [4.0, -3.0], [4.0, 3.0], [-20.0, 3.0]]) + shift - centre
+        reach = np.hypot(*corners.T).max()
+        cap = 64 + 8 * math.ceil(math.sqrt(len(sites)))
+        rings = sentinel_rings(scn.field_points - centre, spacing, reach, cap)
+        assert len(sentinels) == len(rings) + rmod._RING_SITES
+        counts.append(len(sentinels))
+    assert counts[0] == counts[1]
