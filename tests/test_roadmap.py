@@ -195,9 +195,11 @@ def test_clip_segment_agrees_with_shapely_on_random_segments():
     assert rmod._clip_segment((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
 
 
-def test_boundary_edges_run_around_the_box_through_every_clipped_end():
-    box = (-1.0, -0.5, 2.0, 1.5)
-    ends = [(0.3, -0.5), (2.0, 0.2), (2.0, 1.0), (-0.2, 1.5), (-1.0, 0.9), (1.7, -0.5)]
+@pytest.mark.parametrize("shift", [0.0, 30.0])  # a box around the origin, and one off it
+def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift):
+    box = (-1.0 + shift, -0.5, 2.0 + shift, 1.5)
+    ends = [(0.3 + shift, -0.5), (2.0 + shift, 0.2), (2.0 + shift, 1.0), (-0.2 + shift, 1.5), (-1.0 + shift, 0.9),
+            (1.7 + shift, -0.5)]
     nodes = rmod._NodeIndex(1e-9)
     got, add = _recorder()
     rmod._add_boundary(box, ends, 1e-9, nodes, add)
@@ -211,10 +213,12 @@ def test_boundary_edges_run_around_the_box_through_every_clipped_end():
     assert total == pytest.approx(2 * (3.0 + 2.0), rel=1e-15)
     # every end and corner is an endpoint of exactly two boundary edges
     ends_seen = [e for p, q, _ in got for e in (p, q)]
-    for pt in ends + [(-1.0, -0.5), (2.0, -0.5), (2.0, 1.5), (-1.0, 1.5)]:
+    for pt in ends + [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]:
         assert ends_seen.count(tuple(map(float, pt))) == 2
-    assert rmod._on_box((0.3, -0.5), box, 1e-9) and rmod._on_box((2.0 - 5e-10, 0.7), box, 1e-9)
-    assert not rmod._on_box((0.3, -0.5 + 2e-9), box, 1e-9) and not rmod._on_box((0.5, 0.5), box, 1e-9)
+    assert rmod._on_box((0.3 + shift, -0.5), box, 1e-9) and rmod._on_box((box[2] - 5e-10, 0.7), box, 1e-9)
+    assert not rmod._on_box((0.3 + shift, -0.5 + 2e-9), box, 1e-9) and not rmod._on_box((0.5 + shift, 0.5), box, 1e-9)
+    pts = np.array([(0.3 + shift, -0.5), (box[2] - 5e-10, 0.7), (0.3 + shift, -0.5 + 2e-9), (0.5 + shift, 0.5)])
+    assert rmod._on_box_mask(pts, box, 1e-9).tolist() == [True, True, False, False]
 
 
 def test_one_ring_of_sentinels_when_the_bounds_are_near():
@@ -272,6 +276,13 @@ def test_a_site_below_the_route_gets_overflight_edges_to_its_cell():
                 # linked to every vertex of its Voronoi cell, each equidistant from it and a neighbour
                 nbrs = [rm.positions[j] for j in rm.graph.neighbors(i)]
                 assert len(nbrs) >= 3
+                centre, extent = scn.field_frame
+                s_rel, sentinels, _ = rmod._voronoi_sites(scn, centre, extent)
+                vor = Voronoi(np.vstack([s_rel, sentinels]))
+                k = int(np.argmin(np.hypot(*(s_rel - (site - centre)).T)))
+                cell = vor.vertices[[v for v in vor.regions[vor.point_region[k]] if v >= 0]] + centre
+                for q in cell:
+                    assert np.hypot(*(np.array(nbrs) - q).T).min() < 1e-9
                 sites = scn.threat_arrays()[0]
                 for q in nbrs:
                     d = np.sort(np.hypot(*(sites - q).T))
@@ -371,3 +382,44 @@ def test_the_rings_reach_the_farthest_corner_of_the_bounds_wherever_the_field_is
         assert len(sentinels) == len(rings) + rmod._RING_SITES
         counts.append(len(sentinels))
     assert counts[0] == counts[1]
+
+
+def test_every_finite_ridge_that_meets_the_box_is_an_edge():
+    rng = np.random.default_rng(11)
+    pts = np.vstack([rng.uniform(-1, 1, (25, 2)), 6.0 * np.column_stack([np.cos(np.arange(12) * np.pi / 6),
+                                                                          np.sin(np.arange(12) * np.pi / 6)])])
+    vor = Voronoi(pts)
+    box = (-4.0, -3.5, 4.5, 4.0)  # holds vertex 0 (on the outer ring), and cuts the ring's ridges
+    nodes, edges = rmod._NodeIndex(1e-12), {}
+    on_box = rmod._add_ridges(vor, 25, box, 1e-12, nodes, edges)
+    poly = shapely.box(*box)
+    expect = 0
+    for (i, j), (va, vb) in zip(vor.ridge_points, vor.ridge_vertices):
+        if va < 0 or vb < 0:
+            continue
+        piece = shapely.LineString(vor.vertices[[va, vb]]).intersection(poly)
+        if piece.length > 0:
+            expect += 1
+            c = np.asarray(piece.coords)
+            u = int(np.argmin(np.hypot(*(np.array(nodes.points) - c[0]).T)))
+            v = int(np.argmin(np.hypot(*(np.array(nodes.points) - c[-1]).T)))
+            pair = edges[(min(u, v), max(u, v))]
+            want = (int(i), int(j)) if i < 25 and j < 25 else ((int(min(i, j)), -1) if min(i, j) < 25 else None)
+            assert pair == want
+    assert len(edges) == expect and expect > 40
+    assert all(rmod._on_box(p, box, 1e-12) for p in on_box) and len(on_box) >= 4
+    v0 = vor.vertices[0]
+    assert box[0] < v0[0] < box[2] and box[1] < v0[1] < box[3]  # a ridge from vertex 0 must be kept too
+    assert np.hypot(*(np.array(nodes.points) - v0).T).min() == 0.0
+
+
+def test_the_first_ring_is_capped_on_a_long_thin_field():
+    sites = [routeplan.Threat(f"T{i}", (0.1 * i, 0.0)) for i in range(100)]
+    scn = routeplan.Scenario(sites, (-1.0, 0.5), (11.0, 0.5), bounds=(-2, -3, 12, 3))
+    centre, extent = scn.field_frame
+    _, sentinels, spacing = rmod._voronoi_sites(scn, centre, extent)
+    cap = 64 + 8 * math.ceil(math.sqrt(100))
+    hull = shapely.MultiPoint(scn.field_points - centre).convex_hull
+    d = np.array([hull.distance(shapely.Point(p)) for p in sentinels])
+    first = int(np.sum(np.abs(d - spacing) < 0.03 * spacing))
+    assert first == cap  # the ring's perimeter over the spacing is well above the cap
