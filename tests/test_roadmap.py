@@ -163,6 +163,8 @@ def test_node_index_merges_within_its_tolerance_in_every_direction(angle):
         assert idx.add(b + 0.101 * u) == 1  # beyond: a new node, stored as given
         assert idx.points[1] == pytest.approx(tuple(b + 0.101 * u), abs=0)
         assert idx.add(b + 0.101 * u) == 1 and len(idx.points) == 2
+    exact = rmod._NodeIndex(0.125)
+    assert exact.add((0.0, 0.0)) == 0 and exact.add((0.125, 0.0)) == 0  # at the tolerance exactly: merged
 
 
 def test_clip_segment_agrees_with_shapely_on_random_segments():
@@ -300,6 +302,7 @@ def test_range_rings_circumscribe_the_maximum_and_inscribe_the_minimum_range():
     outer = np.flatnonzero(np.abs(r - (1.5 / math.cos(math.pi / n_out) + margin)) < 1e-9)
     inner = np.flatnonzero(np.abs(r - (0.4 - margin)) < 1e-9)
     assert len(outer) == n_out and len(inner) == n_in
+    assert np.min(r) == 0.0  # blind within 0.4: the site itself is a node (flown over)
     for ring, radius, outside in ((outer, 1.5, True), (inner, 0.4, False)):
         ring_set = set(ring.tolist())
         ring_edges = [(u, v) for u in ring for v in rm.graph.neighbors(u) if v in ring_set and u < v]
@@ -423,3 +426,45 @@ def test_the_first_ring_is_capped_on_a_long_thin_field():
     d = np.array([hull.distance(shapely.Point(p)) for p in sentinels])
     first = int(np.sum(np.abs(d - spacing) < 0.03 * spacing))
     assert first == cap  # the ring's perimeter over the spacing is well above the cap
+
+
+def test_overflight_edges_reach_every_vertex_of_the_cell_in_the_box():
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(5)
+    pts = np.vstack([rng.uniform(-1, 1, (12, 2)), 5.0 * np.column_stack([np.cos(np.arange(8) * np.pi / 4),
+                                                                         np.sin(np.arange(8) * np.pi / 4)])])
+    vor = Voronoi(pts)
+    owner = next(i for i in range(len(pts)) if 0 in vor.regions[vor.point_region[i]])  # vertex 0's cells
+    offsets, blind = np.zeros(len(pts)), np.zeros(len(pts))
+    offsets[owner] = 0.2
+    other = (owner + 1) % 12
+    blind[other] = 0.5  # blind at short range: flown over too
+    box = (-10.0, -10.0, 10.0, 10.0)
+    got, add = _recorder()
+    rmod._add_overflights(vor, SimpleNamespace(offsets=offsets, min_range=blind), box, add)
+    for i in (owner, other):
+        region = [v for v in vor.regions[vor.point_region[i]] if v >= 0]
+        ends = {q for p, q, _ in got if p == tuple(pts[i])}
+        assert ends == {tuple(map(float, vor.vertices[v])) for v in region
+                        if box[0] <= vor.vertices[v][0] <= box[2] and box[1] <= vor.vertices[v][1] <= box[3]}
+    assert {p for p, _, _ in got} <= {tuple(pts[owner]), tuple(pts[other])}
+    assert tuple(map(float, vor.vertices[0])) in {q for _, q, _ in got}
+
+
+def test_edges_inside_a_ring_of_zones_are_kept():
+    """Four zones framing a square make one obstacle with a hole; the roadmap's edges in
+    the hole are clear of it and stay (the field well off the origin)."""
+    o = 50.0
+    frame = [[[0, 0], [6, 0], [6, 1], [0, 1]], [[0, 5], [6, 5], [6, 6], [0, 6]],
+             [[0, 1], [1, 1], [1, 5], [0, 5]], [[5, 1], [6, 1], [6, 5], [5, 5]]]
+    threats = [routeplan.Threat("A", (o + 2.5, o + 3.0)), routeplan.Threat("B", (o + 3.5, o + 3.2)),
+               routeplan.Threat("C", (o + 3.0, o + 2.2)), routeplan.Threat("D", (o + 8.0, o + 3.0))]
+    scn = routeplan.Scenario(threats, (o - 2.0, o + 3.0), (o + 9.0, o + 7.5), bounds=(o - 3, o - 2, o + 10, o + 8),
+                             no_fly=[NoFlyZone(f"F{i}", np.array(z, float) + o) for i, z in enumerate(frame)])
+    assert len(scn.obstacles) == 1 and len(scn.obstacles[0].interiors) == 1
+    rm = build_roadmap(scn)
+    hole = shapely.Polygon(scn.obstacles[0].interiors[0])
+    inside = [(u, v) for u, v in rm.graph.edges()
+              if hole.contains(shapely.LineString(rm.positions[[u, v]]))]
+    assert len(inside) >= 3  # the Voronoi ridges between A, B and C
