@@ -440,16 +440,23 @@ def test_overflight_edges_reach_every_vertex_of_the_cell_in_the_box():
     offsets[owner] = 0.2
     other = (owner + 1) % 12
     blind[other] = 0.5  # blind at short range: flown over too
-    box = (-10.0, -10.0, 10.0, 10.0)
-    got, add = _recorder()
-    rmod._add_overflights(vor, SimpleNamespace(offsets=offsets, min_range=blind), box, add)
-    for i in (owner, other):
-        region = [v for v in vor.regions[vor.point_region[i]] if v >= 0]
-        ends = {q for p, q, _ in got if p == tuple(pts[i])}
-        assert ends == {tuple(map(float, vor.vertices[v])) for v in region
-                        if box[0] <= vor.vertices[v][0] <= box[2] and box[1] <= vor.vertices[v][1] <= box[3]}
-    assert {p for p, _, _ in got} <= {tuple(pts[owner]), tuple(pts[other])}
-    assert tuple(map(float, vor.vertices[0])) in {q for _, q, _ in got}
+    field = SimpleNamespace(offsets=offsets, min_range=blind)
+    for box in ((-10.0, -10.0, 10.0, 10.0), (-2.5, -1.5, 0.3, 2.0)):  # all of it, and an uneven cut
+        got, add = _recorder()
+        rmod._add_overflights(vor, field, box, add)
+        cut = 0
+        for i in (owner, other):
+            region = [v for v in vor.regions[vor.point_region[i]] if v >= 0]
+            ends = {q for p, q, _ in got if p == tuple(pts[i])}
+            keep = {tuple(map(float, vor.vertices[v])) for v in region
+                    if box[0] <= vor.vertices[v][0] <= box[2] and box[1] <= vor.vertices[v][1] <= box[3]}
+            assert ends == keep
+            cut += len(region) - len(keep)
+        assert {p for p, _, _ in got} <= {tuple(pts[owner]), tuple(pts[other])}
+        if box[2] == 10.0:
+            assert tuple(map(float, vor.vertices[0])) in {q for _, q, _ in got} and cut == 0
+        else:
+            assert cut > 0  # some vertices outside the uneven box, dropped
 
 
 def test_edges_inside_a_ring_of_zones_are_kept():
@@ -468,3 +475,27 @@ def test_edges_inside_a_ring_of_zones_are_kept():
     inside = [(u, v) for u, v in rm.graph.edges()
               if hole.contains(shapely.LineString(rm.positions[[u, v]]))]
     assert len(inside) >= 3  # the Voronoi ridges between A, B and C
+
+
+def test_start_and_goal_link_to_every_vertex_of_their_clipped_cells():
+    """The start's cell (a sentinel's here, cut by the bounds) and its nearest threat's
+    cell, both clipped to the bounds: every vertex is linked to the start."""
+    threats = [routeplan.Threat("A", (0.8, 1.2)), routeplan.Threat("B", (0.9, -1.3), 2.0),
+               routeplan.Threat("C", (2.4, 0.3))]
+    scn = routeplan.Scenario(threats, (-1.9, 2.6), (3.0, 0.2), bounds=(-2.0, -3.0, 4.0, 2.7))
+    rm = build_roadmap(scn)
+    centre, extent = scn.field_frame
+    sites, sentinels, _ = rmod._voronoi_sites(scn, centre, extent)
+    allp = np.vstack([sites, sentinels])
+    vor = Voronoi(allp)
+    box = shapely.box(*(np.array(scn.bounds) - np.tile(centre, 2)))
+    for end, node in ((scn.start, rm.start), (scn.goal, rm.goal)):
+        p = end - centre
+        gens = {int(np.argmin(np.hypot(*(allp - p).T))), int(np.argmin(np.hypot(*(sites - p).T)))}
+        nbrs = np.array([rm.positions[j] for j in rm.graph.neighbors(node)]) - centre
+        for g in gens:
+            region = vor.regions[vor.point_region[g]]
+            assert -1 not in region
+            cell = shapely.Polygon(vor.vertices[region]).intersection(box)
+            for q in np.asarray(cell.exterior.coords)[:-1]:
+                assert np.hypot(*(nbrs - q).T).min() < 1e-9 * extent
