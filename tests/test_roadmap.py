@@ -291,11 +291,15 @@ def test_a_site_below_the_route_gets_overflight_edges_to_its_cell():
                     assert d[0] == pytest.approx(np.hypot(*(q - site)), rel=1e-9)
 
 
-def test_range_rings_circumscribe_the_maximum_and_inscribe_the_minimum_range():
+@pytest.mark.parametrize("crowd", [False, True])  # spacing 3 (16-gons), and 0.3 (more sides)
+def test_range_rings_circumscribe_the_maximum_and_inscribe_the_minimum_range(crowd):
     threats = [routeplan.Threat("A", (0.0, 0.0), max_range=1.5, min_range=0.4), routeplan.Threat("B", (3.0, 0.5))]
+    if crowd:
+        threats += [routeplan.Threat(f"C{i}", (3.0 + 0.3 * (i % 4), 1.5 + 0.3 * (i // 4))) for i in range(12)]
     scn = routeplan.Scenario(threats, (-3.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 4))
     rm = build_roadmap(scn)
     spacing, margin = rm.info.spacing, 1e-3 * scn.field_frame[1]
+    assert (16 < 2 * math.pi * 1.5 / spacing < 64) == crowd
     n_out = int(min(64, max(16, math.ceil(2 * math.pi * 1.5 / spacing))))
     n_in = int(min(64, max(16, math.ceil(2 * math.pi * 0.4 / spacing))))
     r = np.hypot(*rm.positions.T)
@@ -499,3 +503,49 @@ def test_start_and_goal_link_to_every_vertex_of_their_clipped_cells():
             cell = shapely.Polygon(vor.vertices[region]).intersection(box)
             for q in np.asarray(cell.exterior.coords)[:-1]:
                 assert np.hypot(*(nbrs - q).T).min() < 1e-9 * extent
+
+
+def test_rings_and_zones_across_the_bounds_keep_only_what_is_inside():
+    threats = [routeplan.Threat("A", (0.0, 3.0), max_range=1.5), routeplan.Threat("B", (3.0, 0.5))]
+    zone = [[5.5, -4.6], [6.5, -4.6], [6.5, -3.0], [5.5, -3.0]]  # crosses the bottom of the bounds
+    scn = routeplan.Scenario(threats, (-3.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 3.5), no_fly=[NoFlyZone("Z", zone)])
+    rm = build_roadmap(scn)
+    xmin, ymin, xmax, ymax = scn.bounds
+    pos = rm.positions
+    # the ring about A (radius ~1.5) crosses the top of the bounds: its nodes above are gone, none clipped onto it
+    margin = 1e-3 * scn.field_frame[1]
+    n = int(min(64, max(16, math.ceil(2 * math.pi * 1.5 / rm.info.spacing))))
+    r = np.hypot(*(pos - [0.0, 3.0]).T)
+    ring = np.flatnonzero(np.abs(r - (1.5 / math.cos(math.pi / n) + margin)) < 1e-9)
+    assert n // 2 <= len(ring) < n and np.all(pos[ring, 1] < ymax)
+    for u in ring:
+        for v in rm.graph.neighbors(u):
+            assert pos[v, 1] <= ymax
+    # the zone's pushed-out corners: the two inside the bounds are nodes, the two below are not
+    for corner in ((5.5 - margin, -3.0 + margin), (6.5 + margin, -3.0 + margin)):
+        assert np.hypot(*(pos - corner).T).min() < 1e-9
+    rm = build_roadmap(scn.replace(no_fly=()))  # without the zone (and the frame beyond the bounds it brings)
+    pos = rm.positions
+    # no edge between nodes outside the bounds (clipped onto the edge, they would not be costed as drawn)
+    for u, v, d in rm.graph.edges(data=True):
+        assert d["length"] == pytest.approx(float(np.hypot(*(pos[u] - pos[v]))), rel=1e-12, abs=1e-15)
+
+
+def test_the_far_field_bound_is_reported_with_the_split(monkeypatch):
+    from routeplan.core import farfield
+
+    rng = np.random.default_rng(2)
+    threats = [routeplan.Threat(f"T{i}", p, w) for i, (p, w) in enumerate(zip(rng.uniform(0, 12, (300, 2)),
+                                                                              rng.uniform(0.5, 2.0, 300)))]
+    scn = routeplan.Scenario(threats, (-1.0, -1.0), (13.0, 13.0), bounds=(-2, -2, 14, 14),
+                             constraints=Constraints(length_price=1.0))
+    exact = build_roadmap(scn)
+    assert exact.info.far_field_tol is None and exact.info.closed_pairs is None
+    monkeypatch.setattr(farfield, "FAR_FIELD_SITES", 100)  # the split on a small field
+    rm = build_roadmap(scn, far_field_tol=1e-6)
+    info = rm.info
+    assert info.far_field_tol == 1e-6 and 0 < info.far_field_bound <= 1e-6
+    assert info.closed_pairs > 0 and info.quadrature_pairs > 0
+    w_exact = {(min(u, v), max(u, v)): d["weight"] for u, v, d in exact.graph.edges(data=True)}
+    rel = [abs(d["weight"] / w_exact[(min(u, v), max(u, v))] - 1) for u, v, d in rm.graph.edges(data=True)]
+    assert max(rel) <= info.far_field_bound * (1 + 1e-9) + 1e-15 and max(rel) > 0

@@ -433,11 +433,11 @@ def _add_range_rings(field, box, spacing, margin, nodes, add_edge):
             ang = 2 * math.pi * np.arange(n) / n
             pts = field.sites[j] + rr * np.column_stack([np.cos(ang), np.sin(ang)])
             inside = (pts[:, 0] >= box[0]) & (pts[:, 0] <= box[2]) & (pts[:, 1] >= box[1]) & (pts[:, 1] <= box[3])
-            ids = [nodes.add(p) for p in pts]
+            ids = [nodes.add(p) if ok else None for p, ok in zip(pts, inside)]  # no nodes outside the bounds
             for k in range(n):
                 if inside[k] and inside[(k + 1) % n]:
                     add_edge(nodes.points[ids[k]], nodes.points[ids[(k + 1) % n]], None)
-            rings.append([i for i, ok in zip(ids, inside) if ok])
+            rings.append([i for i in ids if i is not None])
     if not rings:
         return
     pos = np.array(nodes.points)
