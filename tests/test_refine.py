@@ -225,3 +225,45 @@ def test_the_penalty_is_stiffened_three_times_before_the_repair(monkeypatch, rad
     assert len(calls) == 4
     assert calls[1:] == pytest.approx([10 * calls[0], 100 * calls[0], 1000 * calls[0]], rel=1e-15)
     assert route_is_clear(res.waypoints, scn.obstacles)  # repaired
+
+
+def _field_of(n, seed=4, side=10.0):
+    rng = np.random.default_rng(seed)
+    threats = [routeplan.Threat(f"T{i}", p, w) for i, (p, w) in enumerate(zip(rng.uniform(0, side, (n, 2)),
+                                                                              rng.uniform(0.5, 2.0, n)))]
+    return routeplan.Scenario(threats, (-1.0, -1.0), (side + 1, side + 1), bounds=(-2, -2, side + 2, side + 2),
+                              constraints=Constraints(length_price=1.0))
+
+
+def test_the_far_threats_linearised_by_default_on_a_larger_field():
+    """``far_field_share`` (1e-3 by default, >= 50 threats): the same run as the stated
+    default, and a different one with another share."""
+    scn = _field_of(200, side=25.0)
+    seed = routeplan.plan(scn, method="roadmap").waypoints
+    plain = refine_route(seed, scn, max_points=65, start_points=17)
+    stated = refine_route(seed, scn, max_points=65, start_points=17, far_field_share=1e-3)
+    assert np.array_equal(plain.waypoints, stated.waypoints) and plain.nfev == stated.nfev
+    other = refine_route(seed, scn, max_points=65, start_points=17, far_field_share=2e-3)
+    assert not np.array_equal(other.waypoints, plain.waypoints)
+    assert other.objective == pytest.approx(plain.objective, rel=1e-7)  # the same optimum (1.2e-8 apart)
+
+
+def test_with_the_near_far_split_the_steps_linearise_nothing_more(monkeypatch):
+    from routeplan.core import farfield
+    from routeplan.planning import newton
+
+    shares = []
+    real = newton.Objective.split_far_field
+
+    def spy(self, w, share):
+        shares.append(share)
+        return real(self, w, share)
+
+    monkeypatch.setattr(newton.Objective, "split_far_field", spy)
+    monkeypatch.setattr(farfield, "FAR_FIELD_SITES", 100)
+    scn = _field_of(300, side=30.0)
+    seed = routeplan.plan(scn, method="roadmap").waypoints
+    res = refine_route(seed, scn, max_points=65, start_points=17, far_field_tol=1e-6)
+    assert shares and set(shares) == {0.0}  # the split bounds the far part; nothing linearised on top
+    exact = refine_route(seed, scn, max_points=65, start_points=17, far_field_share=0.0)
+    assert res.objective == pytest.approx(exact.objective, rel=1e-12)  # 3e-15 apart (the bound: 1e-6)
