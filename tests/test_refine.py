@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import Polygon
 
 import routeplan
@@ -108,6 +109,8 @@ def test_never_worse_than_a_seed_that_is_already_optimal(radar):
     # the 513-point stage is worse than the 1025-point seed: the seed comes back, unrefined
     assert res.objective == seed_cost and np.array_equal(res.waypoints, seed)
     assert res.status == Status.UNREFINED and not res.success
+    assert res.message == ("refinement did not improve the seed route (last stage: reached 513 points without "
+                           f"meeting tolerance 1e-05 (estimated resolution error {math.inf:.1e}))")
     assert math.isnan(res.error_estimate)
     assert res.stages[0].objective > seed_cost
 
@@ -151,6 +154,12 @@ def test_repair_detours_each_cutting_segment_and_moves_points_out():
     assert fixed is not None and route_is_clear(fixed, scn.obstacles)
     assert np.allclose(fixed[[0, -1]], w[[0, -1]])
     assert len(fixed) > len(w)
+    # the waypoint inside moved out to twice the margin (1e-4 of the field's extent), the
+    # detours' corners pushed out by the margin (√2 of it at a mitred corner)
+    block, margin = scn.obstacles[0], 1e-4 * scn.field_frame[1]
+    d = np.array([block.exterior.distance(shapely.Point(p)) for p in fixed[1:-1]])
+    moved = np.abs(d - 2 * margin) < 1e-12
+    assert moved.sum() == 1 and np.all((d[~moved] >= margin * (1 - 1e-9)) & (d[~moved] <= margin * math.sqrt(2) * 1.0001))
     # nothing to repair: the same points back
     clear = np.array([[-1.0, 0.0], [0.5, -1.0], [2.0, 0.0]])
     assert np.array_equal(_repair(clear, scn.obstacles, scn), clear)

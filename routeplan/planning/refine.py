@@ -143,7 +143,7 @@ def _result(run, obj, status, message, tol):
             message = "the seed route is optimal to the tolerance: refinement converged back to it"
         else:
             status = Status.UNREFINED
-            message = message or "refinement did not improve the seed route"
+            message = "refinement did not improve the seed route" + (f" (last stage: {message})" if message else "")
     return RefineResult(wb, f, e, ln, status, message, run.nit, obj.nfev, run.stages,
                         error_estimate=run.err if wb is not run.seed and run.history else math.nan)
 
