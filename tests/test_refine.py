@@ -13,7 +13,7 @@ import routeplan
 from routeplan.core.analytic.single_radar import single_radar
 from routeplan.core.exposure import route_exposure
 from routeplan.core.geometry import route_is_clear
-from routeplan.core.polyline import polyline_length
+from routeplan.core.polyline import polyline_length, resample
 from routeplan.model import Constraints, NoFlyZone
 from routeplan.planning.refine import _repair, refine_at_price, refine_route, resolution_error
 from routeplan.planning.results import Status
@@ -202,13 +202,18 @@ def test_the_documented_defaults_are_the_defaults(radar):
     assert other.nit != plain.nit  # the option matters: the comparison above can fail
     at_price = refine_at_price(seed, radar, 0.0)
     assert np.array_equal(at_price.waypoints, plain.waypoints) and at_price.nit == plain.nit
-    zone = [[0.55, 0.25], [0.75, 0.25], [0.75, 0.45], [0.55, 0.45]]
+    zone = [[0.95, 0.35], [1.15, 0.35], [1.15, 0.5], [0.95, 0.5]]  # on the optimal arc: the penalty acts
     scn = routeplan.Scenario(radar.threats, radar.start, radar.goal, bounds=radar.bounds,
                              no_fly=[NoFlyZone("Z", zone)])
-    w0 = refine_route(seed, scn, obstacles=scn.obstacles)
+    w0 = refine_route(seed, scn, obstacles=scn.obstacles, max_points=65)
     weight = 100.0 * route_exposure(seed, scn) / scn.field_frame[1] ** 2
-    w1 = refine_route(seed, scn, obstacles=scn.obstacles, penalty_weight=weight)
+    w1 = refine_route(seed, scn, obstacles=scn.obstacles, penalty_weight=weight, max_points=65)
     assert np.array_equal(w0.waypoints, w1.waypoints) and route_is_clear(w0.waypoints, scn.obstacles)
+    w2 = refine_route(seed, scn, obstacles=scn.obstacles, penalty_weight=2 * weight, max_points=65)
+    assert not np.array_equal(w0.waypoints, w2.waypoints)  # the weight matters here
+    # the first stage has 2 K - 1 points for a seed of K (at least 9)
+    long_seed = resample(_arc_seed(9), 10)
+    assert [s.points for s in refine_route(long_seed, radar, max_points=19).stages] == [19]
 
 
 def test_the_penalty_is_stiffened_three_times_before_the_repair(monkeypatch, radar):
@@ -232,6 +237,7 @@ def test_the_penalty_is_stiffened_three_times_before_the_repair(monkeypatch, rad
                              no_fly=[NoFlyZone("Z", zone)])
     res = refine_route(_arc_seed(), scn, obstacles=scn.obstacles, max_points=9)
     assert len(calls) == 4
+    assert res.stages[0].valid  # the repaired stage is a valid stage
     assert calls[1:] == pytest.approx([10 * calls[0], 100 * calls[0], 1000 * calls[0]], rel=1e-15)
     assert route_is_clear(res.waypoints, scn.obstacles)  # repaired
 
