@@ -42,6 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 _FAST_PLANNER = ["tests/test_planner_pipeline.py", "tests/test_planner_acceptance.py"]
 # the study tests without the multi-process and cluster runs (those exercise the runner)
 _FAST_STUDY = ["tests/test_study_generate.py", "tests/test_study_report.py", "tests/test_study_storage.py",
+               "tests/test_study_spec.py",
                "tests/test_study.py", "-k", "not dask and not pool_one and not sigkill and not process_pool"]
 TESTS = {
     "routeplan/core/exposure.py": ["tests/test_exposure.py", "tests/test_exposure_properties.py",
