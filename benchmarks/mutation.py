@@ -16,7 +16,10 @@ Usage::
     python benchmarks/mutation.py routeplan/core/exposure.py [more modules] [--sample 200]
         [--jobs 2] [--tests tests/test_x.py ...] [--out benchmarks/mutation_survivors.txt]
 
-Without ``--tests`` each module runs the tests named for it in ``TESTS`` below. mutmut
+Without ``--tests`` each module runs the tests named for it in ``TESTS`` below. The
+survivors judged equivalent (no input can tell them from the original) are listed in
+``benchmarks/mutation_equivalent.txt`` with the reason; ``score*`` is killed over the
+mutants run less those. mutmut
 3.3.1 was tried first: it runs the tests in its own copy of the sources but cannot see
 them through this project's editable install and package-style tests directory; this
 driver is the same idea with the copy and the test selection explicit.
@@ -244,6 +247,23 @@ def run_module(module, tests, sample, jobs, seed):
             "survivors": survivors}
 
 
+def read_equivalent(path):
+    """Survivors judged equivalent: ``{(module, stripped source line, mutation): why}``.
+
+    One per line, ``module :: source line :: mutation :: why`` (``#`` starts a comment):
+    keyed by the line's text, not its number, so the list survives edits elsewhere."""
+    out = {}
+    p = Path(path)
+    if not p.exists():
+        return out
+    for raw in p.read_text().splitlines():
+        if not raw.strip() or raw.lstrip().startswith("#"):
+            continue
+        module, code, what, why = (part.strip() for part in raw.split(" :: ", 3))
+        out[module, code, what] = why
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("modules", nargs="+")
@@ -252,17 +272,29 @@ def main():
     ap.add_argument("--jobs", type=int, default=max(1, len(os.sched_getaffinity(0))))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None, help="write the survivors here")
+    ap.add_argument("--equivalent", default=str(ROOT / "benchmarks" / "mutation_equivalent.txt"),
+                    help="survivors judged equivalent (module :: source line :: mutation :: why)")
     args = ap.parse_args()
-    print(f"{'module':<42} {'mutants':>8} {'run':>5} {'killed':>7} {'score':>7} {'tests s':>8}")
+    equivalent = read_equivalent(args.equivalent)
+    print(f"{'module':<42} {'mutants':>8} {'run':>5} {'killed':>7} {'score':>7} {'equiv.':>6} {'score*':>7} "
+          f"{'tests s':>8}")
     lines = []
     for module in args.modules:
         tests = args.tests or TESTS.get(module)
         if not tests:
             raise SystemExit(f"{module}: name its tests with --tests")
         r = run_module(module, tests, args.sample, args.jobs, args.seed)
-        print(f"{module:<42} {r['sites']:>8} {r['run']:>5} {r['killed']:>7} {r['score']:>7.1%} {r['clean_s']:>8.1f}",
-              flush=True)
-        found = [f"{module}:{line}: {what}" for line, what in sorted(r["survivors"])]
+        source = (ROOT / module).read_text().splitlines()
+        why = {(line, what): equivalent.get((module, source[line - 1].strip(), what)) for line, what in r["survivors"]}
+        n_eq = sum(v is not None for v in why.values())
+        rest = r["run"] - n_eq
+        adjusted = r["killed"] / rest if rest else float("nan")
+        print(f"{module:<42} {r['sites']:>8} {r['run']:>5} {r['killed']:>7} {r['score']:>7.1%} {n_eq:>6} "
+              f"{adjusted:>7.1%} {r['clean_s']:>8.1f}", flush=True)
+        found = []
+        for line, what in sorted(r["survivors"]):
+            note = f"   (equivalent: {why[line, what]})" if why[line, what] else ""
+            found.append(f"{module}:{line}: {what}{note}")
         for line in found:
             print("    survived:", line, flush=True)
         lines += found

@@ -197,11 +197,11 @@ def test_clip_segment_agrees_with_shapely_on_random_segments():
     assert rmod._clip_segment((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
 
 
-@pytest.mark.parametrize("shift", [0.0, 30.0])  # a box around the origin, and one off it
-def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift):
-    box = (-1.0 + shift, -0.5, 2.0 + shift, 1.5)
-    ends = [(0.3 + shift, -0.5), (2.0 + shift, 0.2), (2.0 + shift, 1.0), (-0.2 + shift, 1.5), (-1.0 + shift, 0.9),
-            (1.7 + shift, -0.5)]
+@pytest.mark.parametrize("shift, lift", [(0.0, 0.0), (30.0, 0.0), (-4.0, 5.5)])  # about the origin, and off it
+def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift, lift):
+    box = (-1.0 + shift, -0.5 + lift, 2.0 + shift, 1.5 + lift)
+    ends = [(0.3 + shift, -0.5 + lift), (2.0 + shift, 0.2 + lift), (2.0 + shift, 1.0 + lift),
+            (-0.2 + shift, 1.5 + lift), (-1.0 + shift, 0.9 + lift), (1.7 + shift, -0.5 + lift)]
     nodes = rmod._NodeIndex(1e-9)
     got, add = _recorder()
     rmod._add_boundary(box, ends, 1e-9, nodes, add)
@@ -217,9 +217,9 @@ def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift):
     ends_seen = [e for p, q, _ in got for e in (p, q)]
     for pt in ends + [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]:
         assert ends_seen.count(tuple(map(float, pt))) == 2
-    assert rmod._on_box((0.3 + shift, -0.5), box, 1e-9) and rmod._on_box((box[2] - 5e-10, 0.7), box, 1e-9)
-    assert not rmod._on_box((0.3 + shift, -0.5 + 2e-9), box, 1e-9) and not rmod._on_box((0.5 + shift, 0.5), box, 1e-9)
-    pts = np.array([(0.3 + shift, -0.5), (box[2] - 5e-10, 0.7), (0.3 + shift, -0.5 + 2e-9), (0.5 + shift, 0.5)])
+    pts = np.array([(0.3 + shift, box[1]), (box[2] - 5e-10, 0.7 + lift), (0.3 + shift, box[1] + 2e-9),
+                    (0.5 + shift, 0.5 + lift)])
+    assert [rmod._on_box(p, box, 1e-9) for p in pts] == [True, True, False, False]
     assert rmod._on_box_mask(pts, box, 1e-9).tolist() == [True, True, False, False]
 
 
