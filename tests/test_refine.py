@@ -282,3 +282,25 @@ def test_with_the_near_far_split_the_steps_linearise_nothing_more(monkeypatch):
     assert shares and set(shares) == {0.0}  # the split bounds the far part; nothing linearised on top
     exact = refine_route(seed, scn, max_points=65, start_points=17, far_field_share=0.0)
     assert res.objective == pytest.approx(exact.objective, rel=1e-12)  # 3e-15 apart (the bound: 1e-6)
+
+
+@pytest.mark.parametrize("excess, status", [(0.0, Status.CONVERGED), (9.5, Status.CONVERGED),
+                                            (10.5, Status.UNREFINED), (30.0, Status.UNREFINED)])
+def test_a_converged_run_that_keeps_its_seed(excess, status):
+    """When no stage beats the seed, a converged run whose last stage is within 10 tol of
+    the seed's objective says the seed is optimal; one further off is unrefined."""
+    from types import SimpleNamespace
+
+    from routeplan.planning.refine import _result, _Run
+    from routeplan.planning.results import StageRecord
+
+    seed, tol, f = _arc_seed(), 1e-5, 2.0
+    run = _Run(best=(f, seed, 1.5, 0.5), seed=seed, stages=[StageRecord(17, f * (1 + excess * tol), True, "")],
+               history=[f * (1 + excess * tol)])
+    res = _result(run, SimpleNamespace(nfev=3), Status.CONVERGED, "objective changed by < 1e-05", tol)
+    assert res.status == status and res.waypoints is seed and res.objective == f
+    if status == Status.CONVERGED:
+        assert res.message == "the seed route is optimal to the tolerance: refinement converged back to it"
+    else:
+        assert res.message == "refinement did not improve the seed route (last stage: objective changed by < 1e-05)"
+    assert math.isnan(res.error_estimate) and res.nfev == 3
