@@ -255,3 +255,22 @@ def test_no_segments_no_work():
     value, bound, stats = bounded_segment_exposure(np.zeros((0, 2)), np.zeros((0, 2)), SourceTree(sites, powers, laws),
                                                    1.0)
     assert value.shape == bound.shape == (0,) and stats == {"closed_pairs": 0, "quadrature_pairs": 0}
+
+
+@pytest.mark.parametrize("pieces", [1, 3])
+def test_numpy_quadrature_gradients_match_the_closed_form_for_distant_sources(pieces):
+    from routeplan.core.exposure import segment_exposure_grad_arrays
+    from routeplan.core.farfield import _quadrature_numpy
+
+    rng = np.random.default_rng(8)
+    a = rng.uniform(-1, 1, (20, 2))
+    b = a + rng.uniform(-0.5, 0.5, (20, 2))
+    sources = rng.uniform(-1, 1, (30, 2)) * 3 + np.array([[9.0, 7.0]])  # 6-15 segment lengths away
+    powers = rng.uniform(0.5, 2.0, 30)
+    laws = np.where(np.arange(30) % 2 == 0, 4, 2)
+    qv, qa, qb = _quadrature_numpy(a, b, sources, powers, laws, pieces)
+    v, ga, gb = segment_exposure_grad_arrays(a, b, sources, powers, laws)
+    np.testing.assert_allclose(qv, v, rtol=1e-14)  # measured 7e-16
+    scale = np.abs(ga).max()
+    np.testing.assert_allclose(qa, ga, rtol=0, atol=1e-13 * scale)  # measured 6.6e-15
+    np.testing.assert_allclose(qb, gb, rtol=0, atol=1e-13 * scale)
