@@ -63,7 +63,7 @@ def test_keep_out_distance_counts_as_inside():
 
 
 def test_near_site_limit_of_the_endpoints():
-    d = 4.0 * NEAR_SITE_LIMIT  # the start-goal distance is 4
+    d = 4.0 * 1e-9  # NEAR_SITE_LIMIT of the start-goal distance (4)
     assert _fields(lambda: _scn(threats=[("R", (0.0, 1.01 * d))])) == []
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.99 * d))])) == ["start"]
     err = pytest.raises(ScenarioError, _scn, threats=[("R", (0.0, 0.0))]).value
@@ -85,21 +85,26 @@ def test_max_length_equal_to_the_straight_line_is_feasible():
 
 
 def test_coordinate_and_extent_limits():
-    big = COORDINATE_LIMIT
+    big = 1e50  # COORDINATE_LIMIT
     ok = _scn(threats=[("R", (0.0, 0.5 * big))], start=(0.0, 0.0), goal=(big, 0.0), bounds=(-big, -big, big, big))
     assert ok.bounds[2] == big
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * big))], goal=(1.01 * big, 0.0))) == ["goal"]
     assert _fields(lambda: _scn(bounds=(-2 * big, -1, 5, 5))) == ["bounds"]
-    tiny = 1.0 / COORDINATE_LIMIT
+    tiny = 1e-50
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * tiny))], goal=(0.9 * tiny, 0.0))) == ["start"]
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.5 * tiny))], goal=(1.1 * tiny, 0.0), bounds=(-1, -1, 1, 1))) \
         == []
+    assert (COORDINATE_LIMIT, RELATIVE_EXTENT_LIMIT, NEAR_SITE_LIMIT) == (1e50, 1e-8, 1e-9)  # as documented
     far = 1e6
-    span = 1.5 * RELATIVE_EXTENT_LIMIT * far
+    span = 1.5e-8 * far
     assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == []
-    span = 0.5 * RELATIVE_EXTENT_LIMIT * far
+    span = 0.5e-8 * far
     assert _fields(lambda: _scn(threats=[("R", (far, 0.5 * span))], start=(far, 0.0), goal=(far + span, 0.0))) == \
         ["start"]
+    # start and goal alone are checked too
+    assert _fields(lambda: Scenario([], (far, 0.0), (far + span, 0.0))) == ["start"]
+    assert _fields(lambda: Scenario([], (0.0, 0.0), (1e-51, 0.0))) == ["start"]
+    assert _fields(lambda: Scenario([], (0.0, 0.0), (1.0, 0.0))) == []
 
 
 def test_threats_sharing_a_position():

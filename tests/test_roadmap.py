@@ -245,6 +245,7 @@ def test_voronoi_sites_are_recentred_with_a_far_ring_and_no_duplicates():
     np.testing.assert_array_equal(sites, scn.threat_arrays()[0] - centre)
     base = np.vstack([sites, scn.start - centre, scn.goal - centre])
     assert spacing == field_spacing(base)
+    assert rmod._RING_SITES == 24
     far = sentinels[-rmod._RING_SITES:]
     r = np.hypot(*far.T)
     assert np.ptp(r) < 1e-9 * r[0]
