@@ -66,6 +66,7 @@ def test_near_site_limit_of_the_endpoints():
     d = 4.0 * 1e-9  # NEAR_SITE_LIMIT of the start-goal distance (4)
     assert _fields(lambda: _scn(threats=[("R", (0.0, 1.01 * d))])) == []
     assert _fields(lambda: _scn(threats=[("R", (0.0, 0.99 * d))])) == ["start"]
+    assert _fields(lambda: _scn(threats=[("R", (0.0, d))])) == []  # at the limit exactly: allowed
     err = pytest.raises(ScenarioError, _scn, threats=[("R", (0.0, 0.0))]).value
     assert "start is on threat 'R' (threats[0])" in str(err)
 
@@ -302,3 +303,10 @@ def test_the_altitude_must_clear_the_highest_ground():
     assert _scn(terrain=ground, altitude=math.nextafter(0.5, 1.0)).terrain is ground
     with pytest.raises(InputError, match="terrain must be a Terrain"):
         _scn(terrain="dem.tif", altitude=1.0)
+
+
+def test_default_bounds_of_a_small_field():
+    from routeplan.model import default_bounds
+
+    assert default_bounds([[0.0, 0.0], [0.5, 0.2]]) == (-0.25, -0.25, 0.75, 0.45)  # half the larger side, 0.5
+    assert default_bounds([[0.0, 0.0], [2.0, 1.0]], margin_fraction=0.25) == (-0.5, -0.5, 2.5, 1.5)
