@@ -310,3 +310,29 @@ def test_default_bounds_of_a_small_field():
 
     assert default_bounds([[0.0, 0.0], [0.5, 0.2]]) == (-0.25, -0.25, 0.75, 0.45)  # half the larger side, 0.5
     assert default_bounds([[0.0, 0.0], [2.0, 1.0]], margin_fraction=0.25) == (-0.5, -0.5, 2.5, 1.5)
+
+
+def test_merge_warnings_point_at_the_caller():
+    with pytest.warns(RouteplanWarning) as record:
+        _scn(threats=[Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0))])
+    assert record[0].filename == __file__  # the line that built the scenario, not routeplan's own code
+
+
+def test_the_parts_checks_refuse_what_the_yaml_schema_lets_through():
+    from routeplan.model import geometry_issues_from_parts
+
+    part = ("R", (0.0, 1.0), 1.0, "radar", 0.0)
+    assert geometry_issues_from_parts([part], (0.0, 0.0), (4.0, 0.0)) == [
+        ("threats[0].keep_out", "keep_out must be a finite number > 0, got 0.0")]
+    assert geometry_issues_from_parts([("R", (0.0, 1.0), 0, "radar", None)], (0.0, 0.0), (4.0, 0.0)) == [
+        ("threats[0].power", "power must be a finite number > 0, got 0")]
+    assert geometry_issues_from_parts([("R", (0.0, 1.0), 1.0, "sonar", None)], (0.0, 0.0), (4.0, 0.0))[0][0] == \
+        "threats[0].kind"
+    assert geometry_issues_from_parts([("R", (0.0, 1.0), 1.0, "radar", 5e-324)], (0.0, 0.0), (4.0, 0.0)) == []
+
+
+def test_the_scale_messages_name_the_limits():
+    err = pytest.raises(ScenarioError, Scenario, [], (0.0, 0.0), (1e-51, 0.0)).value
+    assert "the scenario spans only 1e-51, below 1e-50, the range routeplan computes exactly" in str(err)
+    err = pytest.raises(ScenarioError, Scenario, [], (1e6, 0.0), (1e6 + 1e-3, 0.0)).value
+    assert "rounding exceeds 1e-08 of its size" in str(err)
