@@ -197,7 +197,7 @@ def test_clip_segment_agrees_with_shapely_on_random_segments():
     assert rmod._clip_segment((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
 
 
-@pytest.mark.parametrize("shift, lift", [(0.0, 0.0), (30.0, 0.0), (-4.0, 5.5)])  # about the origin, and off it
+@pytest.mark.parametrize("shift, lift", [(0.0, 0.0), (3.0, 0.0), (30.0, 0.0), (-4.0, 5.5)])  # about the origin, and off it
 def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift, lift):
     box = (-1.0 + shift, -0.5 + lift, 2.0 + shift, 1.5 + lift)
     ends = [(0.3 + shift, -0.5 + lift), (2.0 + shift, 0.2 + lift), (2.0 + shift, 1.0 + lift),
@@ -446,7 +446,7 @@ def test_overflight_edges_reach_every_vertex_of_the_cell_in_the_box():
     other = (owner + 1) % 12
     blind[other] = 0.5  # blind at short range: flown over too
     field = SimpleNamespace(offsets=offsets, min_range=blind)
-    for box in ((-10.0, -10.0, 10.0, 10.0), (-2.5, -1.5, 0.3, 2.0)):  # all of it, and an uneven cut
+    for box in ((-10.0, -10.0, 10.0, 10.0), (-2.5, -2.5, 0.0, 3.0)):  # all of it, and an uneven cut
         got, add = _recorder()
         rmod._add_overflights(vor, field, box, add)
         cut = 0
