@@ -274,3 +274,26 @@ def test_numpy_quadrature_gradients_match_the_closed_form_for_distant_sources(pi
     scale = np.abs(ga).max()
     np.testing.assert_allclose(qa, ga, rtol=0, atol=1e-13 * scale)  # measured 6.6e-15
     np.testing.assert_allclose(qb, gb, rtol=0, atol=1e-13 * scale)
+
+
+def test_lists_are_chosen_again_when_a_weight_falls_below_their_floor():
+    """A segment that moves away from a site, inside its box and no longer, loses most of
+    its weight: the lists were certified only above half the weight they were chosen
+    for, so they are chosen again (and the bound holds throughout)."""
+    rng = np.random.default_rng(3)
+    sites, powers = rng.uniform(0, 60.0, (1500, 2)), rng.uniform(0.5, 2.0, 1500)
+    fld = ThreatField(sites, powers, np.full(1500, 4))
+    nf = NearFarField(fld, 0.0, 1e-6)
+    s0 = sites[0]
+    values = []
+    for dy in (0.01, 0.02, 0.03):
+        a, b = np.array([s0 + [-0.05, dy]]), np.array([s0 + [0.05, dy]])
+        values.append(nf.segment_exposure(a, b)[0])
+        lo, hi = nf._cache["lo"][0], nf._cache["hi"][0]
+        assert np.all((a >= lo) & (b <= hi))  # still inside the box the lists were chosen for
+        assert abs(values[-1] - fld.segment_exposure(a, b)[0]) <= nf.last_bound[0] + 1e-13 * values[-1]
+    assert values[1] < 0.5 * values[0] and values[2] < 0.5 * values[1]
+    assert nf.rebuilds == 3  # each fall below half the weight: chosen again
+    a, b = np.array([s0 + [-0.05, 0.0305]]), np.array([s0 + [0.05, 0.0305]])
+    nf.segment_exposure(a, b)
+    assert nf.rebuilds == 3  # a small fall keeps them
