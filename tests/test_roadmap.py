@@ -519,6 +519,9 @@ def test_rings_and_zones_across_the_bounds_keep_only_what_is_inside():
     r = np.hypot(*(pos - [0.0, 3.0]).T)
     ring = np.flatnonzero(np.abs(r - (1.5 / math.cos(math.pi / n) + margin)) < 1e-9)
     assert n // 2 <= len(ring) < n and np.all(pos[ring, 1] < ymax)
+    ring_set = set(ring.tolist())
+    arc = [(u, v) for u in ring for v in rm.graph.neighbors(u) if v in ring_set and u < v]
+    assert len(arc) == len(ring) - 1  # one arc inside the bounds: every consecutive pair of its nodes linked
     for u in ring:
         for v in rm.graph.neighbors(u):
             assert pos[v, 1] <= ymax
@@ -550,3 +553,10 @@ def test_the_far_field_bound_is_reported_with_the_split(monkeypatch):
     w_exact = {(min(u, v), max(u, v)): d["weight"] for u, v, d in exact.graph.edges(data=True)}
     rel = [abs(d["weight"] / w_exact[(min(u, v), max(u, v))] - 1) for u, v, d in rm.graph.edges(data=True)]
     assert max(rel) <= info.far_field_bound * (1 + 1e-9) + 1e-15 and max(rel) > 0
+
+
+def test_in_box_is_closed_on_each_side():
+    box = (-1.0, 2.0, 3.0, 5.0)
+    pts = np.array([[-1.0, 2.0], [3.0, 5.0], [0.0, 3.0], [-1.0 - 1e-12, 3.0], [3.0 + 1e-12, 3.0], [0.0, 2.0 - 1e-12],
+                    [0.0, 5.0 + 1e-12], [4.0, 3.0], [0.0, 1.0], [2.5, 4.9]])
+    assert rmod._in_box(pts, box).tolist() == [True, True, True, False, False, False, False, False, False, True]

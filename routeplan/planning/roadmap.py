@@ -353,13 +353,16 @@ def _add_overflights(vor, field, box, add_edge):
     blind at short range): from the site to every vertex of its Voronoi cell in ``box``."""
     over = np.flatnonzero((field.offsets != 0) | (field.min_range > 0))
     for i in over:
-        site = vor.points[i]
-        for v in vor.regions[vor.point_region[i]]:
-            if v < 0:
-                continue
-            q = vor.vertices[v]
-            if box[0] <= q[0] <= box[2] and box[1] <= q[1] <= box[3]:
-                add_edge(site, q, None)
+        region = [v for v in vor.regions[vor.point_region[i]] if v >= 0]
+        corners = vor.vertices[region].reshape(-1, 2)
+        for q in corners[_in_box(corners, box)]:
+            add_edge(vor.points[i], q, None)
+
+
+def _in_box(pts, box):
+    """Which points of ``pts`` (K, 2) lie in the closed ``box`` (xmin, ymin, xmax, ymax)."""
+    x, y = pts[:, 0], pts[:, 1]
+    return (x >= box[0]) & (x <= box[2]) & (y >= box[1]) & (y <= box[3])
 
 
 def _on_box(pt, box, tol):
@@ -401,7 +404,8 @@ def _add_obstacles(obs, box, margin, nodes, add_edge):
     for poly in obs:
         grown = poly.buffer(margin, join_style="mitre", mitre_limit=10.0)
         for ring in (r for g in polygons_of(grown) for r in rings(g)):
-            ids = [nodes.add(p) for p in ring if box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]]
+            pts = np.asarray(ring, float).reshape(-1, 2)
+            ids = [nodes.add(p) for p in pts[_in_box(pts, box)]]
             for u, v in zip(ids, ids[1:] + ids[:1]):
                 add_edge(nodes.points[u], nodes.points[v], None)
             obstacle_nodes += ids
@@ -432,7 +436,7 @@ def _add_range_rings(field, box, spacing, margin, nodes, add_edge):
             rr = r / math.cos(math.pi / n) + margin if outside else max(r - margin, 0.5 * r)
             ang = 2 * math.pi * np.arange(n) / n
             pts = field.sites[j] + rr * np.column_stack([np.cos(ang), np.sin(ang)])
-            inside = (pts[:, 0] >= box[0]) & (pts[:, 0] <= box[2]) & (pts[:, 1] >= box[1]) & (pts[:, 1] <= box[3])
+            inside = _in_box(pts, box)
             ids = [nodes.add(p) if ok else None for p, ok in zip(pts, inside)]  # no nodes outside the bounds
             for k in range(n):
                 if inside[k] and inside[(k + 1) % n]:
