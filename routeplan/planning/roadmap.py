@@ -518,10 +518,11 @@ def _weighted_graph(edges, pos, absolute, obs, field, lam, costed, far_field_tol
     else:
         exposure = np.zeros(len(a))
     graph = nx.Graph()
-    for idx, pt in enumerate(absolute):
-        graph.add_node(idx, pos=pt)
-    for (u, v), e, ln, pr in zip(keys, exposure, length, pairs):
-        if np.isfinite(e):
-            graph.add_edge(int(u), int(v), weight=float(e + lam * ln), exposure=float(e), length=float(ln),
-                           sites=pr)
+    graph.add_nodes_from((idx, {"pos": pt}) for idx, pt in enumerate(absolute))
+    ok = np.isfinite(exposure)
+    weight = exposure + lam * length
+    graph.add_edges_from(
+        (u, v, {"weight": w, "exposure": e, "length": ln, "sites": pairs[k]})
+        for k, u, v, w, e, ln in zip(np.flatnonzero(ok).tolist(), *keys[ok].T.tolist(), weight[ok].tolist(),
+                                     exposure[ok].tolist(), length[ok].tolist()))
     return graph, far
