@@ -187,3 +187,39 @@ def test_the_digest_sees_every_number():
     ]
     digests = [scenario_digest(v) for v in variants]
     assert base not in digests and len(set(digests)) == len(digests)
+
+
+# Trials drawn by this version, pinned: a study resumed or extended later must draw the
+# same scenarios for the trials it already ran (its config hash cannot see a change of
+# the generator's code). numpy guarantees the PCG64 bit stream; a numpy release that
+# changed a Generator distribution's algorithm would move these (and be worth knowing).
+PINNED = {
+    "uniform": ({"threats": 12}, ["013800aa4bd1330b", "d135ea8a4cecb941", "169bdb8cc635ce8f"]),
+    "clustered": ({"threats": {"min": 5, "max": 40, "scale": "log"},
+                   "placement": {"kind": "clustered", "clusters": 2, "spread": 0.05},
+                   "power": {"distribution": "uniform", "low": 0.5, "high": 3.0}},
+                  ["d1c39a9dd1d1cb2f", "3a6d524f363317e4", "3ed2385901cddd13"]),
+    "corridor": ({"threats": 16, "placement": {"kind": "corridor"},
+                  "endpoints": {"placement": "edges", "clearance": 0.3}},  # sites redrawn near the goal
+                 ["1e215a40deeedced", "d457e2d54e2aef64", "451c5f558fb259e2"]),
+    "random_zones": ({"threats": 10, "endpoints": {"placement": "random"}, "no_fly": {"count": 2},
+                      "passive_fraction": 0.3, "power": {"distribution": "lognormal"}, "length_price": [0.5, 2.0]},
+                     ["15536c4ea88fb6d3", "980e893a61449fc8", "fd6d986d1d4e8e42"]),
+    "world": ({"threats": 8, "altitude": [0.01, 0.03], "max_range": [0.1, 0.3], "side": 20},
+              ["a7d84baf9b93af63", "969556ee89e1605f", "13409099ec45d5a2"]),
+}
+
+
+@pytest.mark.parametrize("name", list(PINNED))
+def test_the_trials_of_a_study_stay_what_they_were(name):
+    spec, digests = PINNED[name]
+    g = _gen(**spec)
+    assert [scenario_digest(generate_scenario(g, 2026, t)) for t in (0, 1, 7)] == digests
+
+
+def test_cluster_centres_span_the_inner_field():
+    g = _gen(threats=60, side=10.0, placement={"kind": "clustered", "clusters": 1, "spread": 1e-4},
+             endpoints={"clearance": 0.0})
+    centres = np.array([generate_scenario(g, 1, t).threat_arrays()[0].mean(axis=0) for t in range(150)])
+    assert centres.min() >= 1.0 - 1e-3 and centres.max() <= 9.0 + 1e-3  # in [0.1, 0.9] sides
+    assert centres.min() < 1.2 and centres.max() > 8.8
