@@ -2,6 +2,7 @@
 best, ties, failures against minimax, quantiles, what counts as time, the pruning
 table and summary, log-log runtime slopes, and the number formats of report.md."""
 
+import json
 import math
 
 import numpy as np
@@ -64,18 +65,18 @@ def test_wins_and_losses_against_minimax_count_failures_and_ties():
 
 
 def test_pruning_table_and_summary():
-    df = _rows({"p": [("ok", 1.0), ("ok", 2.004), ("ok", 3.0), ("crashed", np.nan)],
+    df = _rows({"p": [("ok", 1.0), ("ok", 2.003), ("ok", 3.0), ("crashed", np.nan)],
                 "np": [("ok", 1.0), ("ok", 2.0), ("ok", 3.0 * (1 + 1e-5)), ("ok", 4.0)]},
                times={"p": [1.0, 1.0, 2.0, 1.0], "np": [3.0, 2.0, 2.0, 1.0]})
     t = pruning_table(df, "p", "np")
     assert t.index.tolist() == [0, 1, 2]  # trials where both ran
     assert t["time_saved_s"].tolist() == [2.0, 1.0, 0.0]
     assert t["time_ratio"].tolist() == pytest.approx([1 / 3, 0.5, 1.0])
-    assert t["optimum_lost"].tolist() == pytest.approx([0.0, 0.002, 1 / (1 + 1e-5) - 1], abs=1e-15)
+    assert t["optimum_lost"].tolist() == pytest.approx([0.0, 0.0015, 1 / (1 + 1e-5) - 1], abs=1e-15)
     s = pruning_summary(t)
     assert s["trials"] == 3
     assert s["lost_gt_1e-6"] == pytest.approx(1 / 3) and s["lost_gt_1e-3"] == pytest.approx(1 / 3)
-    assert s["worst_lost"] == pytest.approx(0.002, rel=1e-12) and s["gained_gt_1e-6"] == pytest.approx(1 / 3)
+    assert s["worst_lost"] == pytest.approx(0.0015, rel=1e-12) and s["gained_gt_1e-6"] == pytest.approx(1 / 3)
     assert s["median_time_saved_s"] == 1.0 and s["median_time_ratio"] == 0.5
     empty = pruning_summary(pruning_table(df[df["trial"] > 5], "p", "np"))
     assert empty["trials"] == 0 and all(math.isnan(v) for k, v in empty.items() if k != "trials")
@@ -103,3 +104,42 @@ def test_runtime_slopes_fit_log_time_against_log_threats():
                                          (None, "–"), (float("nan"), "–"), (float("inf"), "–")])
 def test_report_number_format(value, text):
     assert _fmt(value) == text
+
+
+def test_three_ok_rows_are_enough_for_a_slope():
+    rows = [{"trial": i, "method": "m", "status": "ok", "objective": 1.0, "time_s": 0.01 * k, "n_threats": k}
+            for i, k in enumerate((10, 100, 1000))]
+    assert runtime_slopes(pd.DataFrame(rows))["m"] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_write_report_into_a_new_directory(tmp_path):
+    pytest.importorskip("pyarrow", reason="studies need the extra [study]")
+    from PIL import Image
+
+    from routeplan.analysis.study.report import write_report
+    from routeplan.analysis.study.spec import loads_study
+    from routeplan.analysis.study.storage import ResultsDir
+
+    spec = loads_study("name: mini\ntrials: 4\nseed: 3\nmethods: [{name: refined}, {name: refined, label: np, "
+                       "options: {prune: false}}, {name: minimax}]\n", "mini.yaml")
+    rd = ResultsDir(tmp_path / "res")
+    rd.open(spec, resume=False)
+    rows = []
+    for t, n in enumerate((10, 20, 40, 80)):
+        for m, obj, time_s in (("refined", 1.0, 0.1 * n), ("np", 1.0 + 1e-3 * t, 0.2 * n), ("minimax", 1.5, 0.05 * n)):
+            rows.append({"trial": t, "method": m, "status": "ok", "objective": obj, "time_s": time_s, "n_threats": n,
+                         "pruned": 1})
+    rd.write_part(rows)
+    out = tmp_path / "deep" / "report"  # its parent does not exist yet
+    got = write_report(tmp_path / "res", out)
+    md = (out / "report.md").read_text()
+    for name in ("ratio_distribution", "ratio_vs_threats", "runtime_vs_threats", "pruning_refined_vs_np"):
+        assert f"![{name}]({name}.png)" in md
+        assert round(Image.open(out / f"{name}.png").info["dpi"][0]) == 120
+    assert "## Against minimax" in md and "## Pruning: refined vs np" in md
+    assert md.startswith("# Study `mini`\n\n4 trials (of 4), root seed 3, methods `refined`, `np`, `minimax`")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["summary"]["refined"]["wins_vs_minimax"] == 1.0
+    assert summary["runtime_slopes"]["refined"] == pytest.approx(1.0, rel=1e-12)
+    assert summary["pruning"]["refined vs np"]["median_time_ratio"] == pytest.approx(0.5)
+    assert got["report"] == str(out / "report.md") and len(got["figures"]) == 4
