@@ -146,3 +146,22 @@ def test_config_hash_names_and_dicts():
                                                  name="n").name == "n"
     assert study_from_dict({"name": "x", "trials": 2, "seed": 0, "methods": [{"name": "straight"}]}).name == "x"
     assert a.config()["generator"]["threats"] == {"choices": [20], "min": None, "max": None, "scale": "linear"}
+
+
+def test_types_are_strict_where_they_count():
+    from routeplan.analysis.study.spec import EndpointsSpec, NoFlyGenSpec, PowerSpec
+
+    assert PowerSpec.model_validate({"distribution": "lognormal", "mean": 1}).mean == 1.0  # an integer mean is a mean
+    assert type(PowerSpec.model_validate({"distribution": "lognormal", "mean": 1}).mean) is float
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            EndpointsSpec.model_validate({"clearance": bad})
+    for bad in (5.0, "5", True):
+        with pytest.raises(ValueError):
+            NoFlyGenSpec.model_validate({"vertices": bad})
+    assert loads_study("trials: 1\nseed: 0\nmethods: [{name: straight}]\n").trials == 1  # one trial is a study
+    for seed in ("3.0", '"3"', "true"):
+        got = _issues(f"trials: 2\nseed: {seed}\nmethods: [{{name: straight}}]\n")
+        assert [f for f, *_ in got] == ["seed"]
+    for trials in ("2.0", '"2"'):
+        assert [f for f, *_ in _issues(f"trials: {trials}\nseed: 1\nmethods: [{{name: straight}}]\n")] == ["trials"]

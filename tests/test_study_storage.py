@@ -97,11 +97,11 @@ def test_an_empty_or_missing_study_reads_clearly(tmp_path):
 def test_duplicated_and_damaged_parts_are_named(tmp_path):
     rd = ResultsDir(tmp_path / "out")
     rd.open(_spec(), resume=False)
-    rd.write_part([_row(1, "grid"), _row(1, "straight")])
-    (rd.parts / "part-0000001-0000001.parquet").rename(rd.parts / "part-0000001-0000001b.parquet")
-    rd.write_part([_row(1, "grid")])
-    with pytest.raises(ScenarioError, match=r"2 rows repeat a \(trial, method\) pair, e.g. trial 1 of 'grid'"):
-        read_results(tmp_path / "out")
+    rd.write_part([_row(1, "grid"), _row(2, "straight")])
+    (rd.parts / "part-0000001-0000002.parquet").rename(rd.parts / "part-0000001-0000002b.parquet")
+    rd.write_part([_row(1, "grid"), _row(2, "straight")])
+    with pytest.raises(ScenarioError, match=r"4 rows repeat a \(trial, method\) pair, e.g. trial 1 of 'grid'"):
+        read_results(tmp_path / "out")  # the first repeated row in the parts' order
     (rd.parts / "part-0000009-0000009.parquet").write_bytes(b"PAR1 truncated")
     with pytest.raises(ScenarioError, match="part-0000009-0000009.parquet is damaged") as info:
         rd.part_files()
@@ -111,6 +111,8 @@ def test_duplicated_and_damaged_parts_are_named(tmp_path):
 
 
 def test_the_lock_is_exclusive_and_released(tmp_path):
+    with ResultsDir(tmp_path / "new" / "deep").locked():  # creates the directory it locks
+        assert (tmp_path / "new" / "deep" / ".lock").exists()
     rd = ResultsDir(tmp_path / "out")
     with rd.locked():
         holder = (tmp_path / "out" / ".lock").read_text()
