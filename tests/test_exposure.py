@@ -260,3 +260,34 @@ def test_a_single_segment_may_be_given_as_two_points():
     one = segment_exposure([0.0, 0.0], [2.0, 0.0], [[1.0, 1.0]])
     assert one.shape == (1,) and one[0] == segment_exposure([[0.0, 0.0]], [[2.0, 0.0]], [[1.0, 1.0]])[0]
     assert float(exposure_density([1.0, 0.0], ([[1.0, 1.0]], [2.0], [4]))) == pytest.approx(2.0, rel=1e-15)
+
+
+def test_heights_above_the_sites_against_quadrature():
+    """``offsets``: the route at height h above each site, every range 3-D (the
+    integrand p / (d² + h²)^(k/2)); all-zero offsets are the plane's own values."""
+    from scipy.integrate import quad
+
+    rng = np.random.default_rng(12)
+    a = rng.uniform(-1, 1, (4, 2))
+    b = a + rng.uniform(-1, 1, (4, 2))
+    sites = rng.uniform(-2, 2, (5, 2))
+    powers = rng.uniform(0.5, 2.0, 5)
+    laws = np.array([4, 2, 4, 2, 4])
+    offsets = np.array([0.3, 0.0, 1.2, 0.05, 0.7])
+    got = ex.segment_exposure(a, b, sites, powers, laws, offsets=offsets)
+    per = ex.segment_exposure(a, b, sites, powers, laws, per_site=True, offsets=offsets)
+    for i in range(4):
+        length = float(np.hypot(*(b[i] - a[i])))
+        want = 0.0
+        for j in range(5):
+            def f(t, i=i, j=j):
+                x = a[i] + t * (b[i] - a[i]) - sites[j]
+                return powers[j] * length / (x @ x + offsets[j] ** 2) ** (laws[j] / 2)
+
+            val = quad(f, 0.0, 1.0, epsabs=0, epsrel=1e-13, limit=200)[0]
+            assert per[i, j] == pytest.approx(val, rel=1e-10)
+            want += val
+        assert got[i] == pytest.approx(want, rel=1e-10)
+    flat = ex.segment_exposure(a, b, sites, powers, laws)
+    np.testing.assert_array_equal(ex.segment_exposure(a, b, sites, powers, laws, offsets=np.zeros(5)), flat)
+    assert np.all(per <= ex.segment_exposure(a, b, sites, powers, laws, per_site=True) * (1 + 1e-12))  # lower
