@@ -291,3 +291,34 @@ def test_heights_above_the_sites_against_quadrature():
     flat = ex.segment_exposure(a, b, sites, powers, laws)
     np.testing.assert_array_equal(ex.segment_exposure(a, b, sites, powers, laws, offsets=np.zeros(5)), flat)
     assert np.all(per <= ex.segment_exposure(a, b, sites, powers, laws, per_site=True) * (1 + 1e-12))  # lower
+
+
+def test_pair_kernels_are_the_diagonal_of_the_full_ones():
+    """``pair_exposure`` / ``pair_exposure_grad`` (segment i against site i only, as the
+    masked and range-limited fields use them) equal the per-pair values and gradients
+    of the full kernel, in the plane and at heights; ``route_exposure_and_grad_arrays``
+    sums the segments' end gradients onto the waypoints."""
+    rng = np.random.default_rng(21)
+    m = 9
+    a = rng.uniform(-1, 1, (m, 2))
+    b = a + rng.uniform(-1, 1, (m, 2))
+    sites = rng.uniform(-2, 2, (m, 2))
+    powers = rng.uniform(0.5, 2.0, m)
+    powers[3] = 0.0
+    laws = np.where(np.arange(m) % 3 == 0, 2, 4)
+    for offsets in (None, rng.uniform(0.0, 0.8, m)):
+        v, ga, gb = ex.pair_exposure_grad(a, b, sites, powers, laws, offsets)
+        np.testing.assert_array_equal(ex.pair_exposure(a, b, sites, powers, laws, offsets), v)
+        for i in range(m):
+            off = None if offsets is None else offsets[i:i + 1]
+            vi, gai, gbi = ex.segment_exposure_grad_arrays(a[i:i + 1], b[i:i + 1], sites[i:i + 1], powers[i:i + 1],
+                                                           laws[i:i + 1], off)
+            assert v[i] == pytest.approx(vi[0], rel=1e-13, abs=0)
+            np.testing.assert_allclose(ga[i], gai[0], rtol=1e-12, atol=1e-14 * abs(vi[0]))
+            np.testing.assert_allclose(gb[i], gbi[0], rtol=1e-12, atol=1e-14 * abs(vi[0]))
+        assert v[3] == 0.0 and not ga[3].any()
+    pts = np.vstack([a[0], b[0], b[1], b[2]])
+    val, grad = ex.route_exposure_and_grad_arrays(pts, sites, powers, laws)
+    sv, sga, sgb = ex.segment_exposure_grad_arrays(pts[:-1], pts[1:], sites, powers, laws)
+    assert val == pytest.approx(sv.sum(), rel=1e-15)
+    np.testing.assert_allclose(grad, np.vstack([sga, [0, 0]]) + np.vstack([[0, 0], sgb]), rtol=1e-15, atol=0)
