@@ -172,3 +172,20 @@ def test_passages_are_frozen():
     ps = Passage(0, 1, np.zeros(2), np.ones(2), False, points=np.array([[0.0, 0.0], [1.0, 1.0]]))
     with pytest.raises(dataclasses.FrozenInstanceError):
         ps.ratio = 2.0
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_no_criterion_when_one_site_is_off_the_plane_or_range_limited(which):
+    """The criterion is the seed's for two radars in the route's plane at unlimited
+    range: a pair where either one is raised, blind at short range or range-limited is
+    never pruned (ratio None), though its crossing is still reported."""
+    on = np.array([[-0.2, 0.0], [0.3, 0.0]])
+    for extra in ({"elevation": 0.3}, {"min_range": 0.1}, {"max_range": 5.0}):
+        threats = [Threat("N", (0.0, 0.5)), Threat("S", (0.0, -0.5))]
+        threats[which] = Threat(threats[which].id, threats[which].position, **extra)
+        scn = Scenario(threats, (-2.0, 0.0), (2.0, 0.0))
+        (out,) = evaluate_passages([Passage(0, 1, on[0], on[-1], False, points=on)], scn)
+        assert out.between and out.ratio is None and out.decision is None
+    plain = Scenario([Threat("N", (0.0, 0.5)), Threat("S", (0.0, -0.5))], (-2.0, 0.0), (2.0, 0.0))
+    (out,) = evaluate_passages([Passage(0, 1, on[0], on[-1], False, points=on)], plain)
+    assert out.ratio is not None
