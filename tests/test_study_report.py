@@ -143,3 +143,7 @@ def test_write_report_into_a_new_directory(tmp_path):
     assert summary["runtime_slopes"]["refined"] == pytest.approx(1.0, rel=1e-12)
     assert summary["pruning"]["refined vs np"]["median_time_ratio"] == pytest.approx(0.5)
     assert got["report"] == str(out / "report.md") and len(got["figures"]) == 4
+    again = write_report(tmp_path / "res", out)  # a report is written again over the last one
+    assert (out / "report.md").read_text() == md and again["summary"] == got["summary"]
+    default = write_report(tmp_path / "res")
+    assert default["report"] == str(tmp_path / "res" / "_report" / "report.md")
