@@ -165,3 +165,11 @@ def test_types_are_strict_where_they_count():
         assert [f for f, *_ in got] == ["seed"]
     for trials in ("2.0", '"2"'):
         assert [f for f, *_ in _issues(f"trials: {trials}\nseed: 1\nmethods: [{{name: straight}}]\n")] == ["trials"]
+
+
+def test_a_quoted_number_is_read_as_a_number_where_reals_are_lax():
+    from routeplan.analysis.study.spec import PowerSpec
+
+    assert PowerSpec.model_validate({"distribution": "lognormal", "mean": "0.5"}).mean == 0.5
+    with pytest.raises(ValueError):
+        PowerSpec.model_validate({"distribution": "lognormal", "mean": "half"})
