@@ -313,9 +313,15 @@ def test_default_bounds_of_a_small_field():
 
 
 def test_merge_warnings_point_at_the_caller():
+    def build():
+        return Scenario([Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0))], (0.0, 0.0), (4.0, 0.0))  # this line
+
     with pytest.warns(RouteplanWarning) as record:
-        _scn(threats=[Threat("A", (1.0, 1.0)), Threat("B", (1.0, 1.0))])
-    assert record[0].filename == __file__  # the line that built the scenario, not routeplan's own code
+        build()
+    import inspect
+
+    line = inspect.getsourcelines(build)[1] + 1
+    assert (record[0].filename, record[0].lineno) == (__file__, line)  # the caller's line, not routeplan's
 
 
 def test_the_parts_checks_refuse_what_the_yaml_schema_lets_through():
