@@ -219,7 +219,6 @@ def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift, lift
         assert ends_seen.count(tuple(map(float, pt))) == 2
     pts = np.array([(0.3 + shift, box[1]), (box[2] - 5e-10, 0.7 + lift), (0.3 + shift, box[1] + 2e-9),
                     (0.5 + shift, 0.5 + lift)])
-    assert [rmod._on_box(p, box, 1e-9) for p in pts] == [True, True, False, False]
     assert rmod._on_box_mask(pts, box, 1e-9).tolist() == [True, True, False, False]
 
 
@@ -415,7 +414,7 @@ def test_every_finite_ridge_that_meets_the_box_is_an_edge():
             want = (int(i), int(j)) if i < 25 and j < 25 else ((int(min(i, j)), -1) if min(i, j) < 25 else None)
             assert pair == want
     assert len(edges) == expect and expect > 40
-    assert all(rmod._on_box(p, box, 1e-12) for p in on_box) and len(on_box) >= 4
+    assert rmod._on_box_mask(np.array(on_box), box, 1e-12).all() and len(on_box) >= 4
     v0 = vor.vertices[0]
     assert box[0] < v0[0] < box[2] and box[1] < v0[1] < box[3]  # a ridge from vertex 0 must be kept too
     assert np.hypot(*(np.array(nodes.points) - v0).T).min() == 0.0
@@ -553,6 +552,13 @@ def test_the_far_field_bound_is_reported_with_the_split(monkeypatch):
     w_exact = {(min(u, v), max(u, v)): d["weight"] for u, v, d in exact.graph.edges(data=True)}
     rel = [abs(d["weight"] / w_exact[(min(u, v), max(u, v))] - 1) for u, v, d in rm.graph.edges(data=True)]
     assert max(rel) <= info.far_field_bound * (1 + 1e-9) + 1e-15 and max(rel) > 0
+    # the reported bound is the largest of bound / weight over the edges, as computed
+    centre = scn.field_frame[0]
+    uv = np.array(list(rm.graph.edges()))
+    a, b = rm.positions[uv[:, 0]] - centre, rm.positions[uv[:, 1]] - centre
+    field = scn.field.shifted(centre)
+    value, bound, _ = farfield.bounded_segment_exposure(a, b, field.source_tree, 1.0, 1e-6)
+    assert info.far_field_bound == pytest.approx(float(np.max(bound / (value + np.hypot(*(b - a).T)))), rel=1e-6)
 
 
 def test_in_box_is_closed_on_each_side():
@@ -560,3 +566,20 @@ def test_in_box_is_closed_on_each_side():
     pts = np.array([[-1.0, 2.0], [3.0, 5.0], [0.0, 3.0], [-1.0 - 1e-12, 3.0], [3.0 + 1e-12, 3.0], [0.0, 2.0 - 1e-12],
                     [0.0, 5.0 + 1e-12], [4.0, 3.0], [0.0, 1.0], [2.5, 4.9]])
     assert rmod._in_box(pts, box).tolist() == [True, True, True, False, False, False, False, False, False, True]
+
+
+def test_spacing_floor_and_range_rings_at_altitude():
+    # pairs of sites 1e-6 apart: the median nearest distance is tiny, the spacing floors at 1e-3 of the extent
+    pts = [(0.0, 0.0), (1e-6, 0.0), (5.0, 1.0), (5.0, 1.0 + 1e-6), (2.0, 4.0), (2.0 + 1e-6, 4.0)]
+    scn = routeplan.Scenario([routeplan.Threat(f"T{i}", p) for i, p in enumerate(pts)], (-1.0, -1.0), (6.0, 5.0),
+                             bounds=(-2, -2, 7, 6))
+    centre, extent = scn.field_frame
+    assert rmod._voronoi_sites(scn, centre, extent)[2] == pytest.approx(1e-3 * extent, rel=1e-15)
+    # at altitude h the maximum-range circle in the route's plane has radius sqrt(R^2 - h^2)
+    threats = [routeplan.Threat("A", (0.0, 0.0), max_range=1.5), routeplan.Threat("B", (3.0, 0.5))]
+    high = routeplan.Scenario(threats, (-3.0, 0.0), (5.0, 1.0), bounds=(-4, -4, 7, 4), altitude=0.9)
+    rm = build_roadmap(high)
+    r = math.sqrt(1.5**2 - 0.9**2)
+    n = int(min(64, max(16, math.ceil(2 * math.pi * r / rm.info.spacing))))
+    ring = np.abs(np.hypot(*rm.positions.T) - (r / math.cos(math.pi / n) + 1e-3 * high.field_frame[1])) < 1e-9
+    assert ring.sum() == n

@@ -365,13 +365,8 @@ def _in_box(pts, box):
     return (x >= box[0]) & (x <= box[2]) & (y >= box[1]) & (y <= box[3])
 
 
-def _on_box(pt, box, tol):
-    x, y = pt
-    return min(abs(x - box[0]), abs(x - box[2]), abs(y - box[1]), abs(y - box[3])) <= tol
-
-
 def _on_box_mask(pts, box, tol):
-    """:func:`_on_box` of each row of ``pts`` (K, 2)."""
+    """Which points of ``pts`` (K, 2) lie within ``tol`` of the box's boundary."""
     x, y = pts[:, 0], pts[:, 1]
     d = np.minimum(np.minimum(np.abs(x - box[0]), np.abs(x - box[2])), np.minimum(np.abs(y - box[1]),
                                                                                    np.abs(y - box[3])))
