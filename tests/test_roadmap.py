@@ -583,3 +583,21 @@ def test_spacing_floor_and_range_rings_at_altitude():
     n = int(min(64, max(16, math.ceil(2 * math.pi * r / rm.info.spacing))))
     ring = np.abs(np.hypot(*rm.positions.T) - (r / math.cos(math.pi / n) + 1e-3 * high.field_frame[1])) < 1e-9
     assert ring.sum() == n
+
+
+def test_a_sharp_zone_corner_is_bevelled_and_a_blind_only_threat_has_one_ring():
+    # a zone with an 8-degree apex: its mitre (14 margins out) passes the limit of 10, so it is bevelled
+    apex, half = np.array([2.0, 0.0]), math.radians(4.0)
+    zone = [apex.tolist(), (apex + 3 * np.array([-math.cos(half), math.sin(half)])).tolist(),
+            (apex + 3 * np.array([-math.cos(half), -math.sin(half)])).tolist()]
+    threats = [routeplan.Threat("A", (0.0, 2.0)), routeplan.Threat("B", (1.0, -2.0), min_range=0.4)]
+    scn = routeplan.Scenario(threats, (-3.0, 0.5), (4.0, 0.5), bounds=(-4, -4, 5, 4), no_fly=[NoFlyZone("Z", zone)])
+    rm = build_roadmap(scn)
+    margin = 1e-3 * scn.field_frame[1]
+    shape = shapely.Polygon(zone)
+    d = np.array([shape.distance(shapely.Point(p)) for p in rm.positions])
+    ring = (d > 0.5 * margin) & (d < 20 * margin)
+    assert ring.sum() >= 4 and d[ring].max() <= 10.5 * margin  # no spike beyond the mitre limit (14 margins)
+    # B is blind within 0.4 and unlimited beyond: an inscribed ring inside 0.4, nothing outside
+    r = np.hypot(*(rm.positions - [1.0, -2.0]).T)
+    assert np.sum(np.abs(r - (0.4 - margin)) < 1e-9) >= 16
