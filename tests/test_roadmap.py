@@ -601,3 +601,25 @@ def test_a_sharp_zone_corner_is_bevelled_and_a_blind_only_threat_has_one_ring():
     # B is blind within 0.4 and unlimited beyond: an inscribed ring inside 0.4, nothing outside
     r = np.hypot(*(rm.positions - [1.0, -2.0]).T)
     assert np.sum(np.abs(r - (0.4 - margin)) < 1e-9) >= 16
+
+
+def test_a_range_ring_starts_at_angle_zero_about_its_site():
+    """The ring's nodes are at angles 2πk/n about the site (n odd here, so a ring turned
+    by half a turn would show)."""
+    from types import SimpleNamespace
+
+    site = np.array([[0.7, -0.4]])
+    field = SimpleNamespace(limited=[0], offsets=np.zeros(1), max_range=np.array([1.0]), min_range=np.zeros(1),
+                            sites=site)
+    nodes, edges = rmod._NodeIndex(1e-12), {}
+    spacing = 2 * math.pi / 16.5  # 2πr / spacing = 16.5: n = 17
+
+    def add(p, q, pair):
+        rmod._put_edge(edges, nodes.add(p), nodes.add(q), pair)
+
+    rmod._add_range_rings(field, (-5.0, -5.0, 5.0, 5.0), spacing, 0.0, nodes, add)
+    pts = np.array(nodes.points) - site
+    assert len(pts) == 17 and len(edges) == 17
+    k = np.arctan2(pts[:, 1], pts[:, 0]) * 17 / (2 * math.pi)
+    np.testing.assert_allclose(k, np.round(k), atol=1e-9)
+    np.testing.assert_allclose(np.hypot(*pts.T), 1.0 / math.cos(math.pi / 17), rtol=1e-14)
