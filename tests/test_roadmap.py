@@ -167,6 +167,12 @@ def test_node_index_merges_within_its_tolerance_in_every_direction(angle):
     assert exact.add((0.0, 0.0)) == 0 and exact.add((0.125, 0.0)) == 0  # at the tolerance exactly: merged
 
 
+def _clip_one(p, q, box):
+    """One segment through the vectorised clip: its clipped ends, or None."""
+    inside, a, b = rmod._clip_segments(p, q, box)
+    return (tuple(map(float, a[0])), tuple(map(float, b[0]))) if inside[0] else None
+
+
 def test_clip_segment_agrees_with_shapely_on_random_segments():
     rng = np.random.default_rng(7)
     box = (-1.0, -0.5, 2.0, 1.5)
@@ -177,7 +183,7 @@ def test_clip_segment_agrees_with_shapely_on_random_segments():
         if rng.random() < 0.15:  # axis-parallel ones too (a zero direction component)
             k = rng.integers(2)
             q[k] = p[k]
-        got = rmod._clip_segment(p, q, box)
+        got = _clip_one(p, q, box)
         ref = shapely.LineString([p, q]).intersection(poly)
         if ref.is_empty or ref.length == 0:
             assert got is None or math.dist(*got) < 1e-12
@@ -192,9 +198,9 @@ def test_clip_segment_agrees_with_shapely_on_random_segments():
         np.testing.assert_allclose(np.array(got), c, atol=1e-12)
     assert n_in > 100 and n_out > 50
     # parallel to a side and outside it: nothing; inside: unchanged
-    assert rmod._clip_segment((-2.0, 0.0), (-2.0, 1.0), box) is None
-    assert rmod._clip_segment((0.0, 2.0), (1.0, 2.0), box) is None
-    assert rmod._clip_segment((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
+    assert _clip_one((-2.0, 0.0), (-2.0, 1.0), box) is None
+    assert _clip_one((0.0, 2.0), (1.0, 2.0), box) is None
+    assert _clip_one((0.0, 0.0), (0.0, 1.0), box) == ((0.0, 0.0), (0.0, 1.0))
 
 
 @pytest.mark.parametrize("shift, lift", [(0.0, 0.0), (3.0, 0.0), (30.0, 0.0), (-4.0, 5.5)])  # about the origin, and off it

@@ -151,14 +151,6 @@ def _clip_segments(p, q, box):
     return inside, a, b
 
 
-def _clip_segment(p, q, box):
-    """One segment p->q clipped to ``box``: its clipped ends, or None if it misses the box."""
-    inside, a, b = _clip_segments(p, q, box)
-    if not inside[0]:
-        return None
-    return (float(a[0, 0]), float(a[0, 1])), (float(b[0, 0]), float(b[0, 1]))
-
-
 def field_spacing(points):
     """Median nearest-neighbour distance among ``points`` (K, 2), K >= 2.
 
