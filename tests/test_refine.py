@@ -304,3 +304,28 @@ def test_a_converged_run_that_keeps_its_seed(excess, status):
     else:
         assert res.message == "refinement did not improve the seed route (last stage: objective changed by < 1e-05)"
     assert math.isnan(res.error_estimate) and res.nfev == 3
+
+
+def test_a_seed_outside_the_bounds_starts_from_its_projection():
+    """Newton's steps are projected onto the operating area, so a seed with waypoints
+    outside it starts from its projection. From outside, every projected step would jump
+    the whole way back (here onto the radar's doorstep) and no line search could pass:
+    the stage gave up after 1270 evaluations with the seed outside the bounds (found on
+    a pop-up replan's way past a threat near the area's edge)."""
+    from routeplan.planning.newton import NEWTON_STUCK, Objective, newton_stage
+
+    scn = routeplan.Scenario([routeplan.Threat("R", (1.8, 0.0))], (1.9, -1.5), (1.9, 1.5), bounds=(-2, -2, 2, 2))
+    seed = np.array([[1.9, -1.5], [2.6, -0.8], [3.2, 0.0], [2.6, 0.8], [1.9, 1.5]])
+    projected = seed.copy()
+    projected[1:-1] = np.clip(seed[1:-1], -2.0, 2.0)
+
+    def stage(w):
+        obj = Objective(scn, w[0], w[-1], [], 100.0, scn.length_price)
+        return newton_stage(obj, w, scn, maxiter=100, ftol=1e-8), obj
+
+    res, obj = stage(seed)
+    ref, _ = stage(projected)
+    assert res.message == ref.message == "Newton: relative reduction below tolerance" != NEWTON_STUCK
+    assert np.array_equal(res.waypoints, ref.waypoints) and res.nit == ref.nit
+    assert np.all(np.abs(res.waypoints) <= 2.0) and obj.nfev < 100
+    assert res.objective == pytest.approx(route_exposure(res.waypoints, scn), rel=1e-12)

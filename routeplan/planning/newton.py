@@ -307,7 +307,9 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
     """
     xmin, ymin, xmax, ymax = scenario.bounds
     lo, hi = np.array([xmin, ymin]), np.array([xmax, ymax])
-    x = w0[1:-1].copy()
+    # a seed outside the bounds starts from its projection: every step is projected, so
+    # from outside the first would jump by the whole distance and no line search could pass
+    x = np.clip(w0[1:-1], lo, hi)
     f, g = obj(x.ravel())
     step = 1e-7 * scenario.field_frame[1]
     damping, nit, message = 0.0, 0, NEWTON_LIMIT
