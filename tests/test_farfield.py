@@ -330,3 +330,52 @@ def test_each_source_takes_the_fewest_nodes_its_bound_allows():
                 assert np.all(quadrature_bound(*args, TIERS[i + 1]) > 0.5 * tol)
             seen[n] += len(xy)
     assert all(seen.values()), seen  # every tier in use on this field
+
+
+def test_the_numpy_loop_matches_the_compiled_lists_along_a_route(monkeypatch):
+    """Along a route the groups of consecutive segments have lists of their own (random
+    segments all over the field share nearly one list): the numpy loop must give each
+    segment its own group's lists, as the compiled kernels do."""
+    pytest.importorskip("numba")
+    sites, powers, laws, side = _field(3000, 21)
+    rng = np.random.default_rng(8)
+    route = np.cumsum(np.vstack([[0.05 * side, 0.05 * side], rng.uniform(0.0, 0.3, (400, 2))]), axis=0)
+    a, b = route[:-1], route[1:]
+    fld = ThreatField(sites, powers, laws)
+    nf = NearFarField(fld, 1.0, 1e-6, tree=SourceTree(sites, powers, laws))
+    v1, ga1, gb1 = nf.segment_exposure_grad(a, b)
+    inter = nf._cache["inter"]
+    assert len(set(np.diff(inter.ptr).tolist())) > 1  # the groups' lists differ
+    monkeypatch.setattr(ex, "_compiled", False)
+    nf2 = NearFarField(fld, 1.0, 1e-6, tree=SourceTree(sites, powers, laws))
+    v2, ga2, gb2 = nf2.segment_exposure_grad(a, b)
+    np.testing.assert_allclose(v1, v2, rtol=1e-12)
+    big = np.abs(ga2).max()
+    assert np.abs(ga1 - ga2).max() <= 1e-12 * big and np.abs(gb1 - gb2).max() <= 1e-12 * big
+
+
+def test_the_reported_pairs_are_the_pairs_the_kernels_evaluated(monkeypatch):
+    """``closed_pairs`` and ``quadrature_pairs`` (a plan's far-field info) count what the
+    compiled kernels were given: list lengths per segment, quadrature times its pieces."""
+    pytest.importorskip("numba")
+    from routeplan.core import kernel_numba as kn
+
+    monkeypatch.setattr(farfield, "MAX_PIECES", 8)
+    sites, powers, laws, side = _field(1500, 4)
+    a, b = _segments(np.random.default_rng(6), side, 300, scale=20.0)
+    seen = {"closed": 0, "quad": 0}
+    lists, quad = kn.segment_exposure_lists_compiled, kn.segment_quadrature_lists_compiled
+
+    def count_lists(a, b, group, starts, ends, *args, **kw):
+        seen["closed"] += int((ends[group] - starts[group]).sum())
+        return lists(a, b, group, starts, ends, *args, **kw)
+
+    def count_quad(a, b, group, starts, ends, splits, *args, **kw):
+        seen["quad"] += int(((ends[group] - starts[group]) * splits[group]).sum())
+        return quad(a, b, group, starts, ends, splits, *args, **kw)
+
+    monkeypatch.setattr(kn, "segment_exposure_lists_compiled", count_lists)
+    monkeypatch.setattr(kn, "segment_quadrature_lists_compiled", count_quad)
+    _, _, stats = bounded_segment_exposure(a, b, SourceTree(sites, powers, laws), 1.0, 1e-5)
+    assert seen["quad"] > seen["closed"] > 0
+    assert stats == {"closed_pairs": seen["closed"], "quadrature_pairs": seen["quad"]}

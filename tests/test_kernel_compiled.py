@@ -105,3 +105,53 @@ def test_route_exposure_per_threat_takes_the_compiled_kernel_and_sums_to_the_tot
     per = fld.route_exposure(w, per_threat=True)
     np.testing.assert_allclose(per, fld.segment_exposure(w[:-1], w[1:], per_site=True).sum(axis=0), rtol=1e-13)
     assert per.sum() == pytest.approx(fld.route_exposure(w), rel=1e-13)
+
+
+@pytest.mark.parametrize("law", [2, 4])
+def test_both_sides_of_the_series_cut_match_the_closed_form(law):
+    """Segments whose angle at the site sweeps across SERIES_THETA, where the kernels
+    switch from the closed form to its series: the value agrees with the textbook
+    antiderivative (a site at distance 1 from the segment's middle) to 1e-14."""
+    from routeplan.core.series import SERIES_THETA
+
+    theta = SERIES_THETA * np.linspace(0.3, 1.5, 241)
+    half = np.tan(theta / 2)
+    a = np.column_stack([-half, np.ones_like(half)])
+    b = np.column_stack([half, np.ones_like(half)])
+    v, ga, gb = segment_exposure_grad_compiled(a, b, np.zeros((1, 2)), np.array([1.3]), np.array([law]))
+    if law == 2:  # ∫ dx / (x² + 1)
+        want = 2.0 * np.arctan(half)
+    else:  # ∫ dx / (x² + 1)²
+        want = half / (half ** 2 + 1) + np.arctan(half)
+    np.testing.assert_allclose(v, 1.3 * want, rtol=1e-14)
+    # symmetric segment: the ends' gradients mirror each other, and d/d(half-length) of the value
+    np.testing.assert_allclose(ga[:, 0], -gb[:, 0], rtol=1e-13)
+    np.testing.assert_allclose(gb[:, 0], 1.3 * (half ** 2 + 1.0) ** (-law / 2), rtol=1e-13)
+
+
+@pytest.mark.parametrize("nodes", [2, 3, 4, 6])
+@pytest.mark.parametrize("splits", [1, 3])
+def test_quadrature_lists_kernel_matches_the_numpy_quadrature(nodes, splits):
+    """The compiled n-node quadrature of each segment against its group's list equals
+    the numpy composite rule (``farfield._quadrature_numpy``) on the same list."""
+    from routeplan.core import farfield
+    from routeplan.core.kernel_numba import segment_quadrature_lists_compiled
+
+    rng = np.random.default_rng(10 * nodes + splits)
+    sources = rng.uniform(20, 40, (60, 2))
+    powers = rng.uniform(0.5, 2.0, 60)
+    laws = rng.choice([2, 4], 60)
+    a = rng.uniform(0, 5, (30, 2))
+    b = a + rng.normal(0, 1.5, (30, 2))
+    group = rng.integers(0, 3, 30)
+    starts, ends = np.array([0, 25, 25]), np.array([25, 25, 60])  # the middle group's list is empty
+    split = np.full(3, splits)
+    rule = farfield.gauss_rule(nodes)
+    v, ga, gb = segment_quadrature_lists_compiled(a, b, group, starts, ends, split, sources, powers, laws, *rule)
+    for g in range(3):
+        rows = group == g
+        sl = slice(starts[g], ends[g])
+        want = farfield._quadrature_numpy(a[rows], b[rows], sources[sl], powers[sl], laws[sl], splits, nodes)
+        for w, got in zip(want, (v[rows], ga[rows], gb[rows])):
+            np.testing.assert_allclose(got, w, rtol=1e-12, atol=1e-14 * np.abs(v).max())
+    assert np.all(v[group == 1] == 0.0) and np.all(v[group != 1] > 0.0)
