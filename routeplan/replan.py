@@ -300,7 +300,7 @@ class Planner:
                 seen.add(rec.candidate.signature)
                 cands.append(rec.candidate)
         records = refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
-                                o.far_field_tol)
+                                o.far_field_tol, o.coarse_far_field_tol, o.max_points)
         records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,
                                     o.far_field_tol)
         if i is None or not math.isfinite(records[i].refined.objective):

@@ -379,3 +379,51 @@ def test_the_reported_pairs_are_the_pairs_the_kernels_evaluated(monkeypatch):
     _, _, stats = bounded_segment_exposure(a, b, SourceTree(sites, powers, laws), 1.0, 1e-5)
     assert seen["quad"] > seen["closed"] > 0
     assert stats == {"closed_pairs": seen["closed"], "quadrature_pairs": seen["quad"]}
+
+
+def test_the_coarse_resolution_resolves_the_spacing_where_the_split_applies():
+    """Doubled (2n − 1) until the segments are at most two site spacings long, up to a
+    quarter of max_points; coarse_points where every threat is exact."""
+    from routeplan.planning.pipeline import coarse_resolution
+
+    scn = _big_scenario()
+    line = lambda length: np.array([[0.0, 0.0], [length, 0.0]])  # noqa: E731
+    assert coarse_resolution(line(2 * 20.0), scn, 33, 513, 1e-6, 1.0) == 33  # needs 20 segments
+    assert coarse_resolution(line(2 * 40.0), scn, 33, 513, 1e-6, 1.0) == 65
+    assert coarse_resolution(line(2 * 64.0), scn, 33, 513, 1e-6, 1.0) == 65  # 64 segments: enough
+    assert coarse_resolution(line(2 * 100.0), scn, 33, 513, 1e-6, 1.0) == 129
+    assert coarse_resolution(line(2 * 1e4), scn, 33, 513, 1e-6, 1.0) == 129  # a quarter of 513
+    assert coarse_resolution(line(2 * 1e4), scn, 33, 257, 1e-6, 1.0) == 65
+    assert coarse_resolution(line(2 * 1e4), scn, 129, 257, 1e-6, 1.0) == 129  # never below coarse_points
+    assert coarse_resolution(line(2 * 1e4), scn, 33, 513, 0.0, 1.0) == 33  # exact everywhere
+    small = Scenario([Threat("R", (0.0, 1.0))], start=(0, 0), goal=(1e4, 0))
+    assert coarse_resolution(line(2 * 1e4), small, 33, 513, 1e-6, 1.0) == 33
+
+
+def test_the_coarse_stage_steps_with_its_own_bound_and_ranks_with_far_field_tol(monkeypatch):
+    """The coarse stage's Newton steps take coarse_far_field_tol and its objective keeps
+    far_field_tol (each coarse record's objective is its route's exact one within it);
+    the planned objective does not depend on the coarse bound."""
+    from routeplan.core.polyline import polyline_length
+
+    scn = _big_scenario()
+    made = []
+    real = farfield.NearFarField
+
+    def spy(field, price, tol, **kw):
+        made.append(tol)
+        return real(field, price, tol, **kw)
+
+    monkeypatch.setattr(farfield, "NearFarField", spy)
+    res = plan(scn, k=3, max_points=129, coarse_far_field_tol=1e-3, keep_details=True)
+    assert 1e-3 in made and 1e-6 in made
+    kept = [r for r in res.details.candidates if r.coarse is not None and r.coarse.stages]
+    assert kept
+    for r in kept:
+        w = r.coarse.waypoints
+        exact = scn.field.route_exposure(w) + scn.length_price * polyline_length(w)
+        assert r.coarse.objective == pytest.approx(exact, rel=1e-6)
+    made.clear()
+    same = plan(scn, k=3, max_points=129, coarse_far_field_tol=0.0)
+    assert 1e-3 not in made
+    assert res.objective == pytest.approx(same.objective, rel=1e-6)

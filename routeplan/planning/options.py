@@ -53,6 +53,9 @@ MARGIN = ((lambda v: _is_real(v) and v >= 0), "a finite number >= 0")
 FAR_TOL = ((lambda v: _is_real(v) and 0 <= v < 1), "a number in [0, 1)")
 FAR_HELP = ("certified bound on the far threats' part of every roadmap edge and refiner segment, relative to its "
             "weight (fields of >= 2000 threats; 0: exact everywhere)")
+COARSE_FAR_HELP = ("the same bound for the Newton steps of the coarse stage only, whose routes seed the race (its "
+                   "objectives, and every later stage, keep far_field_tol; a value below far_field_tol takes "
+                   "far_field_tol, and far_field_tol = 0 is exact everywhere)")
 
 
 def option(default, help, rule):
@@ -120,6 +123,7 @@ class RefinedOptions(MethodOptions):
     finalist_margin: float = option(0.03, "coarse candidates within this share of the best race to full resolution",
                                     MARGIN)
     far_field_tol: float = option(1e-6, FAR_HELP, FAR_TOL)
+    coarse_far_field_tol: float = option(1e-4, COARSE_FAR_HELP, FAR_TOL)
 
 
 @dataclass(frozen=True)

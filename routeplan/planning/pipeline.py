@@ -24,11 +24,13 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..core import farfield
+from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from .options import RefinedOptions, RoadmapOptions
 from .refine import refine_route, resolution_error
 from .results import CandidateRecord, PlanDetails, PlanResult, RefinedInfo, Status
-from .roadmap import build_roadmap
+from .roadmap import build_roadmap, field_spacing
 from .search import Candidate, distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
@@ -121,13 +123,49 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     return records
 
 
-def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0):
-    """Every kept candidate refined by one stage at ``coarse_points``, so that they compare alike."""
+def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spacing):
+    """Waypoints of a candidate's coarse stage.
+
+    ``coarse_points``; on a field that takes the near/far split
+    (:func:`routeplan.core.farfield.applies`), doubled (2n − 1) until the segments
+    are at most about two site spacings long, up to a quarter of ``max_points``. There
+    every segment is costed exactly against the sites within a few of its lengths, so
+    long segments are dear, and 33 points on a route across 10⁴ threats cut through
+    them: the stage started thousands of times above its optimum and took up to 68
+    Newton steps (measured: 129 points cut the refiner's time at 10⁴ threats by a
+    quarter to a third).
+    """
+    n = coarse_points
+    if not (spacing > 0 and farfield.applies(scenario.field, far_field_tol)):
+        return n
+    need = polyline_length(w) / (2.0 * spacing)
+    cap = max(coarse_points, (max_points - 1) // 4 + 1)
+    while n < need and 2 * n - 1 <= cap:
+        n = 2 * n - 1
+    return n
+
+
+def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step_far_field_tol=0.0, max_points=513):
+    """Every kept candidate refined by one stage, so that they compare alike.
+
+    The stage has ``coarse_points`` waypoints, more on fields of thousands of threats
+    (:func:`coarse_resolution`). Its Newton steps may take a looser far-field bound,
+    ``step_far_field_tol``: its route only seeds the race, and its objective, which
+    ranks it, keeps ``far_field_tol``.
+    """
     obs = scenario.obstacles
-    return [r if r.pruned else replace(r, coarse=refine_route(r.candidate.waypoints, scenario, obs, tol=tol,
-                                                              max_points=coarse_points, start_points=coarse_points,
-                                                              far_field_tol=far_field_tol))
-            for r in records]
+    spacing = 0.0
+    if farfield.applies(scenario.field, far_field_tol) and len(scenario.field) > 1:
+        spacing = field_spacing(scenario.threat_arrays()[0])
+    out = []
+    for r in records:
+        if not r.pruned:
+            n = coarse_resolution(r.candidate.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
+            r = replace(r, coarse=refine_route(r.candidate.waypoints, scenario, obs, tol=tol, max_points=n,
+                                               start_points=n, far_field_tol=far_field_tol,
+                                               step_far_field_tol=step_far_field_tol))
+        out.append(r)
+    return out
 
 
 def _rivals(records, finalists, margin):
@@ -235,7 +273,8 @@ def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     marks.append(time.perf_counter())
     records = screen(rm, scenario, cands, o.prune, o.prune_margin)
     marks.append(time.perf_counter())
-    records = refine_coarse(records, scenario, o.tol, o.coarse_points, o.far_field_tol)
+    records = refine_coarse(records, scenario, o.tol, o.coarse_points, o.far_field_tol, o.coarse_far_field_tol,
+                            o.max_points)
     records, best = race_finalists(records, scenario, o.tol, o.max_points, o.finalists, o.finalist_margin,
                                    o.far_field_tol)
     marks.append(time.perf_counter())

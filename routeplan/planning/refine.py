@@ -151,7 +151,7 @@ def _result(run, obj, status, message, tol):
 
 def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
                     maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=(),
-                    far_field_tol=0.0):
+                    far_field_tol=0.0, step_far_field_tol=0.0):
     """:func:`refine_route` for the objective exposure + ``price`` · length, without a hard limit.
 
     The stages double the segments (Eq. 5.2) from ``start_points`` until two successive
@@ -159,14 +159,17 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     ``max_points``; a stage that leaves the feasible region ends the run.
     """
     seed = np.asarray(seed, float)
-    threats = scenario.field
+    threats = steps = scenario.field
     if farfield.applies(threats, far_field_tol):  # thousands of threats: the far ones bounded
-        threats = farfield.NearFarField(threats, price, far_field_tol, tree=threats.source_tree)
+        tree = threats.source_tree
+        steps = farfield.NearFarField(threats, price, max(far_field_tol, step_far_field_tol), tree=tree)
+        threats = (steps if step_far_field_tol <= far_field_tol else
+                   farfield.NearFarField(threats, price, far_field_tol, tree=tree))
         far_field_share = 0.0
     seed_obj, seed_e, seed_len = _exact(seed, threats, price)
     if penalty_weight is None:
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
-    obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=threats)
+    obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=steps)
     newton = dict(maxiter=maxiter, ftol=1e-3 * tol, soft_iters=stage_iterations, soft_ftol=tol)
     run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior])
     w = resample(seed, max(9, start_points or 2 * len(seed) - 1))
@@ -229,7 +232,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         ``far_field_tol`` (0): on fields of thousands of threats, the far threats'
         part of every segment is bounded to this share of its weight
         (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the stages'
-        objectives; 0 costs every threat exactly.
+        objectives; 0 costs every threat exactly. ``step_far_field_tol`` (0): a looser
+        bound for the Newton steps only (the coarse stage, whose route is a seed and
+        whose objective ranks it: measured at 10⁴ threats, a third of the refiner's
+        time); the stages' objectives keep ``far_field_tol``.
 
     Returns
     -------
