@@ -297,17 +297,37 @@ def quadrature_bound(d, far, length, law, n=N_GAUSS):
     (Until this was checked against the exact integral for every node count, the
     exponent read :math:`-2n`, too small a bound by :math:`\rho^2`; docs/errata.md.)
     """
+    return _bound_for(_BoundTerms.of(d, far, length, law), n)
+
+
+@dataclass
+class _BoundTerms:
+    """The parts of :func:`quadrature_bound` that do not depend on the node count."""
+
+    pre: np.ndarray  # (64 / 30) (2 far / d)^k
+    inv: np.ndarray  # rho^-2
+    den: np.ndarray  # rho^2 - 1
+    length: np.ndarray
+    d: np.ndarray
+
+    @staticmethod
+    def of(d, far, length, law):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            b = d / length
+            rho2 = b + np.sqrt(b * b + 1.0)
+            rho2 *= rho2
+            ratio = 2.0 * far / d
+            ratio *= ratio  # (2 far / d)^2, squared again for a radar
+            ratio = np.where(np.asarray(law) == 4, ratio * ratio, ratio)
+            return _BoundTerms((0.5 * 64.0 / 15.0) * ratio, 1.0 / rho2, rho2 - 1.0, length, d)
+
+
+def _bound_for(terms, n):
+    """:func:`quadrature_bound` of ``n`` nodes from its node-free parts."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        b = d / length
-        rho2 = b + np.sqrt(b * b + 1.0)
-        rho2 *= rho2
-        ratio = 2.0 * far / d
-        ratio *= ratio  # (2 far / d)^2, squared again for a radar
-        ratio = np.where(np.asarray(law) == 4, ratio * ratio, ratio)
-        inv = 1.0 / rho2
-        decay = inv ** (n - 1)  # rho^(-2(n-1)): Thm 19.3's I_(n-1) has n nodes
-        rel = (0.5 * 64.0 / 15.0) * ratio * decay / (rho2 - 1.0)
-    return np.where(length > 0, np.where(d > 0, rel, np.inf), 0.0)
+        decay = terms.inv ** (n - 1)  # rho^(-2(n-1)): Thm 19.3's I_(n-1) has n nodes
+        rel = terms.pre * decay / terms.den
+    return np.where(terms.length > 0, np.where(terms.d > 0, rel, np.inf), 0.0)
 
 
 @dataclass
@@ -348,8 +368,9 @@ class _Raw:
         length = (lmax / splits)[self.gid]
         tier = np.zeros(len(d), np.int64)  # 0: closed form; t: rule TIERS[t - 1]
         rel = np.zeros(len(d))
+        terms = _BoundTerms.of(d, far, length, self.k)  # computed once for every tier
         for t, n in enumerate(TIERS, start=1):
-            r = quadrature_bound(d, far, length, self.k, n)
+            r = _bound_for(terms, n)
             fits = r <= tol_q
             tier[fits] = t
             rel[fits] = r[fits]
