@@ -15,11 +15,11 @@ roadmap and refines every topology again; most of that is already known:
 * **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
   ``remove_threats``): the warm route, the other topologies of the last plan that were
   within ``prune_margin`` of its best (each cut at the vehicle) and, around each new or
-  moved threat near the route, the two ways past it (one each side) are refined at the
-  coarse resolution with the changed field's own roadmap topologies that none of them
-  has (an edit can open a corridor no route of the last plan is near), and race to full
-  resolution as the candidates of a fresh plan do
-  (:func:`routeplan.planning.pipeline.race_finalists`).
+  moved threat near the route, the two ways past it (one each side) join the changed
+  field's own roadmap topologies (an edit can open a corridor no route of the last plan
+  is near); of two seeds of one topology the cheaper is kept, and they are refined at
+  the coarse resolution and race to full resolution as the candidates of a fresh plan
+  do (:func:`routeplan.planning.pipeline.race_finalists`).
 
 The result is a :class:`~routeplan.planning.results.PlanResult` of the changed scenario
 with every number recomputed exactly, as a fresh :func:`routeplan.plan` reports it;
@@ -285,20 +285,25 @@ class Planner:
         field's own roadmap topologies from the coarse resolution, as in a fresh plan."""
         o = self.options
         old, passing = self._alternatives(new, new.start, add_threats, move_threats)
-        cands, seen = [], set()
+        best = {}  # signature -> the seed of least objective of that topology
+
+        def offer(c):
+            if c.signature not in best or c.objective < best[c.signature].objective:
+                best[c.signature] = c
+
         # at the coarse resolution: a seed that refinement cannot improve comes back as it is
-        for c in (seed_candidate(resample(w, o.coarse_points), new) for w in [warm_seed] + old + passing):
-            if c.signature not in seen:
-                seen.add(c.signature)
-                cands.append(c)
-        # and the changed field's own roadmap topologies that none of those has: an edit
-        # can open a corridor that no route of the last plan is near (measured: a pop-up
-        # on 100-radar fields, 1.1 % missed without them)
+        for w in [warm_seed] + old + passing:
+            offer(seed_candidate(resample(w, o.coarse_points), new))
+        # and the changed field's own roadmap topologies: an edit can open a corridor that
+        # no route of the last plan is near (measured: a pop-up on 100-radar fields, 1.1 %
+        # missed without them). Of two seeds of one topology the cheaper starts: the warm
+        # route resampled beside a pop-up starts far above the roadmap's route round it
+        # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
         rm = build_roadmap(new, far_field_tol=o.far_field_tol)
         for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune, o.prune_margin):
-            if not rec.pruned and rec.candidate.signature not in seen:
-                seen.add(rec.candidate.signature)
-                cands.append(rec.candidate)
+            if not rec.pruned:
+                offer(rec.candidate)
+        cands = list(best.values())
         records = refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
                                 o.far_field_tol, o.coarse_far_field_tol, o.max_points)
         records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,

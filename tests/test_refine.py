@@ -329,3 +329,24 @@ def test_a_seed_outside_the_bounds_starts_from_its_projection():
     assert np.array_equal(res.waypoints, ref.waypoints) and res.nit == ref.nit
     assert np.all(np.abs(res.waypoints) <= 2.0) and obj.nfev < 100
     assert res.objective == pytest.approx(route_exposure(res.waypoints, scn), rel=1e-12)
+
+
+def test_a_seed_outside_the_bounds_is_never_the_result():
+    """Far outside the bounds a route is cheap (λ = 0), so the unprojected seed beat
+    every stage, and "never worse than the seed" returned the seed itself: a route
+    outside the operating area (found on a pop-up replan whose way past the new threat
+    left the bounds). The seed's projection is what the result is compared with."""
+    scn = routeplan.Scenario([routeplan.Threat("R", (0.0, 0.0))], (-1.0, 0.0), (1.0, 0.0),
+                             bounds=(-1.5, -1.5, 1.5, 1.5))
+    seed = np.array([[-1.0, 0.0], [-10.0, 10.0], [10.0, 10.0], [1.0, 0.0]])
+    res = refine_route(seed, scn)
+    assert route_exposure(seed, scn) < 0.75 * res.objective  # far cheaper than the best route inside
+    lo, hi = np.array(scn.bounds[:2]), np.array(scn.bounds[2:])
+    assert np.all((res.waypoints >= lo) & (res.waypoints <= hi))
+    assert res.objective == pytest.approx(route_exposure(res.waypoints, scn), rel=1e-14)
+    assert res.status == Status.CONVERGED
+    from routeplan.planning.pipeline import seed_candidate
+
+    c = seed_candidate(seed, scn)
+    assert np.all(np.abs(c.waypoints) <= 1.5)
+    assert c.objective == pytest.approx(route_exposure(c.waypoints, scn), rel=1e-14)

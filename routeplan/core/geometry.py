@@ -18,7 +18,7 @@ from shapely.geometry import Polygon
 from ..errors import InputError
 
 __all__ = ["KEEP_OUT_SIDES", "obstacle_union", "polygons_of", "rings", "segments_clear", "route_is_clear",
-           "grown_vertices", "shortest_clear_path", "nearest_on_boundary", "inside_bounds", "buffered"]
+           "grown_vertices", "shortest_clear_path", "nearest_on_boundary", "inside_bounds", "into_bounds", "buffered"]
 
 KEEP_OUT_SIDES = 24
 """Sides of the polygon circumscribed about a keep-out disc."""
@@ -151,6 +151,17 @@ def inside_bounds(w, bounds):
     w = np.asarray(w, float)
     return bool(np.all((w[:, 0] >= bounds[0]) & (w[:, 0] <= bounds[2])
                        & (w[:, 1] >= bounds[1]) & (w[:, 1] <= bounds[3])))
+
+
+def into_bounds(w, bounds):
+    """Route ``w`` (M, 2) with its waypoints moved into ``bounds`` (nearest points; the
+    ends, validated inside, stay); ``w`` itself when it is inside already."""
+    w = np.asarray(w, float)
+    if inside_bounds(w, bounds):
+        return w
+    out = w.copy()
+    out[1:-1] = np.clip(w[1:-1], [bounds[0], bounds[1]], [bounds[2], bounds[3]])
+    return out
 
 
 def keep_out_polygon(centre, radius, sides=KEEP_OUT_SIDES):

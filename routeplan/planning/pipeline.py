@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core import farfield
+from ..core.geometry import into_bounds
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from .options import RefinedOptions, RoadmapOptions
@@ -245,8 +246,9 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03,
 
 
 def seed_candidate(w, scenario):
-    """A route from outside the roadmap as a :class:`Candidate` (no roadmap nodes)."""
-    w = np.asarray(w, float)
+    """A route from outside the roadmap as a :class:`Candidate` (no roadmap nodes),
+    its waypoints moved into the bounds (a way past a threat can leave them)."""
+    w = into_bounds(w, scenario.bounds)
     e = scenario.field.route_exposure(w)
     ln = float(np.hypot(*np.diff(w, axis=0).T).sum())
     sig = tuple(tuple(s) for s in topology_signature(w, scenario.threat_arrays()[0]))

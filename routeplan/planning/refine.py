@@ -27,6 +27,7 @@ import numpy as np
 from ..core import farfield
 from ..core.geometry import (
     buffered,
+    into_bounds,
     nearest_on_boundary,
     route_is_clear,
     segments_clear,
@@ -158,7 +159,8 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     objectives agree to ``tol`` (relative), or the resolution would pass
     ``max_points``; a stage that leaves the feasible region ends the run.
     """
-    seed = np.asarray(seed, float)
+    # a seed outside the bounds is not a route the result may fall back to: its projection is
+    seed = into_bounds(np.asarray(seed, float), scenario.bounds)
     threats = steps = scenario.field
     if farfield.applies(threats, far_field_tol):  # thousands of threats: the far ones bounded
         tree = threats.source_tree
