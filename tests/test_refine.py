@@ -350,3 +350,19 @@ def test_a_seed_outside_the_bounds_is_never_the_result():
     c = seed_candidate(seed, scn)
     assert np.all(np.abs(c.waypoints) <= 1.5)
     assert c.objective == pytest.approx(route_exposure(c.waypoints, scn), rel=1e-14)
+
+
+def test_a_seed_through_a_no_fly_zone_is_never_the_result():
+    """With a length price, the straight seed through a wide no-fly zone is cheaper than
+    every clear stage; "never worse than the seed" returned that seed, through the zone.
+    A clear stage now beats a seed that is not clear, whatever its objective."""
+    zone = NoFlyZone("Z", [[-0.5, -2.0], [0.5, -2.0], [0.5, 2.0], [-0.5, 2.0]])
+    scn = routeplan.Scenario([routeplan.Threat("R", (0.0, 3.5))], (-2.0, 0.0), (2.0, 0.0), bounds=(-4, -4, 4, 4),
+                             no_fly=[zone], constraints=Constraints(length_price=1.0))
+    seed = np.array([[-2.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
+    assert not route_is_clear(seed, scn.obstacles)
+    res = refine_route(seed, scn, scn.obstacles)
+    assert route_is_clear(res.waypoints, scn.obstacles)
+    assert res.status != Status.UNREFINED and res.objective > route_exposure(seed, scn) + 4.0  # dearer than the seed
+    assert res.objective == pytest.approx(route_exposure(res.waypoints, scn) + polyline_length(res.waypoints),
+                                          rel=1e-14)

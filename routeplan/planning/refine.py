@@ -93,6 +93,8 @@ class _Run:
     err: float = math.inf
     prev: float | None = None
     """The last stage's objective: stages are compared within this run, never with the seed."""
+    seed_clear: bool = True
+    """Whether the seed is clear of the obstacles: only then may it be the result."""
 
 
 def _exact(w, threats, price):
@@ -143,6 +145,10 @@ def _result(run, obj, status, message, tol):
     if wb is run.seed:
         if status == Status.CONVERGED and run.stages and run.stages[-1].objective <= f * (1 + 10 * tol):
             message = "the seed route is optimal to the tolerance: refinement converged back to it"
+        elif not run.seed_clear:
+            status = Status.UNREFINED
+            message = ("no stage was clear of the obstacles, and the seed route is not either"
+                       + (f" (last stage: {message})" if message else ""))
         else:
             status = Status.UNREFINED
             message = "refinement did not improve the seed route" + (f" (last stage: {message})" if message else "")
@@ -173,7 +179,8 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
     obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=steps)
     newton = dict(maxiter=maxiter, ftol=1e-3 * tol, soft_iters=stage_iterations, soft_ftol=tol)
-    run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior])
+    run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior],
+               seed_clear=route_is_clear(seed, obstacles))
     w = resample(seed, max(9, start_points or 2 * len(seed) - 1))
     status, message = Status.ITERATION_LIMIT, ""
     while True:
@@ -186,7 +193,7 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
         if not ok:
             message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"
             break
-        if f < run.best[0]:
+        if f < run.best[0] or (run.best[1] is run.seed and not run.seed_clear):  # a clear stage beats a seed that is not
             run.best = (f, w_opt, e, ln)
         run.history.append(f)
         run.err = resolution_error(run.history)
@@ -242,7 +249,9 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     Returns
     -------
     RefineResult
-        Never worse than ``seed`` (exact objectives compared).
+        Never worse than ``seed`` (exact objectives compared) when the seed is a route
+        the result may be: inside the bounds (a seed that is not is projected into them)
+        and clear of the obstacles (otherwise any clear stage beats it).
 
     Notes
     -----
