@@ -140,7 +140,7 @@ def _end_message(run, w_opt, stage_ok, tol):
 
 
 def _result(run, obj, status, message, tol):
-    """The run's RefineResult: its best route, never worse than the seed."""
+    """The run's RefineResult: its best route, never worse than the seed when the seed is clear."""
     f, wb, e, ln = run.best
     if wb is run.seed:
         if status == Status.CONVERGED and run.stages and run.stages[-1].objective <= f * (1 + 10 * tol):
