@@ -629,3 +629,48 @@ def test_a_range_ring_starts_at_angle_zero_about_its_site():
     k = np.arctan2(pts[:, 1], pts[:, 0]) * 17 / (2 * math.pi)
     np.testing.assert_allclose(k, np.round(k), atol=1e-9)
     np.testing.assert_allclose(np.hypot(*pts.T), 1.0 / math.cos(math.pi / 17), rtol=1e-14)
+
+
+def _one_by_one(tol, held, pts):
+    idx = rmod._NodeIndex(tol)
+    for q in held:
+        idx.add(q)
+    return idx, np.array([idx.add(q) for q in pts], dtype=int)
+
+
+@pytest.mark.parametrize("case", ["apart", "neighbours", "duplicates", "near_held", "empty", "mixed"])
+def test_adding_many_nodes_is_adding_them_one_by_one(case):
+    """add_many gives the ids, points and grid that one add per point gives, whether its
+    fast path (no two points within a cell of each other) applies or not."""
+    rng = np.random.default_rng(7)
+    tol = 1e-3
+    held = rng.uniform(-1, 1, (20, 2))
+    lattice = np.stack(np.meshgrid(np.arange(25), np.arange(20)), -1).reshape(-1, 2) * 0.0137 + 0.0051
+    pts = {"apart": lattice + rng.uniform(-2 * tol, 2 * tol, lattice.shape),  # cells apart, and from held
+           "neighbours": np.vstack([rng.uniform(-1, 1, (50, 2)), [[0.5, 0.5], [0.5 + 1.2 * tol, 0.5]]]),
+           "duplicates": np.vstack([rng.uniform(-1, 1, (50, 2)), [[0.25, 0.25], [0.25 + 0.3 * tol, 0.25]]]),
+           "near_held": np.vstack([rng.uniform(-1, 1, (50, 2)), held[3] + 0.6 * tol]),
+           "empty": np.zeros((0, 2)),
+           "mixed": np.vstack([rng.uniform(-1, 1, (300, 2)), rng.uniform(-1, 1, (3, 2)).repeat(2, axis=0)
+                               + rng.uniform(-0.7 * tol, 0.7 * tol, (6, 2)), held[:4] + 0.4 * tol])[
+               rng.permutation(310)]}[case]
+    want_idx, want = _one_by_one(tol, held, pts)
+    got_idx = rmod._NodeIndex(tol)
+    for q in held:
+        got_idx.add(q)
+    got = got_idx.add_many(pts)
+    np.testing.assert_array_equal(got, want)
+    assert got_idx.points == want_idx.points and got_idx._grid == want_idx._grid
+    if case == "apart":  # the fast path: every point a new node, in order
+        keys = np.rint(pts / tol).astype(np.int64)
+        assert not rmod._NodeIndex._crowded(keys, np.array(list(want_idx._grid)[:20], dtype=np.int64)).any()
+        np.testing.assert_array_equal(got, np.arange(20, 520))
+
+
+def test_the_roadmap_is_the_same_with_nodes_added_one_by_one(monkeypatch):
+    scn = routeplan.load_scenario("scenarios/random_field_20.yaml")
+    fast = build_roadmap(scn)
+    monkeypatch.setattr(rmod._NodeIndex, "add_many", lambda self, pts: np.array([self.add(q) for q in pts], int))
+    slow = build_roadmap(scn)
+    np.testing.assert_array_equal(fast.positions, slow.positions)
+    assert sorted(fast.graph.edges(data="weight")) == sorted(slow.graph.edges(data="weight"))

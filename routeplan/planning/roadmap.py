@@ -126,6 +126,56 @@ class _NodeIndex:
         self.points.append((float(p[0]), float(p[1])))
         return len(self.points) - 1
 
+    def add_many(self, pts):
+        """The ids of points ``pts`` (K, 2) added in order, as :meth:`add` gives them.
+
+        A point with no other point (nor a point already held) in its own or a
+        neighbouring cell of the grid cannot merge, nor be merged into: it is a new
+        node, and runs of such points are added at once. The others are added one by
+        one, in their turn (at 10⁵ threats, 2.4 s of Python was the one-by-one merge).
+        """
+        pts = np.asarray(pts, float).reshape(-1, 2)
+        keys = np.rint(pts / self.tol) if len(pts) else np.zeros((0, 2))
+        if not np.all(np.abs(keys) < 2.0 ** 52):
+            return np.array([self.add(q) for q in pts], dtype=int)
+        keys = keys.astype(np.int64)
+        crowded = self._crowded(keys, np.array(list(self._grid), dtype=np.int64).reshape(-1, 2))
+        ids = np.empty(len(pts), dtype=int)
+        stops = np.concatenate([np.flatnonzero(crowded), [len(pts)]])
+        start = 0
+        for stop in stops.tolist():
+            if stop > start:  # a run of points that cannot merge: new nodes, in order
+                run = slice(start, stop)
+                ids[run] = np.arange(len(self.points), len(self.points) + stop - start)
+                self._grid.update(zip(map(tuple, keys[run].tolist()), ids[run].tolist()))
+                self.points.extend(map(tuple, pts[run].tolist()))
+            if stop < len(pts):
+                ids[stop] = self.add(pts[stop])
+            start = stop + 1
+        return ids
+
+    @staticmethod
+    def _crowded(keys, held):
+        """Per key: is another key, or a held one, in its cell or a neighbouring one?"""
+        if len(keys) == 0:
+            return np.zeros(0, bool)
+        both = np.vstack([keys, held]) if len(held) else keys
+        lo, hi = both.min(axis=0), both.max(axis=0)
+        width = int(hi[1] - lo[1]) + 3
+        if (int(hi[0] - lo[0]) + 3) * width >= 2 ** 62:
+            return np.ones(len(keys), bool)  # too wide a grid to number: one by one
+        mine = (keys[:, 0] - lo[0] + 1) * width + (keys[:, 1] - lo[1] + 1)
+        theirs = (held[:, 0] - lo[0] + 1) * width + (held[:, 1] - lo[1] + 1) if len(held) else mine[:0]
+        _, inverse, counts = np.unique(mine, return_inverse=True, return_counts=True)
+        out = counts[inverse] > 1  # another point in the same cell
+        out |= np.isin(mine, theirs)
+        taken = np.concatenate([mine, theirs])
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                if dx or dy:
+                    out |= np.isin(mine + dx * width + dy, taken)
+        return out
+
 
 def _clip_segments(p, q, box):
     """Liang-Barsky clip of segments ``p[i] -> q[i]`` (E, 2) to ``box`` (xmin, ymin, xmax, ymax).
@@ -316,8 +366,8 @@ def _add_ridges(vor, n_real, box, tol, nodes, edges):
     ends[0::2], ends[1::2] = p, q  # p0, q0, p1, q1, ...: the order of the ridge-by-ridge merge
     uniq, first, inv = np.unique(ends, axis=0, return_index=True, return_inverse=True)
     ids = np.empty(len(uniq), dtype=int)
-    for k in np.argsort(first, kind="stable"):
-        ids[k] = nodes.add(uniq[k])
+    order = np.argsort(first, kind="stable")
+    ids[order] = nodes.add_many(uniq[order])
     node = ids[inv.reshape(-1)]
     real = rp < n_real
     for (i, j), (u, v), (ri, rj) in zip(rp.tolist(), node.reshape(-1, 2).tolist(), real.tolist()):
