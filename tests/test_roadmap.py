@@ -674,3 +674,25 @@ def test_the_roadmap_is_the_same_with_nodes_added_one_by_one(monkeypatch):
     slow = build_roadmap(scn)
     np.testing.assert_array_equal(fast.positions, slow.positions)
     assert sorted(fast.graph.edges(data="weight")) == sorted(slow.graph.edges(data="weight"))
+
+
+def test_the_search_reads_the_edges_the_builder_kept_and_they_are_the_graph_s():
+    """planning.search takes the edge arrays the builder kept; they are the graph's edges,
+    weights and lengths, and edge ids along a path name those edges."""
+    from routeplan.planning import search as smod
+
+    rm = build_roadmap(routeplan.load_scenario("scenarios/random_field_20.yaml"))
+    uv, w, ln = smod._edge_arrays(rm.graph)
+    assert uv is rm.graph.graph["edge_arrays"][0]
+    kept = {(int(min(u, v)), int(max(u, v))): (a, b) for (u, v), a, b in zip(uv.tolist(), w.tolist(), ln.tolist())}
+    read = {(min(u, v), max(u, v)): (d["weight"], d["length"]) for u, v, d in rm.graph.edges(data=True)}
+    assert kept == read
+    arr = smod._Arrays(rm)
+    nodes = arr.path(arr.weight, rm.start, rm.goal)
+    ids = arr.edge_ids(nodes)
+    assert [tuple(sorted(map(int, uv[i]))) for i in ids] == [tuple(sorted(p)) for p in zip(nodes, nodes[1:])]
+    with pytest.raises(KeyError):
+        arr.edge_ids([rm.start, rm.start])
+    del rm.graph.graph["edge_arrays"]  # a graph without them is read edge by edge
+    again = smod._Arrays(rm)
+    assert again.path(again.weight, rm.start, rm.goal) == nodes
