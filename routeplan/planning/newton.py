@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import LinAlgError, solveh_banded
 
 from ..core.exposure import assemble_route_grad
-from ..core.geometry import nearest_on_boundary
+from ..core.geometry import into_bounds, nearest_on_boundary
 from ..core.polyline import length_and_grad
 
 __all__ = ["Objective", "NewtonResult", "newton_stage", "banded_hessian", "tangent_shift",
@@ -309,7 +309,7 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
     lo, hi = np.array([xmin, ymin]), np.array([xmax, ymax])
     # a seed outside the bounds starts from its projection: every step is projected, so
     # from outside the first would jump by the whole distance and no line search could pass
-    x = np.clip(w0[1:-1], lo, hi)
+    x = into_bounds(w0, scenario.bounds)[1:-1].copy()
     f, g = obj(x.ravel())
     step = 1e-7 * scenario.field_frame[1]
     damping, nit, message = 0.0, 0, NEWTON_LIMIT

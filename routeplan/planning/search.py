@@ -44,8 +44,9 @@ class _Arrays:
         uv, self.weight, self.length = _edge_arrays(g)
         n = max(g.number_of_nodes(), int(uv.max(initial=-1)) + 1)
         uv = np.sort(uv, axis=1)  # (smaller, larger) end: an edge's key
-        self._keys = uv[:, 0] * n + uv[:, 1]
-        self._by_key = np.argsort(self._keys, kind="stable")
+        keys = uv[:, 0] * n + uv[:, 1]
+        self._by_key = np.argsort(keys, kind="stable")
+        self._sorted_keys = keys[self._by_key]
         rows = np.concatenate([uv[:, 0], uv[:, 1]])
         cols = np.concatenate([uv[:, 1], uv[:, 0]])
         eid = np.concatenate([np.arange(len(uv)), np.arange(len(uv))])
@@ -59,11 +60,10 @@ class _Arrays:
         nodes = np.asarray(nodes, dtype=np.int64)
         a, b = np.minimum(nodes[:-1], nodes[1:]), np.maximum(nodes[:-1], nodes[1:])
         keys = a * self.n + b
-        at = np.searchsorted(self._keys[self._by_key], keys)
-        ids = self._by_key[np.minimum(at, len(self._keys) - 1)] if len(self._keys) else at
-        if len(keys) and not np.array_equal(self._keys[ids], keys):
+        at = np.minimum(np.searchsorted(self._sorted_keys, keys), max(len(self._sorted_keys) - 1, 0))
+        if len(keys) and not (len(self._sorted_keys) and np.array_equal(self._sorted_keys[at], keys)):
             raise KeyError("a step of the path is not an edge of the roadmap")
-        return ids.tolist()
+        return self._by_key[at].tolist()
 
     def path(self, weights, start, goal):
         """Least-weight node path under per-edge ``weights`` (E,)."""
