@@ -155,3 +155,41 @@ def test_quadrature_lists_kernel_matches_the_numpy_quadrature(nodes, splits):
         for w, got in zip(want, (v[rows], ga[rows], gb[rows])):
             np.testing.assert_allclose(got, w, rtol=1e-12, atol=1e-14 * np.abs(v).max())
     assert np.all(v[group == 1] == 0.0) and np.all(v[group != 1] > 0.0)
+
+
+def test_the_compiled_atan_is_within_two_ulp_of_the_exact_value():
+    """``atan_nonneg`` (branch-free, so that the loops over sites vectorise) against
+    40-digit arithmetic: random arguments over 18 decades, each side of its range
+    reductions' cuts (tan π/8, 1, tan 3π/8) to the ulp, and the ends."""
+    import math
+
+    import mpmath
+    from numba import njit
+
+    from routeplan.core.kernel_numba import _TAN_3PI8, _TAN_PI8, atan_nonneg
+
+    @njit
+    def many(z):
+        out = np.empty_like(z)
+        for i in range(z.size):
+            out[i] = atan_nonneg(z[i])
+        return out
+
+    rng = np.random.default_rng(7)
+    cuts = []
+    for c in (_TAN_PI8, 1.0, _TAN_3PI8):
+        x = c
+        for _ in range(4):
+            x = np.nextafter(x, 0.0)
+        for _ in range(9):
+            cuts.append(x)
+            x = np.nextafter(x, math.inf)
+    z = np.concatenate([10.0 ** rng.uniform(-6, 12, 3000), rng.uniform(0, 3, 2000), cuts,
+                        [5e-324, 1e-300, 1e-12, 1e300]])
+    got = many(z)
+    with mpmath.workdps(40):
+        exact = np.array([float(mpmath.atan(mpmath.mpf(float(x)))) for x in z])
+        err = np.array([float(abs(mpmath.mpf(float(g)) - mpmath.atan(mpmath.mpf(float(x))))) for g, x in zip(got, z)])
+    assert np.max(err / np.spacing(exact)) <= 2.0
+    ends = many(np.array([0.0, math.inf, math.nan]))
+    assert ends[0] == 0.0 and ends[1] == 0.5 * math.pi and math.isnan(ends[2])

@@ -30,26 +30,62 @@ from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled"]
 
-_C3 = np.array(C3_TERM)
-_C5 = np.array(C5_TERM)
+_C3 = tuple(C3_TERM)
+_C5 = tuple(C5_TERM)
 _CUT = 0.5 * SERIES_THETA
+assert len(_C3) == 7 and len(_C5) == 5  # the compiled Horner rules spell them out
+
+# atan on [0, tan(π/8)]: x + x t P(t), t = x², P of degree 10 fitted to (atan(x)/x - 1)/t by
+# least squares at Chebyshev nodes in 40-digit arithmetic (max relative error 7e-18
+# before rounding); larger arguments are reduced by π/4 + atan((z-1)/(z+1)) and
+# π/2 - atan(1/z). Branch-free, so that the loops over sites vectorise (libm's atan
+# does not), and within 2 ulp of libm (tests/test_kernel_compiled.py).
+_ATAN_P = (-0.3333333333333333, 0.19999999999995652, -0.1428571428469138, 0.11111111017100327,
+           -0.0909090464769568, 0.07692184699371778, -0.06664531369805009, 0.05858311810501153,
+           -0.05086254885823143, 0.039253696320618564, -0.01920252926841228)
+_TAN_PI8 = math.tan(math.pi / 8)
+_TAN_3PI8 = math.tan(3 * math.pi / 8)
+_PI2_LO = 6.123233995736766e-17
+"""π/2 − fl(π/2)."""
 
 
-@njit(cache=True, inline="always")
-def _horner(c, x):
-    out = x * c[-1]
-    for i in range(c.shape[0] - 2, 0, -1):
-        out += c[i]
-        out *= x
-    return out + c[0]
+@njit(cache=True, inline="always", error_model="numpy")
+def atan_nonneg(z):
+    """atan(z) for z >= 0 (NaN for NaN), without a branch or a libm call."""
+    p = _ATAN_P
+    small = z <= _TAN_PI8
+    big = z > _TAN_3PI8
+    num = z if small else (-1.0 if big else z - 1.0)
+    den = 1.0 if small else (z if big else z + 1.0)
+    base = 0.0 if small else (0.5 * math.pi if big else 0.25 * math.pi)
+    base_lo = 0.0 if small else (_PI2_LO if big else 0.5 * _PI2_LO)  # π/2, π/4 beyond double
+    x = num / den
+    t = x * x
+    s = ((((((((((p[10] * t + p[9]) * t + p[8]) * t + p[7]) * t + p[6]) * t + p[5]) * t + p[4]) * t + p[3])
+            * t + p[2]) * t + p[1]) * t + p[0])
+    return base + (x + (x * t * s + base_lo))
 
 
-@njit(cache=True, inline="always")
-def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad, c3, c5, cut):
+@njit(cache=True, inline="always", error_model="numpy")
+def _c3_series(x):
+    c = _C3
+    return ((((((c[6] * x + c[5]) * x + c[4]) * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _c5_series(x):
+    c = _C5
+    return (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
     """One segment (a → b, unit direction u, length L > 0) against one site.
 
-    Returns ``(kind, I_k p, f1 p, f2 p, (f1 - f2) h/L p, k h t1 I_{k+2}/L p,
-    k h t2 I_{k+2}/L p)`` with kind 0 (a pair), 1 (the segment touches the site).
+    Returns ``(I_k p, f1 p, f2 p, (f1 - f2) h/L p, k h t1 I_{k+2}/L p, k h t2 I_{k+2}/L p)``;
+    a segment that touches the site has value ``inf`` (0 for a site of zero power) and
+    no gradient. Both laws, both sides of the series cut and the touching case are
+    computed and one is selected, with no branch, so that loops over sites vectorise.
     """
     w1x, w1y = ax - sx, ay - sy
     w2x, w2y = bx - sx, by - sy
@@ -59,100 +95,128 @@ def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad, c3, c5, cut
     rho2 = math.sqrt(w2x * w2x + w2y * w2y)
     r12 = rho1 * rho2
     den = abs(dot) + r12
-    d_big = (hl * hl) / den if den > 0.0 else math.nan
-    d_big += 2.0 * max(dot, 0.0)
-    if not d_big > 0.0:
-        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    d_big = (hl * hl) / den + 2.0 * max(dot, 0.0)  # NaN when the site is an endpoint
+    ok = d_big > 0.0
     rsum = rho1 + rho2
     z = max(abs(hl) / d_big, 1e-300)
-    atanz = math.atan(z)
+    atanz = atan_nonneg(z)
     ld = seg_len / d_big
-    inv2 = (rsum / r12) * (rsum / r12)
+    q = rsum / r12
+    inv2 = q * q
     # 2 I_4 = g^3 c3(theta) + ld inv^2
-    if atanz >= cut:
-        radar2 = (2.0 * atanz - 2.0 * z / (1.0 + z * z)) * (ld / z) ** 3 + inv2 * ld
-    else:
-        ul = atanz / z * ld
-        radar2 = inv2 * ld + ul * ul * ul * _horner(c3, atanz * atanz)
+    lz = ld / z
+    closed = (2.0 * atanz - 2.0 * z / (1.0 + z * z)) * (lz * lz * lz) + inv2 * ld
+    ul = atanz / z * ld
+    series = inv2 * ld + ul * ul * ul * _c3_series(atanz * atanz)
+    small = atanz < _CUT
+    radar2 = series if small else closed
     g = 2.0 * ld * (atanz / z)
-    ik = 0.5 * radar2 if k == 4 else g
+    radar = k == 4
+    ik = 0.5 * radar2 if radar else g
+    miss = 0.0 if pw == 0.0 else math.inf
+    value = ik * pw if ok else miss
     if not want_grad:
-        return 0, ik * pw, 0.0, 0.0, 0.0, 0.0, 0.0
+        return value, 0.0, 0.0, 0.0, 0.0, 0.0
     t1 = w1x * ux + w1y * uy
     f1 = 1.0 / (rho1 * rho1)
     f2 = 1.0 / (rho2 * rho2)
-    if k == 4:
+    zz1 = z * z + 1.0
+    nxt4 = ld * ld * ld * inv2 / zz1 + inv2 * inv2 * ld * (2.0 - zz1) * 0.125
+    th = 2.0 * atanz
+    sn = 2.0 * z / zz1
+    cs = (1.0 - z * z) / zz1
+    th2 = th * th
+    c5v = _c5_series(atanz * atanz) if small else (0.375 * th - 0.5 * sn + 0.125 * sn * cs) / (th2 * th2 * th)
+    g2 = g * g
+    nxt4 += g * g2 * g2 * c5v
+    if radar:
         f1 *= f1
         f2 *= f2
-        zz1 = z * z + 1.0
-        nxt = ld * ld * ld * inv2 / zz1 + inv2 * inv2 * ld * (2.0 - zz1) * 0.125
-        if atanz >= cut:
-            th = 2.0 * atanz
-            sn = 2.0 * z / zz1
-            cs = (1.0 - z * z) / zz1
-            c5v = (0.375 * th - 0.5 * sn + 0.125 * sn * cs) / th ** 5
-        else:
-            c5v = _horner(c5, atanz * atanz)
-        g2 = g * g
-        nxt += g * g2 * g2 * c5v
-    else:
-        nxt = radar2 * 0.5
+    nxt = nxt4 if radar else radar2 * 0.5
     h_over_l = hl / (seg_len * seg_len)
-    nxt *= h_over_l * k
-    return 0, ik * pw, f1 * pw, f2 * pw, (f1 - f2) * h_over_l * pw, nxt * t1 * pw, nxt * (t1 + seg_len) * pw
+    nxt *= h_over_l * (4.0 if radar else 2.0)
+    if not ok:  # selected, not branched: the terms are inf or NaN there
+        return value, 0.0, 0.0, 0.0, 0.0, 0.0
+    return value, f1 * pw, f2 * pw, (f1 - f2) * h_over_l * pw, nxt * t1 * pw, nxt * (t1 + seg_len) * pw
 
 
-@njit(cache=True, inline="always")
-def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, c3, c5, cut, value, grad_a, grad_b):
-    """Segment ``i`` against the sources ``lo:hi``; writes row ``i`` of the outputs."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, grad_b, buf):
+    """Segment ``i`` against the sources ``lo:hi``; writes row ``i`` of the outputs.
+
+    ``buf`` (6, ≥ hi − lo) is scratch: the pairs' terms are computed in one loop that
+    vectorises, then summed in the sources' order.
+    """
     ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
     vx, vy = bx - ax, by - ay
     seg_len = math.sqrt(vx * vx + vy * vy)
-    val = s1 = s2 = sd = sr1 = sr2 = 0.0
     if seg_len == 0.0:  # no length, no exposure; a hit still counts
+        val = 0.0
         for j in range(lo, hi):
             if ax == xs[j] and ay == ys[j] and powers[j] != 0.0:
                 val = math.inf
         value[i] += val
         return
     ux, uy = vx / seg_len, vy / seg_len
-    for j in range(lo, hi):
-        pw = powers[j]
-        kind, v, f1, f2, d, r1, r2 = _pair(ax, ay, bx, by, ux, uy, seg_len, xs[j], ys[j], pw, laws[j], want_grad,
-                                          c3, c5, cut)
-        if kind == 1:
-            if pw != 0.0:
-                val = math.inf
-            continue
-        val += v
-        s1 += f1
-        s2 += f2
-        sd += d
-        sr1 += r1
-        sr2 += r2
+    n = hi - lo
+    if not want_grad:
+        for j in range(n):
+            buf[0, j] = _pair(ax, ay, bx, by, ux, uy, seg_len, xs[lo + j], ys[lo + j], powers[lo + j], laws[lo + j],
+                              False)[0]
+        val = 0.0
+        for j in range(n):
+            val += buf[0, j]
+        value[i] += val
+        return
+    for j in range(n):
+        v, f1, f2, d, r1, r2 = _pair(ax, ay, bx, by, ux, uy, seg_len, xs[lo + j], ys[lo + j], powers[lo + j],
+                                     laws[lo + j], True)
+        buf[0, j] = v
+        buf[1, j] = f1
+        buf[2, j] = f2
+        buf[3, j] = d
+        buf[4, j] = r1
+        buf[5, j] = r2
+    val = s1 = s2 = sd = sr1 = sr2 = 0.0
+    for j in range(n):
+        val += buf[0, j]
+        s1 += buf[1, j]
+        s2 += buf[2, j]
+        sd += buf[3, j]
+        sr1 += buf[4, j]
+        sr2 += buf[5, j]
     value[i] += val
-    if want_grad:
-        ga_u, ga_n = -s1, sd - sr2
-        gb_u, gb_n = s2, -sd + sr1
-        grad_a[i, 0] += ga_u * ux - ga_n * uy
-        grad_a[i, 1] += ga_u * uy + ga_n * ux
-        grad_b[i, 0] += gb_u * ux - gb_n * uy
-        grad_b[i, 1] += gb_u * uy + gb_n * ux
+    ga_u, ga_n = -s1, sd - sr2
+    gb_u, gb_n = s2, -sd + sr1
+    grad_a[i, 0] += ga_u * ux - ga_n * uy
+    grad_a[i, 1] += ga_u * uy + ga_n * ux
+    grad_b[i, 0] += gb_u * ux - gb_n * uy
+    grad_b[i, 1] += gb_u * uy + gb_n * ux
 
 
-def _dense_py(a, b, xs, ys, powers, laws, want_grad, c3, c5, cut, value, grad_a, grad_b):
+_CHUNK = 32
+"""Segments per parallel iteration (each iteration allocates its scratch once)."""
+
+
+def _dense_py(a, b, xs, ys, powers, laws, want_grad, value, grad_a, grad_b):
     n = xs.shape[0]
-    for i in prange(a.shape[0]):
-        _segment(i, a, b, xs, ys, powers, laws, 0, n, want_grad, c3, c5, cut, value, grad_a, grad_b)
+    m = a.shape[0]
+    for c in prange((m + _CHUNK - 1) // _CHUNK):
+        buf = np.empty((6, n))
+        for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
+            _segment(i, a, b, xs, ys, powers, laws, 0, n, want_grad, value, grad_a, grad_b, buf)
 
 
-def _lists_py(a, b, group, starts, ends, xs, ys, powers, laws, want_grad, c3, c5, cut, value, grad_a, grad_b):
-    for i in prange(a.shape[0]):
-        g = group[i]
-        _segment(i, a, b, xs, ys, powers, laws, starts[g], ends[g], want_grad, c3, c5, cut, value, grad_a, grad_b)
+def _lists_py(a, b, group, starts, ends, width, xs, ys, powers, laws, want_grad, value, grad_a, grad_b):
+    m = a.shape[0]
+    for c in prange((m + _CHUNK - 1) // _CHUNK):
+        buf = np.empty((6, width))
+        for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
+            g = group[i]
+            _segment(i, a, b, xs, ys, powers, laws, starts[g], ends[g], want_grad, value, grad_a, grad_b, buf)
 
 
-def _per_site_py(a, b, xs, ys, powers, laws, c3, c5, cut, out):
+def _per_site_py(a, b, xs, ys, powers, laws, out):
     """Site ``j``'s exposure summed over every segment, into ``out[j]`` (one site per iteration)."""
     n_seg = a.shape[0]
     for j in prange(xs.shape[0]):
@@ -166,13 +230,7 @@ def _per_site_py(a, b, xs, ys, powers, laws, c3, c5, cut, out):
                 if ax == sx and ay == sy and pw != 0.0:
                     acc = math.inf
                 continue
-            kind, v, _, _, _, _, _ = _pair(ax, ay, bx, by, vx / seg_len, vy / seg_len, seg_len, sx, sy, pw, k,
-                                           False, c3, c5, cut)
-            if kind == 1:
-                if pw != 0.0:
-                    acc = math.inf
-                continue
-            acc += v
+            acc += _pair(ax, ay, bx, by, vx / seg_len, vy / seg_len, seg_len, sx, sy, pw, k, False)[0]
         out[j] = acc
 
 
@@ -182,7 +240,7 @@ def _compiled(py_func, parallel):
     if parallel:
         py_func = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + "_parallel")
         py_func.__qualname__ = py_func.__name__
-    return njit(cache=True, parallel=parallel)(py_func)
+    return njit(cache=True, parallel=parallel, error_model="numpy")(py_func)
 
 
 _dense_serial = _compiled(_dense_py, False)
@@ -217,7 +275,7 @@ def _outputs(n_seg):
 
 def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
     value, grad_a, grad_b = _outputs(n_seg)
-    _launch(serial, parallel, pairs, threads, (*args, want_grad, _C3, _C5, _CUT, value, grad_a, grad_b))
+    _launch(serial, parallel, pairs, threads, (*args, want_grad, value, grad_a, grad_b))
     return value, grad_a, grad_b
 
 
@@ -245,7 +303,7 @@ def route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=None):
     sites = _f64(sites).reshape(-1, 2)
     out = np.zeros(sites.shape[0])
     args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64), _C3, _C5, _CUT, out)
+            np.ascontiguousarray(laws, dtype=np.int64), out)
     _launch(_per_site_serial, _per_site_parallel, a.shape[0] * sites.shape[0], threads, args)
     return out
 
@@ -258,7 +316,8 @@ def segment_exposure_lists_compiled(a, b, group, starts, ends, sources, powers, 
     starts = np.ascontiguousarray(starts, dtype=np.int64)
     ends = np.ascontiguousarray(ends, dtype=np.int64)
     pairs = int((ends[group] - starts[group]).sum()) if group.size else 0
-    args = (_f64(a), _f64(b), group, starts, ends, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
+    width = int(np.max(ends - starts, initial=0))
+    args = (_f64(a), _f64(b), group, starts, ends, width, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
             np.ascontiguousarray(laws, dtype=np.int64))
     return _run(_lists_serial, _lists_parallel, pairs, a.shape[0], args, want_grad, threads)
 
