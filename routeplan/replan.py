@@ -44,7 +44,7 @@ from .planner import plan
 from .planning.options import RefinedOptions
 from .planning.pipeline import candidates, race_finalists, refine_coarse, screen, seed_candidate
 from .planning.newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
-from .planning.refine import refine_route, resolution_error
+from .planning.refine import refine_route, refiner_splits, resolution_error
 from .planning.results import CandidateRecord, PlanResult, Status
 from .planning.roadmap import build_roadmap, field_spacing
 
@@ -336,7 +336,7 @@ class Planner:
         w = np.array(seed, float)
         price = new.length_price
         field = new.field
-        if farfield.applies(field, o.far_field_tol):
+        if refiner_splits(field, o.far_field_tol):
             field = farfield.NearFarField(field, price, o.far_field_tol, tree=field.source_tree)
         f_old = self.result.objective
         penalty = 100.0 * max(f_old, 1e-12) / new.field_frame[1] ** 2

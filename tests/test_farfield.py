@@ -381,12 +381,16 @@ def test_the_reported_pairs_are_the_pairs_the_kernels_evaluated(monkeypatch):
     assert stats == {"closed_pairs": seen["closed"], "quadrature_pairs": seen["quad"]}
 
 
-def test_the_coarse_resolution_resolves_the_spacing_where_the_split_applies():
+def test_the_coarse_resolution_resolves_the_spacing_where_the_split_applies(monkeypatch):
     """Doubled (2n − 1) until the segments are at most two site spacings long, up to a
-    quarter of max_points; coarse_points where every threat is exact."""
+    quarter of max_points, where the refiner takes the split; coarse_points elsewhere."""
+    from routeplan.planning import refine
     from routeplan.planning.pipeline import coarse_resolution
 
     scn = _big_scenario()
+    line = lambda length: np.array([[0.0, 0.0], [length, 0.0]])  # noqa: E731
+    assert coarse_resolution(line(2 * 100.0), scn, 33, 513, 1e-6, 1.0) == 33  # 2500 sites: linearised
+    monkeypatch.setattr(refine, "REFINER_SPLIT_SITES", 2000)
     line = lambda length: np.array([[0.0, 0.0], [length, 0.0]])  # noqa: E731
     assert coarse_resolution(line(2 * 20.0), scn, 33, 513, 1e-6, 1.0) == 33  # needs 20 segments
     assert coarse_resolution(line(2 * 40.0), scn, 33, 513, 1e-6, 1.0) == 65
@@ -405,7 +409,9 @@ def test_the_coarse_stage_steps_with_its_own_bound_and_ranks_with_far_field_tol(
     far_field_tol (each coarse record's objective is its route's exact one within it);
     the planned objective does not depend on the coarse bound."""
     from routeplan.core.polyline import polyline_length
+    from routeplan.planning import refine
 
+    monkeypatch.setattr(refine, "REFINER_SPLIT_SITES", 2000)
     scn = _big_scenario()
     made = []
     real = farfield.NearFarField
@@ -427,3 +433,34 @@ def test_the_coarse_stage_steps_with_its_own_bound_and_ranks_with_far_field_tol(
     same = plan(scn, k=3, max_points=129, coarse_far_field_tol=0.0)
     assert 1e-3 not in made
     assert res.objective == pytest.approx(same.objective, rel=1e-6)
+
+
+def test_below_its_threshold_the_refiner_linearises_instead_of_splitting(monkeypatch):
+    """On 2500 threats the roadmap takes the split and the refiner does not: no
+    NearFarField is built after the roadmap, every coarse record's objective is its
+    route's exact one, and the plan equals the one refined with the split (2500 sites
+    let through by the threshold) within the bound."""
+    from routeplan.core.polyline import polyline_length
+    from routeplan.planning import refine
+
+    scn = _big_scenario()
+    assert farfield.applies(scn.field, 1e-6) and not refine.refiner_splits(scn.field, 1e-6)
+    made = []
+    real = farfield.NearFarField
+
+    def spy(*args, **kw):
+        made.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(farfield, "NearFarField", spy)
+    res = plan(scn, k=2, max_points=129, keep_details=True)
+    assert not made and res.info.roadmap.far_field_tol == 1e-6
+    for r in res.details.candidates:
+        if r.coarse is not None and r.coarse.stages:
+            w = r.coarse.waypoints
+            exact = scn.field.route_exposure(w) + scn.length_price * polyline_length(w)
+            assert r.coarse.objective == pytest.approx(exact, rel=1e-13)
+    monkeypatch.setattr(refine, "REFINER_SPLIT_SITES", 2000)
+    split = plan(scn, k=2, max_points=129)
+    assert made
+    assert split.objective == pytest.approx(res.objective, rel=1e-6)

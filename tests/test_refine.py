@@ -15,6 +15,7 @@ from routeplan.core.exposure import route_exposure
 from routeplan.core.geometry import route_is_clear
 from routeplan.core.polyline import polyline_length, resample
 from routeplan.model import Constraints, NoFlyZone
+from routeplan.planning import refine as refine_module
 from routeplan.planning.refine import _repair, refine_at_price, refine_route, resolution_error
 from routeplan.planning.results import Status
 
@@ -276,6 +277,7 @@ def test_with_the_near_far_split_the_steps_linearise_nothing_more(monkeypatch):
 
     monkeypatch.setattr(newton.Objective, "split_far_field", spy)
     monkeypatch.setattr(farfield, "FAR_FIELD_SITES", 100)
+    monkeypatch.setattr(refine_module, "REFINER_SPLIT_SITES", 100)
     scn = _field_of(300, side=30.0)
     seed = routeplan.plan(scn, method="roadmap").waypoints
     res = refine_route(seed, scn, max_points=65, start_points=17, far_field_tol=1e-6)

@@ -24,12 +24,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core import farfield
 from ..core.geometry import into_bounds
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from .options import RefinedOptions, RoadmapOptions
-from .refine import refine_route, resolution_error
+from .refine import refine_route, refiner_splits, resolution_error
 from .results import CandidateRecord, PlanDetails, PlanResult, RefinedInfo, Status
 from .roadmap import build_roadmap, field_spacing
 from .search import Candidate, distinct_routes, shortest_route
@@ -127,8 +126,8 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
 def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spacing):
     """Waypoints of a candidate's coarse stage.
 
-    ``coarse_points``; on a field that takes the near/far split
-    (:func:`routeplan.core.farfield.applies`), doubled (2n − 1) until the segments
+    ``coarse_points``; on a field the refiner takes with the near/far split
+    (:func:`~routeplan.planning.refine.refiner_splits`), doubled (2n − 1) until the segments
     are at most about two site spacings long, up to a quarter of ``max_points``. There
     every segment is costed exactly against the sites within a few of its lengths, so
     long segments are dear, and 33 points on a route across 10⁴ threats cut through
@@ -137,7 +136,7 @@ def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spa
     quarter to a third).
     """
     n = coarse_points
-    if not (spacing > 0 and farfield.applies(scenario.field, far_field_tol)):
+    if not (spacing > 0 and refiner_splits(scenario.field, far_field_tol)):
         return n
     need = polyline_length(w) / (2.0 * spacing)
     cap = max(coarse_points, (max_points - 1) // 4 + 1)
@@ -156,7 +155,7 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
     """
     obs = scenario.obstacles
     spacing = 0.0
-    if farfield.applies(scenario.field, far_field_tol) and len(scenario.field) > 1:
+    if refiner_splits(scenario.field, far_field_tol) and len(scenario.field) > 1:
         spacing = field_spacing(scenario.threat_arrays()[0])
     out = []
     for r in records:

@@ -38,7 +38,25 @@ from .length_limit import meet_length_limit
 from .newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
 from .results import RefineResult, StageRecord, Status
 
-__all__ = ["RefineResult", "refine_route", "refine_at_price", "resolution_error"]
+__all__ = ["RefineResult", "refine_route", "refine_at_price", "resolution_error", "refiner_splits",
+           "REFINER_SPLIT_SITES"]
+
+REFINER_SPLIT_SITES = 50_000
+"""Fields of at least this many sites are refined with the near/far split.
+
+Below it the refiner's own linearisation (``far_field_share``, each stage's faint
+threats linearised, every stage's objective exact) is cheaper. Measured on the 2-core VM,
+one field each (``benchmarks/plan_scaling.py``'s), refiner seconds split against
+linearised: 3.9 / 2.5 at 10⁴ threats, 10.2 / 7.9 at 3·10⁴, 12.9 / 13.7 at 5·10⁴,
+18.1 / 27.1 at 10⁵. The roadmap takes the split from
+:data:`routeplan.core.farfield.FAR_FIELD_SITES`.
+"""
+
+
+def refiner_splits(field, far_field_tol):
+    """Does the refiner bound the far threats (:class:`~routeplan.core.farfield.NearFarField`)?"""
+    return farfield.applies(field, far_field_tol) and len(field) >= REFINER_SPLIT_SITES
+
 
 
 def resolution_error(objectives):
@@ -168,7 +186,7 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     # a seed outside the bounds is not a route the result may fall back to: its projection is
     seed = into_bounds(np.asarray(seed, float), scenario.bounds)
     threats = steps = scenario.field
-    if farfield.applies(threats, far_field_tol):  # thousands of threats: the far ones bounded
+    if refiner_splits(threats, far_field_tol):  # tens of thousands of threats: the far ones bounded
         tree = threats.source_tree
         steps = farfield.NearFarField(threats, price, max(far_field_tol, step_far_field_tol), tree=tree)
         threats = (steps if step_far_field_tol <= far_field_tol else
@@ -238,10 +256,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
         stage are linearised during that stage (0 disables; needs >= 50 threats).
-        ``far_field_tol`` (0): on fields of thousands of threats, the far threats'
-        part of every segment is bounded to this share of its weight
-        (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the stages'
-        objectives; 0 costs every threat exactly. ``step_far_field_tol`` (0): a looser
+        ``far_field_tol`` (0): on fields of :data:`REFINER_SPLIT_SITES` threats or
+        more, the far threats' part of every segment is bounded to this share of its
+        weight (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the
+        stages' objectives, instead of the linearisation; 0 costs every threat exactly. ``step_far_field_tol`` (0): a looser
         bound for the Newton steps only (the coarse stage, whose route is a seed and
         whose objective ranks it: measured at 10⁴ threats, a third of the refiner's
         time); the stages' objectives keep ``far_field_tol``.
