@@ -217,21 +217,27 @@ def _lists_py(a, b, group, starts, ends, width, xs, ys, powers, laws, want_grad,
 
 
 def _per_site_py(a, b, xs, ys, powers, laws, out):
-    """Site ``j``'s exposure summed over every segment, into ``out[j]`` (one site per iteration)."""
+    """Site ``j``'s exposure summed over every segment, into ``out[j]`` (one site per
+    iteration; the loop over the segments vectorises, then sums in their order)."""
     n_seg = a.shape[0]
-    for j in prange(xs.shape[0]):
-        sx, sy, pw, k = xs[j], ys[j], powers[j], laws[j]
-        acc = 0.0
-        for i in range(n_seg):
-            ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
-            vx, vy = bx - ax, by - ay
-            seg_len = math.sqrt(vx * vx + vy * vy)
-            if seg_len == 0.0:  # no length, no exposure; a hit still counts
-                if ax == sx and ay == sy and pw != 0.0:
-                    acc = math.inf
-                continue
-            acc += _pair(ax, ay, bx, by, vx / seg_len, vy / seg_len, seg_len, sx, sy, pw, k, False)[0]
-        out[j] = acc
+    ax, ay = a[:, 0].copy(), a[:, 1].copy()
+    bx, by = b[:, 0].copy(), b[:, 1].copy()
+    seg_len = np.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+    ux, uy = (bx - ax) / seg_len, (by - ay) / seg_len
+    for c in prange((xs.shape[0] + _CHUNK - 1) // _CHUNK):
+        buf = np.empty(n_seg)
+        for j in range(c * _CHUNK, min(xs.shape[0], (c + 1) * _CHUNK)):
+            sx, sy, pw, k = xs[j], ys[j], powers[j], laws[j]
+            hit = math.inf if pw != 0.0 else 0.0
+            for i in range(n_seg):
+                v = _pair(ax[i], ay[i], bx[i], by[i], ux[i], uy[i], seg_len[i], sx, sy, pw, k, False)[0]
+                # no length, no exposure; a hit still counts
+                stay = hit if (ax[i] == sx) & (ay[i] == sy) else 0.0
+                buf[i] = v if seg_len[i] != 0.0 else stay
+            acc = 0.0
+            for i in range(n_seg):
+                acc += buf[i]
+            out[j] = acc
 
 
 def _compiled(py_func, parallel):
