@@ -2,7 +2,10 @@
 
 The same stable formulas as :mod:`routeplan.core.exposure` (distance-to-line form,
 z = tan(θ/2) = dL/D, series for small θ), evaluated pair by pair in compiled loops
-instead of ~60 array operations:
+instead of ~60 array operations. Each pair's terms are branch-free (both laws and both
+sides of the series cut computed and one selected; :func:`atan_nonneg` instead of
+libm's ``atan``), so the loop over a segment's sites vectorises; its terms are then
+summed in the sites' order:
 
 * :func:`segment_exposure_grad_compiled`: every segment against every site, one
   thread (the refiner's small calls, where the numpy kernel's time is the fixed cost of
