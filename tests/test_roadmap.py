@@ -696,3 +696,30 @@ def test_the_search_reads_the_edges_the_builder_kept_and_they_are_the_graph_s():
     del rm.graph.graph["edge_arrays"]  # a graph without them is read edge by edge
     again = smod._Arrays(rm)
     assert again.path(again.weight, rm.start, rm.goal) == nodes
+
+
+@pytest.mark.parametrize("seed,tol", [(0, 1e-12), (1, 0.05), (2, 0.2)])
+def test_the_ridges_go_in_as_one_put_edge_per_ridge_would_put_them(seed, tol):
+    """``_put_edges`` against ``_put_edge`` ridge by ridge: the same edges, in the same
+    order, with the same site pairs (real pairs, a real site and a sentinel, two
+    sentinels), also when coarse merging folds ridges onto one edge or one node, and
+    into a table that already holds some of them."""
+    rng = np.random.default_rng(seed)
+    n_real = 40
+    ring = np.column_stack([np.cos(np.arange(10) * np.pi / 5), np.sin(np.arange(10) * np.pi / 5)])
+    pts = np.vstack([rng.uniform(-1, 1, (n_real, 2)), 3.0 * ring, 6.0 * ring[:, ::-1]])  # two rings of sentinels
+    vor = Voronoi(pts)
+    rv = np.asarray(vor.ridge_vertices)
+    fin = np.all(rv >= 0, axis=1)
+    rp = np.asarray(vor.ridge_points)[fin]
+    idx = rmod._NodeIndex(tol)
+    uv = np.array([[idx.add(vor.vertices[a]), idx.add(vor.vertices[b])] for a, b in rv[fin]])
+    assert not np.all(uv[:, 0] != uv[:, 1]) or tol == 1e-12  # coarse merging folds some ridges
+    for held in ({}, {(int(min(uv[3])), int(max(uv[3]))): None, (10**6, 10**6 + 1): (0, 1)}):
+        want, got = dict(held), dict(held)
+        for (i, j), (u, v) in zip(rp.tolist(), uv.tolist()):
+            ri, rj = i < n_real, j < n_real
+            rmod._put_edge(want, u, v, (i, j) if ri and rj else ((min(i, j), -1) if ri or rj else None))
+        rmod._put_edges(got, uv, rp, n_real)
+        assert list(got.items()) == list(want.items())
+    assert any(v is None for v in want.values()) and any(v is not None and v[1] == -1 for v in want.values())

@@ -368,18 +368,45 @@ def _add_ridges(vor, n_real, box, tol, nodes, edges):
     ids = np.empty(len(uniq), dtype=int)
     order = np.argsort(first, kind="stable")
     ids[order] = nodes.add_many(uniq[order])
-    node = ids[inv.reshape(-1)]
-    real = rp < n_real
-    for (i, j), (u, v), (ri, rj) in zip(rp.tolist(), node.reshape(-1, 2).tolist(), real.tolist()):
-        if ri and rj:
-            pair = (i, j)
-        elif ri or rj:
-            pair = (min(i, j), -1)  # between a real site and a sentinel
-        else:
-            pair = None
-        _put_edge(edges, u, v, pair)
+    _put_edges(edges, ids[inv.reshape(-1)].reshape(-1, 2), rp, n_real)
     on = _on_box_mask(ends, box, tol)
     return [tuple(pt) for pt in ends[on].tolist()]
+
+
+def _put_edges(edges, uv, rp, n_real):
+    """:func:`_put_edge` for each ridge in turn, at once: ridge ``r`` joins nodes
+    ``uv[r]`` and separates sites ``rp[r]`` (a pair of real sites, a real site and a
+    sentinel: ``(site, -1)``, or two sentinels: None).
+
+    Each edge goes in where its first ridge would put it, with the site pair of its
+    first ridge that has one (a site pair wins over None).
+    """
+    real = rp < n_real
+    both = real[:, 0] & real[:, 1]
+    has = both | real[:, 0] | real[:, 1]
+    lo, hi = uv.min(axis=1), uv.max(axis=1)
+    keep = np.flatnonzero(lo != hi)
+    if keep.size == 0:
+        return
+    code = lo[keep].astype(np.int64) * (int(hi.max()) + 1) + hi[keep]
+    uniq, first, inv = np.unique(code, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    none = keep.size
+    pick = np.full(uniq.size, none)  # each edge's first ridge with a site pair
+    paired = has[keep]
+    np.minimum.at(pick, inv[paired], np.flatnonzero(paired))
+    order = np.argsort(first, kind="stable")  # the edges in the order of their first ridge
+    ridge = keep[np.minimum(pick[order], none - 1)]
+    pi = np.where(both[ridge], rp[ridge, 0], rp[ridge].min(axis=1))
+    pj = np.where(both[ridge], rp[ridge, 1], -1)
+    keys = zip(lo[keep[first[order]]].tolist(), hi[keep[first[order]]].tolist())
+    vals = [(i, j) if ok else None for i, j, ok in zip(pi.tolist(), pj.tolist(), (pick[order] < none).tolist())]
+    if not edges:
+        edges.update(zip(keys, vals))
+        return
+    for key, val in zip(keys, vals):
+        if edges.get(key) is None:
+            edges[key] = val
 
 
 def _put_edge(edges, u, v, pair):
