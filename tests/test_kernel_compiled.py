@@ -193,3 +193,21 @@ def test_the_compiled_atan_is_within_two_ulp_of_the_exact_value():
     assert np.max(err / np.spacing(exact)) <= 2.0
     ends = many(np.array([0.0, math.inf, math.nan]))
     assert ends[0] == 0.0 and ends[1] == 0.5 * math.pi and math.isnan(ends[2])
+
+
+def test_a_segment_too_short_to_square_still_hits_the_site_it_ends_on(monkeypatch):
+    """A segment 1e-200 long has a length whose square underflows; it ends on a site, so
+    it is a hit (inf) in both kernels, and a segment as short at a distance of 1 is worth
+    its length (found by the scaling property test once small calls took the compiled kernel)."""
+    from routeplan.core.kernel_numba import route_exposure_per_site_compiled
+
+    sites = np.array([[0.0, 0.0]])
+    a = np.array([[0.0, 1e-200], [1.0, 0.0], [5e-324, 0.0]])
+    b = np.array([[0.0, 0.0], [1.0, 1e-200], [0.0, 0.0]])
+    for law in (2, 4):
+        laws, powers = np.array([law]), np.array([1.0])
+        got = segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=False)[0]
+        want = _numpy_kernel(monkeypatch, a, b, sites, powers, laws)[0]
+        assert np.isinf(got[0]) and np.isinf(got[2]) and got[1] == pytest.approx(1e-200, rel=1e-12)
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        assert np.isinf(route_exposure_per_site_compiled(a[:1], b[:1], sites, powers, laws)[0])

@@ -70,6 +70,16 @@ def atan_nonneg(z):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _length(vx, vy):
+    """|(vx, vy)|: the square root of the sum of squares, as the numpy kernel, unless that
+    underflows (a segment 1e-200 long that ends on a site is a hit, not a point beside it)."""
+    n = math.sqrt(vx * vx + vy * vy)
+    if n == 0.0 and (vx != 0.0 or vy != 0.0):
+        n = math.hypot(vx, vy)
+    return n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _c3_series(x):
     c = _C3
     return ((((((c[6] * x + c[5]) * x + c[4]) * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0])
@@ -152,7 +162,7 @@ def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, gr
     """
     ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
     vx, vy = bx - ax, by - ay
-    seg_len = math.sqrt(vx * vx + vy * vy)
+    seg_len = _length(vx, vy)
     if seg_len == 0.0:  # no length, no exposure; a hit still counts
         val = 0.0
         for j in range(lo, hi):
@@ -225,7 +235,9 @@ def _per_site_py(a, b, xs, ys, powers, laws, out):
     n_seg = a.shape[0]
     ax, ay = a[:, 0].copy(), a[:, 1].copy()
     bx, by = b[:, 0].copy(), b[:, 1].copy()
-    seg_len = np.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+    seg_len = np.empty(n_seg)
+    for i in range(n_seg):
+        seg_len[i] = _length(bx[i] - ax[i], by[i] - ay[i])
     ux, uy = (bx - ax) / seg_len, (by - ay) / seg_len
     for c in prange((xs.shape[0] + _CHUNK - 1) // _CHUNK):
         buf = np.empty(n_seg)
@@ -347,7 +359,7 @@ def _quad_py(a, b, group, starts, ends, splits, xs, ys, powers, laws, nodes01, w
             continue
         ax, ay = a[i, 0], a[i, 1]
         vx, vy = b[i, 0] - ax, b[i, 1] - ay
-        seg_len = math.sqrt(vx * vx + vy * vy)
+        seg_len = _length(vx, vy)
         if seg_len == 0.0:
             continue
         ux, uy = vx / seg_len, vy / seg_len
