@@ -143,11 +143,16 @@ def test_quadrature_lists_kernel_matches_the_numpy_quadrature(nodes, splits):
     laws = rng.choice([2, 4], 60)
     a = rng.uniform(0, 5, (30, 2))
     b = a + rng.normal(0, 1.5, (30, 2))
+    a[0], b[0] = (1.0, 2.0), (2.0, 2.0)  # length exactly 1
+    b[1] = a[1]  # no length: no value, no gradient
     group = rng.integers(0, 3, 30)
+    group[:2] = 0
     starts, ends = np.array([0, 25, 25]), np.array([25, 25, 60])  # the middle group's list is empty
     split = np.full(3, splits)
     rule = farfield.gauss_rule(nodes)
     v, ga, gb = segment_quadrature_lists_compiled(a, b, group, starts, ends, split, sources, powers, laws, *rule)
+    assert v[1] == 0.0 and np.all(ga[1] == 0.0) and np.all(gb[1] == 0.0)
+    group[1] = 1  # compared as a segment of an empty list below
     for g in range(3):
         rows = group == g
         sl = slice(starts[g], ends[g])
