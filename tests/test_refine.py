@@ -368,3 +368,23 @@ def test_a_seed_through_a_no_fly_zone_is_never_the_result():
     assert res.status != Status.UNREFINED and res.objective > route_exposure(seed, scn) + 4.0  # dearer than the seed
     assert res.objective == pytest.approx(route_exposure(res.waypoints, scn) + polyline_length(res.waypoints),
                                           rel=1e-14)
+
+
+def test_a_stage_stops_softly_only_where_its_newton_model_is_positive_definite():
+    """A single radar, start at range 0.4 and goal at range 1, 55° apart (Thm 3.3.1):
+    the roadmap's least-weight route refined in stages from 33 points. Its stages used to
+    stop softly after damped steps that gained little each, in a region where the
+    stiffened Newton model is indefinite: 5.5394, 5.5386, 5.5376, 5.5364 at 65-513
+    points, ``iteration_limit`` 0.1 % above the optimum 5.53098. Now it converges to it."""
+    from routeplan.planning.pipeline import candidates
+    from routeplan.planning.roadmap import build_roadmap
+
+    theta = math.radians(55.0)
+    sol = single_radar(0.4, 1.0, theta)
+    scn = routeplan.Scenario([routeplan.Threat("R", (0.0, 0.0))], (0.4, 0.0), (math.cos(theta), math.sin(theta)),
+                             bounds=(-3.0, -3.0, 3.0, 3.0))
+    seed = candidates(build_roadmap(scn), scn, 6, "dijkstra")[0].waypoints
+    res = refine_route(seed, scn, tol=1e-5, max_points=513, start_points=33)
+    assert res.status == Status.CONVERGED
+    assert res.exposure == pytest.approx(sol.cost, rel=1e-5)
+    assert res.exposure >= sol.cost * (1 - 1e-12)  # no polyline beats the optimum

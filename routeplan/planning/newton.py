@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, solveh_banded
+from scipy.linalg import LinAlgError, cholesky_banded, solveh_banded
 
 from ..core.exposure import assemble_route_grad
 from ..core.geometry import into_bounds, nearest_on_boundary
@@ -288,6 +288,25 @@ def _line_search(obj, x, p, f, slope, lo, hi, tries=30):
     return None
 
 
+def _positive_definite(ab):
+    """Is the banded Newton model ``ab`` (stiffened along the route, undamped) positive
+    definite? A banded Cholesky factorisation, which fails otherwise.
+
+    A stage stops softly only where it is: steps shortened by damping can each gain less
+    than the stage tolerance while the route is still in a region of negative curvature
+    across it. Measured: a single radar (start at range 0.4, goal at range 1, 55°) whose
+    stages stopped so at 65-513 points ended 0.1 % above the optimum, ``iteration_limit``;
+    with this check it converges at 257 points. The same check on the Hessian without
+    the stiffening made plans 2-4 × slower: ordinary stages end with flat, slightly
+    negative, sliding directions along the route.
+    """
+    try:
+        cholesky_banded(ab, lower=False, check_finite=False)
+    except (LinAlgError, ValueError):
+        return False
+    return True
+
+
 def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):
     """Damped Newton on the banded Hessian, projected onto the bounds.
 
@@ -298,7 +317,8 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
     speed and along it only as far as the model can be trusted.
 
     Converged when a full, undamped step gains less than ``ftol`` (relative). After
-    ``soft_iters`` steps it also stops once a step gains less than ``soft_ftol``: an
+    ``soft_iters`` steps it also stops once a step gains less than ``soft_ftol`` where
+    the stiffened model is positive definite (:func:`_positive_definite`): an
     intermediate resolution stage only has to warm-start the next one.
 
     Returns
@@ -351,7 +371,8 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
             message = "Newton: relative reduction below tolerance"
             break
         small = small + 1 if gain <= soft_ftol else 0
-        if soft_iters is not None and nit >= soft_iters and small and (t == 1.0 or small >= 3):
+        if (soft_iters is not None and nit >= soft_iters and small and (t == 1.0 or small >= 3)
+                and _positive_definite(ab)):
             message = NEWTON_SOFT
             break
     return NewtonResult(obj.full(x.ravel()), f, nit, message)
