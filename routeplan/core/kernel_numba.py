@@ -42,7 +42,7 @@ assert len(_C3) == 7 and len(_C5) == 5  # the compiled Horner rules spell them o
 # least squares at Chebyshev nodes in 40-digit arithmetic (max relative error 7e-18
 # before rounding); larger arguments are reduced by π/4 + atan((z-1)/(z+1)) and
 # π/2 - atan(1/z). Branch-free, so that the loops over sites vectorise (libm's atan
-# does not), and within 2 ulp of libm (tests/test_kernel_compiled.py).
+# does not), and within 2 ulp of the exact value (tests/test_kernel_compiled.py).
 _ATAN_P = (-0.3333333333333333, 0.19999999999995652, -0.1428571428469138, 0.11111111017100327,
            -0.0909090464769568, 0.07692184699371778, -0.06664531369805009, 0.05858311810501153,
            -0.05086254885823143, 0.039253696320618564, -0.01920252926841228)

@@ -259,7 +259,8 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         ``far_field_tol`` (0): on fields of :data:`REFINER_SPLIT_SITES` threats or
         more, the far threats' part of every segment is bounded to this share of its
         weight (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the
-        stages' objectives, instead of the linearisation; 0 costs every threat exactly. ``step_far_field_tol`` (0): a looser
+        stages' objectives, instead of the linearisation; 0 costs every threat exactly.
+        ``step_far_field_tol`` (0): a looser
         bound for the Newton steps only (the coarse stage, whose route is a seed and
         whose objective ranks it: measured at 10⁴ threats, a third of the refiner's
         time); the stages' objectives keep ``far_field_tol``.

@@ -401,9 +401,6 @@ def _put_edges(edges, uv, rp, n_real):
     pj = np.where(both[ridge], rp[ridge, 1], -1)
     keys = zip(lo[keep[first[order]]].tolist(), hi[keep[first[order]]].tolist())
     vals = [(i, j) if ok else None for i, j, ok in zip(pi.tolist(), pj.tolist(), (pick[order] < none).tolist())]
-    if not edges:
-        edges.update(zip(keys, vals))
-        return
     for key, val in zip(keys, vals):
         if edges.get(key) is None:
             edges[key] = val
