@@ -216,3 +216,45 @@ def test_a_segment_too_short_to_square_still_hits_the_site_it_ends_on(monkeypatc
         assert np.isinf(got[0]) and np.isinf(got[2]) and got[1] == pytest.approx(1e-200, rel=1e-12)
         assert np.array_equal(np.isinf(got), np.isinf(want))
         assert np.isinf(route_exposure_per_site_compiled(a[:1], b[:1], sites, powers, laws)[0])
+
+
+@pytest.mark.parametrize("n_seg,n_sites", [(1, 1), (32, 20), (80, 7), (300, 120)])  # the last is threaded
+def test_compiled_segment_hessians_are_the_differenced_gradients_bit_for_bit(monkeypatch, n_seg, n_sites):
+    """``Objective.segment_hessians`` from one compiled call equals, bit for bit, its own
+    differencing of the compiled gradient kernel (same operations, same order), so the
+    refiner's Newton steps are unchanged by it: on hits, zero-length segments, sites of
+    no power, both laws, with and without a length price."""
+    from routeplan.core.field import ThreatField
+    from routeplan.planning.newton import Objective
+
+    rng = np.random.default_rng(7 * n_seg + n_sites)
+    sites = rng.uniform(-5, 5, (n_sites, 2))
+    powers = rng.uniform(0.1, 3.0, n_sites)
+    powers[rng.random(n_sites) < 0.2] = 0.0
+    field = ThreatField(sites, powers, rng.choice([2, 4], n_sites))
+    w = np.cumsum(rng.normal(0, 1.0, (n_seg + 1, 2)) * rng.choice([1e-6, 0.1, 1.0, 20.0], (n_seg + 1, 1)), axis=0)
+    if n_seg > 3:
+        w[2] = sites[0]  # a waypoint on a site: two segments hit it
+        w[4] = w[3]  # a segment of no length
+    for price in (0.0, 0.37):
+        obj = Objective(None, w[0], w[-1], [], 0.0, price, field=field)
+        got = obj.segment_hessians(w, 1e-7)
+        monkeypatch.setattr(exposure, "_hessians", None)
+        want = obj.segment_hessians(w, 1e-7)
+        monkeypatch.undo()
+        assert got.shape == want.shape == (n_seg, 4, 4)
+        assert np.array_equal(got, want, equal_nan=True)
+        assert np.array_equal(got, got.transpose(0, 2, 1), equal_nan=True)
+
+
+def test_value_only_calls_of_any_size_take_the_compiled_kernel():
+    """A route's total and its per-threat sums come from the compiled kernels, which keep a
+    segment too short to square (5e-203) exact: it costs its length at distance 1, and
+    a site it ends on is hit (the numpy kernel's squared length underflows there)."""
+    route = [(0.0, 0.0), (5e-203, 0.0)]
+    far = (np.array([[0.0, 1.0]]), np.array([1.0]), np.array([2]))
+    on = (np.array([[5e-203, 0.0]]), np.array([1.0]), np.array([4]))
+    assert exposure.route_exposure(route, far) == pytest.approx(5e-203, rel=1e-12)
+    assert exposure.route_exposure(route, far, per_threat=True)[0] == exposure.route_exposure(route, far)
+    assert exposure.route_exposure(route, on) == np.inf
+    assert exposure.route_exposure(route, on, per_threat=True)[0] == np.inf

@@ -388,3 +388,26 @@ def test_a_stage_stops_softly_only_where_its_newton_model_is_positive_definite()
     assert res.status == Status.CONVERGED
     assert res.exposure == pytest.approx(sol.cost, rel=1e-5)
     assert res.exposure >= sol.cost * (1 - 1e-12)  # no polyline beats the optimum
+
+
+def test_length_gradient_is_the_difference_of_unit_vectors_and_skips_empty_segments():
+    """``length_and_grad``: the length, and per waypoint the unit vector of the segment
+    before less that of the segment after (a segment of no length adds nothing; a
+    lone point has length 0 and no gradient), checked against central differences."""
+    from routeplan.core.polyline import length_and_grad
+
+    rng = np.random.default_rng(3)
+    w = rng.normal(size=(9, 2))
+    w[5] = w[4]  # a segment of no length
+    ln, g = length_and_grad(w)
+    assert ln == pytest.approx(float(np.hypot(*np.diff(w, axis=0).T).sum()), rel=1e-15)
+    for i in (0, 2, 8):
+        for c in (0, 1):
+            e = np.zeros_like(w)
+            e[i, c] = 1e-6
+            fd = (length_and_grad(w + e)[0] - length_and_grad(w - e)[0]) / 2e-6
+            assert g[i, c] == pytest.approx(fd, abs=1e-8)
+    unit = lambda v: v / np.hypot(*v)  # noqa: E731
+    assert np.array_equal(g[4], unit(w[4] - w[3]))  # the empty segment 4-5 adds nothing
+    assert np.array_equal(g[5], -unit(w[6] - w[5]))
+    assert length_and_grad(w[:1]) == (0.0, pytest.approx(np.zeros((1, 2))))

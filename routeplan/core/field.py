@@ -139,7 +139,7 @@ class ThreatField:
 
         return SourceTree(*self.triple)
 
-    @property
+    @cached_property
     def plain(self):
         """True when every site is in the route's plane and counts at any range (the seed's model)."""
         return not np.any(self.offsets) and self.limited.size == 0

@@ -31,7 +31,8 @@ from numba import njit, prange
 
 from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
-__all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled"]
+__all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
+           "segment_hessians_compiled"]
 
 _C3 = tuple(C3_TERM)
 _C5 = tuple(C5_TERM)
@@ -399,6 +400,71 @@ def _quad_py(a, b, group, starts, ends, splits, xs, ys, powers, laws, nodes01, w
                 grad_a[i, 1] += -wf * uy + seg_len * (gy_all - gy_b)
                 grad_b[i, 0] += wf * ux + seg_len * gx_b
                 grad_b[i, 1] += wf * uy + seg_len * gy_b
+
+
+def _hessians_py(a, b, xs, ys, powers, laws, step, ga0, gb0, price, hs):
+    """Segment ``i``'s 4 × 4 Hessian over (a, b) into ``hs[i]``: forward differences of its
+    exact end gradients (one end coordinate moved by ``step`` at a time, a gradient
+    beyond double precision counting as zero), symmetrised, plus λ · length's exact
+    (I − u uᵀ) / L blocks: the operations of ``Objective.segment_hessians`` in its order."""
+    n = xs.shape[0]
+    m = a.shape[0]
+    for c in prange((m + _CHUNK - 1) // _CHUNK):
+        buf = np.empty((6, n))
+        a1, b1 = np.empty((1, 2)), np.empty((1, 2))
+        val, g_a, g_b = np.empty(1), np.empty((1, 2)), np.empty((1, 2))
+        for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
+            for col in range(4):
+                a1[0, 0], a1[0, 1], b1[0, 0], b1[0, 1] = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+                if col < 2:
+                    a1[0, col] += step
+                else:
+                    b1[0, col - 2] += step
+                val[0] = 0.0
+                g_a[0, 0] = g_a[0, 1] = g_b[0, 0] = g_b[0, 1] = 0.0
+                _segment(0, a1, b1, xs, ys, powers, laws, 0, n, True, val, g_a, g_b, buf)
+                for r in range(2):
+                    ga = g_a[0, r] if math.isfinite(g_a[0, r]) else 0.0
+                    gb = g_b[0, r] if math.isfinite(g_b[0, r]) else 0.0
+                    hs[i, r, col] = (ga - ga0[i, r]) / step
+                    hs[i, 2 + r, col] = (gb - gb0[i, r]) / step
+            for r in range(4):
+                for q in range(r + 1, 4):
+                    h = 0.5 * (hs[i, r, q] + hs[i, q, r])
+                    hs[i, r, q] = hs[i, q, r] = h
+                hs[i, r, r] = 0.5 * (hs[i, r, r] + hs[i, r, r])
+            if price != 0.0:
+                dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+                ln = math.hypot(dx, dy)
+                ux = dx / ln if ln > 0.0 else 0.0
+                uy = dy / ln if ln > 0.0 else 0.0
+                scale = price / ln if ln > 0.0 else 0.0
+                p00 = (1.0 - ux * ux) * scale
+                p01 = (0.0 - ux * uy) * scale
+                p11 = (1.0 - uy * uy) * scale
+                for r in range(2):
+                    for q in range(2):
+                        p = p00 if r + q == 0 else (p11 if r + q == 2 else p01)
+                        hs[i, r, q] += p
+                        hs[i, 2 + r, 2 + q] += p
+                        hs[i, r, 2 + q] -= p
+                        hs[i, 2 + r, q] -= p
+
+
+_hessians_serial = _compiled(_hessians_py, False)
+_hessians_parallel = _compiled(_hessians_py, True)
+
+
+def segment_hessians_compiled(a, b, sites, powers, laws, step, ga0, gb0, price, threads=None):
+    """Every segment's Hessian (E, 4, 4) over (a, b) of its exposure + ``price`` · length,
+    by forward differences of the exact end gradients ``ga0``, ``gb0`` (E, 2) at the
+    segments (validated arrays; as :meth:`routeplan.planning.newton.Objective.segment_hessians`)."""
+    sites = _f64(sites).reshape(-1, 2)
+    hs = np.empty((a.shape[0], 4, 4))
+    args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
+            np.ascontiguousarray(laws, dtype=np.int64), float(step), _f64(ga0), _f64(gb0), float(price), hs)
+    _launch(_hessians_serial, _hessians_parallel, 4 * a.shape[0] * sites.shape[0], threads, args)
+    return hs
 
 
 _quad_serial = _compiled(_quad_py, False)

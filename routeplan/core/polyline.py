@@ -14,12 +14,20 @@ def polyline_length(w):
 
 
 def length_and_grad(w):
-    d = np.diff(w, axis=0)
+    """Length of a polyline (M, 2) and its gradient (M, 2): the unit vector of the segment
+    before each waypoint less that of the segment after it (zero for a segment of no length)."""
+    if len(w) < 2:
+        return 0.0, np.zeros_like(w)
+    d = w[1:] - w[:-1]
     seg = np.hypot(d[:, 0], d[:, 1])
-    unit = np.divide(d, seg[:, None], out=np.zeros_like(d), where=seg[:, None] > 0)
-    g = np.zeros_like(w)
-    g[:-1] -= unit
-    g[1:] += unit
+    if (seg > 0).all():
+        unit = d / seg[:, None]
+    else:
+        unit = np.divide(d, seg[:, None], out=np.zeros_like(d), where=seg[:, None] > 0)
+    g = np.empty_like(w)
+    g[0] = -unit[0]
+    g[1:-1] = unit[:-1] - unit[1:]
+    g[-1] = unit[-1]
     return float(seg.sum()), g
 
 

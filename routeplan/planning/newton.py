@@ -14,9 +14,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cholesky_banded, solveh_banded
+from scipy.linalg import LinAlgError, cholesky_banded
+from scipy.linalg.lapack import dpbsv as _pbsv
 
-from ..core.exposure import assemble_route_grad
+from ..core.exposure import assemble_route_grad, segment_hessians_arrays
+from ..core.field import ThreatField
 from ..core.geometry import into_bounds, nearest_on_boundary
 from ..core.polyline import length_and_grad
 
@@ -92,7 +94,9 @@ class Objective:
         every other waypoint at once moves exactly one end of each segment, so the
         4 columns of all segments come from 4 gradient evaluations (plus the one at
         ``w``, usually cached from the last objective call). Length part exact:
-        ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L.
+        ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L. A plain field with the compiled
+        kernel takes all of it in one call, with the same operations
+        (:func:`~routeplan.core.exposure.segment_hessians_arrays`).
         """
         field = self.threats
         last = getattr(self, "_last", None)
@@ -101,6 +105,11 @@ class Objective:
         else:
             _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:])
             self.nfev += 1
+        if isinstance(field, ThreatField) and field.plain:  # one compiled call, when numba is installed
+            hs = segment_hessians_arrays(w[:-1], w[1:], *field.triple, step, ga0, gb0, float(self.price or 0.0))
+            if hs is not None:
+                self.nfev += 4
+                return hs
         n_seg = len(w) - 1
         rows = np.arange(n_seg)
         hs = np.empty((n_seg, 4, 4))
@@ -243,9 +252,11 @@ def _free_system(ab, x, g, lo, hi):
     their rows.
     """
     diag_scale = float(np.max(np.abs(ab[-1]))) or 1.0
-    xv, gv = x.ravel(), g.copy()
-    lov, hiv = np.tile(lo, len(x)), np.tile(hi, len(x))
-    active = np.flatnonzero(((xv <= lov) & (gv > 0)) | ((xv >= hiv) & (gv < 0)))
+    gv = g.copy()
+    if (x > lo).all() and (x < hi).all():  # the usual case: no waypoint on the bounds
+        return gv, diag_scale
+    g2 = gv.reshape(x.shape)
+    active = np.flatnonzero((((x <= lo) & (g2 > 0)) | ((x >= hi) & (g2 < 0))).ravel())
     for v in active:
         for k in range(ab.shape[0]):
             ab[-1 - k, v] = 0.0
@@ -256,23 +267,30 @@ def _free_system(ab, x, g, lo, hi):
     return gv, diag_scale
 
 
+def _all_finite(a):
+    """``np.all(np.isfinite(a))``, from one sum when it is finite (a NaN or inf entry
+    makes it NaN or inf)."""
+    return math.isfinite(float(a.sum())) or bool(np.all(np.isfinite(a)))
+
+
 def _damped_step(ab, gv, damping, diag_scale):
     """Solve (H + damping I) p = −g, damping 4x harder after each failed factorisation.
 
     Returns ``(p, damping)``; ``p`` is None when the Hessian is not finite or cannot be
     damped into a positive definite matrix (80 tries span 48 decades).
     """
-    if not (np.all(np.isfinite(ab)) and np.isfinite(diag_scale)):
+    if not (_all_finite(ab) and np.isfinite(diag_scale)):
         return None, damping
+    rhs = -gv
     for _ in range(80):
-        try:
-            damped = ab.copy()
-            damped[-1] += damping
-            p = solveh_banded(damped, -gv, lower=False, check_finite=False)
-        except (LinAlgError, ValueError):
+        damped = ab.copy()
+        damped[-1] += damping
+        # LAPACK's banded Cholesky solve, as scipy.linalg.solveh_banded calls it
+        _, p, info = _pbsv(damped, rhs, lower=0)
+        if info != 0:  # not positive definite (> 0), or an illegal value (< 0)
             damping = max(4.0 * damping, 1e-10 * diag_scale)
             continue
-        return (p if np.all(np.isfinite(p)) else None), damping
+        return (p if _all_finite(p) else None), damping
     return None, damping
 
 
