@@ -258,3 +258,53 @@ def test_value_only_calls_of_any_size_take_the_compiled_kernel():
     assert exposure.route_exposure(route, far, per_threat=True)[0] == exposure.route_exposure(route, far)
     assert exposure.route_exposure(route, on) == np.inf
     assert exposure.route_exposure(route, on, per_threat=True)[0] == np.inf
+
+
+@pytest.mark.parametrize("n_seg,n_sites", [(1, 1), (32, 20), (79, 59)])
+def test_the_compiled_route_objective_is_the_assembled_one_bit_for_bit(monkeypatch, n_seg, n_sites):
+    """The refiner's objective from one compiled call (exposure and its end gradients,
+    lengths, the waypoint gradient of exposure + λ · length) equals, bit for bit, the
+    numpy assembly of the compiled segment kernel's output, and so does what it keeps
+    for the Hessian: on hits, zero-length segments, sites of no power, both laws."""
+    from routeplan.core.field import ThreatField
+    from routeplan.planning.newton import Objective
+
+    rng = np.random.default_rng(11 * n_seg + n_sites)
+    sites = rng.uniform(-5, 5, (n_sites, 2))
+    powers = rng.uniform(0.1, 3.0, n_sites)
+    powers[rng.random(n_sites) < 0.2] = 0.0
+    field = ThreatField(sites, powers, rng.choice([2, 4], n_sites))
+    routes = []
+    for scale in (1e-6, 0.1, 1.0, 20.0):
+        w = np.cumsum(rng.normal(0, scale, (n_seg + 1, 2)), axis=0)
+        if n_seg > 4:
+            w[3] = w[2]  # a segment of no length
+        routes.append(w)
+    if n_seg > 4:
+        hit = routes[2].copy()
+        hit[2] = sites[0]  # a waypoint on a site: the objective is inf there
+        routes.append(hit)
+    for w in routes:
+        for price in (0.0, 0.37):
+            obj = Objective(None, w[0], w[-1], [], 0.0, price, field=field)
+            x = w[1:-1].ravel().copy()
+            got = obj(x), obj._last
+            monkeypatch.setattr(exposure, "_route_objective", None)
+            want = obj(x), obj._last
+            monkeypatch.undo()
+            (fg, gg), (_, ga, gb) = got
+            (fw, gw), (_, wa, wb) = want
+            assert fg == fw
+            assert np.array_equal(gg, gw) and np.array_equal(ga, wa) and np.array_equal(gb, wb)
+
+
+def test_validated_value_calls_are_the_checked_ones():
+    """``segment_exposure_arrays`` (the field's path, no checks) gives exactly what the
+    checked ``segment_exposure`` gives on the same arrays."""
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-5, 5, (50, 2))
+    b = a + rng.normal(0, 1, (50, 2))
+    sites = rng.uniform(-5, 5, (9, 2))
+    powers, laws = rng.uniform(0.1, 2, 9), rng.choice([2, 4], 9)
+    assert np.array_equal(exposure.segment_exposure_arrays(a, b, sites, powers, laws),
+                          exposure.segment_exposure(a, b, sites, powers, laws))

@@ -682,10 +682,10 @@ def test_the_search_reads_the_edges_the_builder_kept_and_they_are_the_graph_s():
     from routeplan.planning import search as smod
 
     rm = build_roadmap(routeplan.load_scenario("scenarios/random_field_20.yaml"))
-    uv, w, ln = smod._edge_arrays(rm.graph)
+    uv, w, ln, ex = smod._edge_arrays(rm.graph)
     assert uv is rm.graph.graph["edge_arrays"][0]
-    kept = {(int(min(u, v)), int(max(u, v))): (a, b) for (u, v), a, b in zip(uv.tolist(), w.tolist(), ln.tolist())}
-    read = {(min(u, v), max(u, v)): (d["weight"], d["length"]) for u, v, d in rm.graph.edges(data=True)}
+    kept = {(int(min(u, v)), int(max(u, v))): t for (u, v), *t in zip(uv.tolist(), w.tolist(), ln.tolist(), ex.tolist())}
+    read = {(min(u, v), max(u, v)): [d["weight"], d["length"], d["exposure"]] for u, v, d in rm.graph.edges(data=True)}
     assert kept == read
     arr = smod._Arrays(rm)
     nodes = arr.path(arr.weight, rm.start, rm.goal)

@@ -565,13 +565,14 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
 _compiled = None  # the numba kernel (extra [fast]), loaded on first use
 _per_site = None  # its per-site sums over a route, loaded with it
 _hessians = None  # its finite-difference segment Hessians, loaded with it
+_route_objective = None  # its whole-route objective and gradient, loaded with it
 _parallel_pairs = 0  # calls with at least this many pairs run threaded (the kernel's PARALLEL_PAIRS)
 
 
 def _compiled_kernel():
     """The compiled gradient kernel, or False without numba or with
     ``ROUTEPLAN_KERNEL=numpy``."""
-    global _compiled, _per_site, _hessians, _parallel_pairs
+    global _compiled, _per_site, _hessians, _route_objective, _parallel_pairs
     if _compiled is None:
         _compiled = False
         if os.environ.get("ROUTEPLAN_KERNEL", "").strip().lower() != "numpy":
@@ -582,6 +583,7 @@ def _compiled_kernel():
             else:
                 _compiled, _per_site = kn.segment_exposure_grad_compiled, kn.route_exposure_per_site_compiled
                 _hessians, _parallel_pairs = kn.segment_hessians_compiled, kn.PARALLEL_PAIRS
+                _route_objective = kn.route_objective_compiled
     return _compiled
 
 
@@ -589,6 +591,28 @@ def _threads(pairs):
     """Threads for a compiled call of ``pairs`` segment-site pairs: one below the
     threaded size (no need to ask the system), else :func:`get_num_threads`."""
     return get_num_threads() if pairs >= _parallel_pairs else 1
+
+
+def segment_exposure_arrays(a, b, sites, powers, laws):
+    """:func:`segment_exposure` (the totals, (E,)) on already validated planar arrays:
+    the compiled kernel without the checks when it is installed, else the numpy path."""
+    if a.shape[0] and sites.shape[0] and (fast := _compiled_kernel()):
+        return fast(a, b, sites, powers, laws, want_grad=False, threads=_threads(a.shape[0] * sites.shape[0]))[0]
+    return segment_exposure(a, b, sites, powers, laws)
+
+
+def route_objective_arrays(w, sites, powers, laws, price):
+    """``(value, grad_a, grad_b, grad, seg_len)`` of polyline ``w`` (M, 2) in one compiled
+    call: per-segment exposures and end gradients (as :func:`segment_exposure_grad_arrays`
+    returns them), segment lengths, and the gradient (M, 2) of exposure + ``price`` ·
+    length, with :func:`assemble_route_grad`'s and ``length_and_grad``'s operations. None
+    without the compiled kernel, or for a call large enough to take every thread (the
+    caller then assembles them itself, with the same result)."""
+    if not (len(w) > 1 and sites.shape[0] and _compiled_kernel() and _route_objective is not None):
+        return None
+    if (len(w) - 1) * sites.shape[0] >= _parallel_pairs and get_num_threads() > 1:
+        return None
+    return _route_objective(w, sites, powers, laws, price)
 
 
 def segment_hessians_arrays(a, b, sites, powers, laws, step, ga0, gb0, price):

@@ -176,6 +176,8 @@ class ThreatField:
         """Exact exposure of segments ``a → b`` (E, 2): (E,) or, with ``per_site``, (E, N)."""
         a = _exp._as_points(a, "a")
         b = _exp._as_points(b, "b")
+        if self.plain and not per_site and a.shape == b.shape:
+            return _exp.segment_exposure_arrays(a, b, *self.triple)
         if self.plain:
             return _exp.segment_exposure(a, b, *self.triple, per_site=per_site)
         out = np.zeros((a.shape[0], len(self))) if per_site else np.zeros(a.shape[0])

@@ -32,7 +32,7 @@ from numba import njit, prange
 from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
-           "segment_hessians_compiled"]
+           "segment_hessians_compiled", "route_objective_compiled"]
 
 _C3 = tuple(C3_TERM)
 _C5 = tuple(C5_TERM)
@@ -449,6 +449,63 @@ def _hessians_py(a, b, xs, ys, powers, laws, step, ga0, gb0, price, hs):
                         hs[i, 2 + r, 2 + q] += p
                         hs[i, r, 2 + q] -= p
                         hs[i, 2 + r, q] -= p
+
+
+def _route_py(w, xs, ys, powers, laws, price, value, grad_a, grad_b, grad, seg_len):
+    """A polyline's per-segment exposures and end gradients (a gradient beyond double
+    precision counting as zero), its segment lengths, and the gradient of exposure +
+    ``price`` · length per waypoint into ``grad``: the numpy assembly's operations
+    (``assemble_route_grad``, then ``length_and_grad``) in its order. One thread."""
+    n = xs.shape[0]
+    m = w.shape[0] - 1
+    a, b = w[:-1], w[1:]
+    buf = np.empty((6, n))
+    for i in range(m):
+        _segment(i, a, b, xs, ys, powers, laws, 0, n, True, value, grad_a, grad_b, buf)
+    for i in range(m):
+        for c in range(2):
+            if not math.isfinite(grad_a[i, c]):
+                grad_a[i, c] = 0.0
+            if not math.isfinite(grad_b[i, c]):
+                grad_b[i, c] = 0.0
+    ux, uy = np.empty(m), np.empty(m)
+    for i in range(m):
+        dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+        ln = math.hypot(dx, dy)
+        seg_len[i] = ln
+        ux[i] = dx / ln if ln > 0.0 else 0.0
+        uy[i] = dy / ln if ln > 0.0 else 0.0
+    for c in range(2):
+        u = ux if c == 0 else uy
+        for i in range(m + 1):
+            g = 0.0
+            if i < m:
+                g = g + grad_a[i, c]
+            if i > 0:
+                g = g + grad_b[i - 1, c]
+            if i == 0:
+                gl = -u[0]
+            elif i == m:
+                gl = u[m - 1]
+            else:
+                gl = u[i - 1] - u[i]
+            grad[i, c] = g + price * gl
+
+
+_route_serial = njit(cache=True, error_model="numpy")(_route_py)
+
+
+def route_objective_compiled(w, sites, powers, laws, price):
+    """A polyline's (M, 2) segment exposures (M − 1,), end gradients (M − 1, 2) each,
+    segment lengths (M − 1,) and the gradient (M, 2) of exposure + ``price`` · length,
+    in one call on one thread (validated arrays, M >= 2)."""
+    sites = _f64(sites).reshape(-1, 2)
+    m = w.shape[0] - 1
+    value, grad_a, grad_b = _outputs(m)
+    grad, seg_len = np.empty((m + 1, 2)), np.empty(m)
+    _route_serial(_f64(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
+                  np.ascontiguousarray(laws, dtype=np.int64), float(price), value, grad_a, grad_b, grad, seg_len)
+    return value, grad_a, grad_b, grad, seg_len
 
 
 _hessians_serial = _compiled(_hessians_py, False)

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import LinAlgError, cholesky_banded
 from scipy.linalg.lapack import dpbsv as _pbsv
 
-from ..core.exposure import assemble_route_grad, segment_hessians_arrays
+from ..core.exposure import assemble_route_grad, route_objective_arrays, segment_hessians_arrays
 from ..core.field import ThreatField
 from ..core.geometry import into_bounds, nearest_on_boundary
 from ..core.polyline import length_and_grad
@@ -69,6 +69,9 @@ class Objective:
         w = self.full(x)
         if not np.all(np.isfinite(w)):
             return 1e300, np.zeros_like(x)
+        fused = self._fused(w)
+        if fused is not None:
+            return fused
         val, ga, gb = self.threats.segment_exposure_grad(w[:-1], w[1:])
         self._last = (w, ga, gb)
         e, g = assemble_route_grad(w, val, ga, gb)
@@ -81,6 +84,28 @@ class Objective:
         ln, gl = length_and_grad(w)
         f = e + self.price * ln
         g = g + self.price * gl
+        if self.obstacles and self.penalty_weight > 0:
+            pen, gp = self._penalty(w)
+            f += pen
+            g += gp
+        return f, g[1:-1].ravel()
+
+    def _fused(self, w):
+        """``(f, g)`` from one compiled call on a plain field with nothing linearised
+        (:func:`~routeplan.core.exposure.route_objective_arrays`; the same operations as
+        the general path below), or None."""
+        field = self.threats
+        if self.far is not None or not (isinstance(field, ThreatField) and field.plain):
+            return None
+        out = route_objective_arrays(w, *field.triple, float(self.price or 0.0))
+        if out is None:
+            return None
+        val, ga, gb, g, seg_len = out
+        self._last = (w, ga, gb)
+        e = float(val.sum())
+        if not math.isfinite(e):
+            return 1e300, np.zeros(2 * (len(w) - 2))
+        f = e + self.price * float(seg_len.sum())
         if self.obstacles and self.penalty_weight > 0:
             pen, gp = self._penalty(w)
             f += pen

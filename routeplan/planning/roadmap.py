@@ -587,5 +587,5 @@ def _weighted_graph(edges, pos, absolute, obs, field, lam, costed, far_field_tol
         for k, u, v, w, e, ln in zip(np.flatnonzero(ok).tolist(), *keys[ok].T.tolist(), weight[ok].tolist(),
                                      exposure[ok].tolist(), length[ok].tolist()))
     # the same edges as arrays, for the search (planning.search reads them while they match)
-    graph.graph["edge_arrays"] = (keys[ok].astype(np.int64), weight[ok], length[ok])
+    graph.graph["edge_arrays"] = (keys[ok].astype(np.int64), weight[ok], length[ok], exposure[ok])
     return graph, far

@@ -41,7 +41,7 @@ class _Arrays:
 
     def __init__(self, roadmap):
         g = roadmap.graph
-        uv, self.weight, self.length = _edge_arrays(g)
+        uv, self.weight, self.length, self.exposure = _edge_arrays(g)
         n = max(g.number_of_nodes(), int(uv.max(initial=-1)) + 1)
         uv = np.sort(uv, axis=1)  # (smaller, larger) end: an edge's key
         keys = uv[:, 0] * n + uv[:, 1]
@@ -54,6 +54,7 @@ class _Arrays:
         self.cols, self.eid = cols[order], eid[order]
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
         self.n = n
+        self._matrix = None  # the CSR matrix, built once; each search sets its weights
 
     def edge_ids(self, nodes):
         """The ids of the edges along a node path."""
@@ -70,8 +71,11 @@ class _Arrays:
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import dijkstra
 
-        m = csr_matrix((weights[self.eid], self.cols, self.indptr), shape=(self.n, self.n))
-        dist, pred = dijkstra(m, directed=True, indices=start, return_predecessors=True)
+        if self._matrix is None:
+            self._matrix = csr_matrix((weights[self.eid], self.cols, self.indptr), shape=(self.n, self.n))
+        else:
+            self._matrix.data[:] = weights[self.eid]
+        dist, pred = dijkstra(self._matrix, directed=True, indices=start, return_predecessors=True)
         if not math.isfinite(dist[goal]):
             raise NoRouteError("no roadmap route from start to goal")
         out = [int(goal)]
@@ -81,7 +85,7 @@ class _Arrays:
 
 
 def _edge_arrays(graph):
-    """``(uv (E, 2), weight (E,), length (E,))`` of the graph's edges: the arrays its
+    """``(uv (E, 2), weight, length, exposure (E,))`` of the graph's edges: the arrays its
     builder kept (``graph.graph["edge_arrays"]``, at 10⁵ threats 2.5 s less than reading
     3·10⁵ edges back through networkx) while they still describe it, else read from it."""
     kept = graph.graph.get("edge_arrays")
@@ -89,7 +93,7 @@ def _edge_arrays(graph):
         return kept
     edges = list(graph.edges(data=True))
     uv = np.array([(u, v) for u, v, _ in edges], dtype=np.int64).reshape(-1, 2)
-    return (uv, np.array([d["weight"] for *_, d in edges], float), np.array([d["length"] for *_, d in edges], float))
+    return (uv, *(np.array([d[key] for *_, d in edges], float) for key in ("weight", "length", "exposure")))
 
 
 def _arrays(roadmap):
@@ -132,9 +136,12 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
 
 
 def _candidate(roadmap, nodes, sites):
-    g = roadmap.graph
-    exposure = sum(g.edges[u, v]["exposure"] for u, v in zip(nodes, nodes[1:]))
-    length = sum(g.edges[u, v]["length"] for u, v in zip(nodes, nodes[1:]))
+    """The :class:`Candidate` of a node path: its edges' exposures and lengths summed in
+    the path's order, its waypoints and their topology signature."""
+    arr = _arrays(roadmap)
+    ids = arr.edge_ids(nodes)
+    exposure = sum(arr.exposure[ids].tolist())
+    length = sum(arr.length[ids].tolist())
     wp = roadmap.path_points(nodes)
     return Candidate(list(nodes), wp, topology_signature(wp, sites), exposure + roadmap.length_price * length,
                      exposure, length)

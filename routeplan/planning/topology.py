@@ -52,6 +52,11 @@ def topology_signature(waypoints, sites):
     return tuple((int(i), int(wind[i])) for i in idx)
 
 
+_DENSE_PAIRS = 1 << 14
+"""Below this many edge-point pairs :func:`winding_numbers` compares them all at once
+(fewer array operations); above it, each edge only against the points in its height span."""
+
+
 def winding_numbers(loop, points):
     """Winding number of the closed polyline ``loop`` (K, 2; last = first) about each point.
 
@@ -74,6 +79,14 @@ def winding_numbers(loop, points):
         return wind
     p = points[inside]
     a, b = loop[:-1], loop[1:]
+    if len(a) * len(p) <= _DENSE_PAIRS:  # few pairs: every edge against every point at once
+        ax, ay, bx, by = (c[:, None] for c in (a[:, 0], a[:, 1], b[:, 0], b[:, 1]))
+        px, py = p[None, :, 0], p[None, :, 1]
+        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        up = (ay <= py) & (by > py) & (cross > 0)
+        down = (by <= py) & (ay > py) & (cross < 0)
+        wind[inside] = up.sum(axis=0) - down.sum(axis=0)
+        return wind
     # each edge meets only the points whose height is in its half-open span [min y, max y):
     # with the points sorted by height that is one contiguous run per edge
     order = np.argsort(p[:, 1], kind="stable")
