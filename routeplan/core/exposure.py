@@ -606,13 +606,11 @@ def route_objective_arrays(w, sites, powers, laws, price):
     call: per-segment exposures and end gradients (as :func:`segment_exposure_grad_arrays`
     returns them), segment lengths, and the gradient (M, 2) of exposure + ``price`` ·
     length, with :func:`assemble_route_grad`'s and ``length_and_grad``'s operations. None
-    without the compiled kernel, or for a call large enough to take every thread (the
-    caller then assembles them itself, with the same result)."""
+    without the compiled kernel (the caller then assembles them itself, with the same
+    result)."""
     if not (len(w) > 1 and sites.shape[0] and _compiled_kernel() and _route_objective is not None):
         return None
-    if (len(w) - 1) * sites.shape[0] >= _parallel_pairs and get_num_threads() > 1:
-        return None
-    return _route_objective(w, sites, powers, laws, price)
+    return _route_objective(w, sites, powers, laws, price, threads=_threads((len(w) - 1) * sites.shape[0]))
 
 
 def segment_hessians_arrays(a, b, sites, powers, laws, step, ga0, gb0, price):

@@ -272,18 +272,26 @@ _lists_parallel = _compiled(_lists_py, True)
 _per_site_serial = _compiled(_per_site_py, False)
 _per_site_parallel = _compiled(_per_site_py, True)
 
-PARALLEL_PAIRS = 1 << 17
-"""Calls with at least this many segment-site pairs run on all threads."""
+PARALLEL_PAIRS = 1 << 11
+"""Calls with at least this many segment-site pairs run on all threads (their chunks of
+:data:`_CHUNK` segments: one chunk is one thread's). Measured on 2 cores (OpenMP): 64 × 21
+pairs 29 against 56 µs on one thread, 512 × 21 216 against 443 µs."""
 
 _pool = threading.Lock()  # numba's default thread pool takes one parallel call at a time
+_set_threads = threading.local()  # the count this thread last gave numba (numba keeps it per thread)
 
 
-def _launch(serial, parallel, pairs, threads, args):
-    """Run the threaded build on at most ``threads`` threads for a large call, else the serial one."""
+def _launch(serial, parallel, pairs, threads, args, segments=None):
+    """Run the threaded build on at most ``threads`` threads for a large call, else the
+    serial one (also for a call of one chunk of ``segments``, which one thread runs)."""
     threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
+    if segments is not None and segments <= _CHUNK:
+        pairs = 0
     if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
         try:
-            numba.set_num_threads(threads)
+            if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
+                numba.set_num_threads(threads)
+                _set_threads.n = threads
             parallel(*args)
         finally:
             _pool.release()
@@ -297,7 +305,7 @@ def _outputs(n_seg):
 
 def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
     value, grad_a, grad_b = _outputs(n_seg)
-    _launch(serial, parallel, pairs, threads, (*args, want_grad, value, grad_a, grad_b))
+    _launch(serial, parallel, pairs, threads, (*args, want_grad, value, grad_a, grad_b), segments=n_seg)
     return value, grad_a, grad_b
 
 
@@ -455,13 +463,14 @@ def _route_py(w, xs, ys, powers, laws, price, value, grad_a, grad_b, grad, seg_l
     """A polyline's per-segment exposures and end gradients (a gradient beyond double
     precision counting as zero), its segment lengths, and the gradient of exposure +
     ``price`` · length per waypoint into ``grad``: the numpy assembly's operations
-    (``assemble_route_grad``, then ``length_and_grad``) in its order. One thread."""
+    (``assemble_route_grad``, then ``length_and_grad``) in its order."""
     n = xs.shape[0]
     m = w.shape[0] - 1
     a, b = w[:-1], w[1:]
-    buf = np.empty((6, n))
-    for i in range(m):
-        _segment(i, a, b, xs, ys, powers, laws, 0, n, True, value, grad_a, grad_b, buf)
+    for c in prange((m + _CHUNK - 1) // _CHUNK):
+        buf = np.empty((6, n))
+        for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
+            _segment(i, a, b, xs, ys, powers, laws, 0, n, True, value, grad_a, grad_b, buf)
     for i in range(m):
         for c in range(2):
             if not math.isfinite(grad_a[i, c]):
@@ -492,19 +501,21 @@ def _route_py(w, xs, ys, powers, laws, price, value, grad_a, grad_b, grad, seg_l
             grad[i, c] = g + price * gl
 
 
-_route_serial = njit(cache=True, error_model="numpy")(_route_py)
+_route_serial = _compiled(_route_py, False)
+_route_parallel = _compiled(_route_py, True)
 
 
-def route_objective_compiled(w, sites, powers, laws, price):
+def route_objective_compiled(w, sites, powers, laws, price, threads=None):
     """A polyline's (M, 2) segment exposures (M − 1,), end gradients (M − 1, 2) each,
     segment lengths (M − 1,) and the gradient (M, 2) of exposure + ``price`` · length,
-    in one call on one thread (validated arrays, M >= 2)."""
+    in one call (validated arrays, M >= 2)."""
     sites = _f64(sites).reshape(-1, 2)
     m = w.shape[0] - 1
     value, grad_a, grad_b = _outputs(m)
     grad, seg_len = np.empty((m + 1, 2)), np.empty(m)
-    _route_serial(_f64(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-                  np.ascontiguousarray(laws, dtype=np.int64), float(price), value, grad_a, grad_b, grad, seg_len)
+    args = (_f64(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), np.ascontiguousarray(laws, dtype=np.int64),
+            float(price), value, grad_a, grad_b, grad, seg_len)
+    _launch(_route_serial, _route_parallel, m * sites.shape[0], threads, args, segments=m)
     return value, grad_a, grad_b, grad, seg_len
 
 
@@ -520,7 +531,8 @@ def segment_hessians_compiled(a, b, sites, powers, laws, step, ga0, gb0, price, 
     hs = np.empty((a.shape[0], 4, 4))
     args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
             np.ascontiguousarray(laws, dtype=np.int64), float(step), _f64(ga0), _f64(gb0), float(price), hs)
-    _launch(_hessians_serial, _hessians_parallel, 4 * a.shape[0] * sites.shape[0], threads, args)
+    _launch(_hessians_serial, _hessians_parallel, 4 * a.shape[0] * sites.shape[0], threads, args,
+            segments=a.shape[0])
     return hs
 
 
