@@ -282,12 +282,11 @@ def _free_system(ab, x, g, lo, hi):
         return gv, diag_scale
     g2 = gv.reshape(x.shape)
     active = np.flatnonzero((((x <= lo) & (g2 > 0)) | ((x >= hi) & (g2 < 0))).ravel())
-    for v in active:
-        for k in range(ab.shape[0]):
-            ab[-1 - k, v] = 0.0
-            if v + k < ab.shape[1]:
-                ab[-1 - k, v + k] = 0.0
-        ab[-1, v] = diag_scale
+    if active.size:  # rows and columns of the held variables cleared, their diagonal diag_scale
+        for k in range(ab.shape[0]):  # band row -1 - k holds H[j - k, j] at column j
+            ab[-1 - k, active] = 0.0
+            ab[-1 - k, active[active + k < ab.shape[1]] + k] = 0.0
+        ab[-1, active] = diag_scale
     gv[active] = 0.0
     return gv, diag_scale
 
