@@ -308,3 +308,17 @@ def test_validated_value_calls_are_the_checked_ones():
     powers, laws = rng.uniform(0.1, 2, 9), rng.choice([2, 4], 9)
     assert np.array_equal(exposure.segment_exposure_arrays(a, b, sites, powers, laws),
                           exposure.segment_exposure(a, b, sites, powers, laws))
+
+
+def test_a_plan_is_the_same_with_the_one_call_objective_and_hessians(monkeypatch):
+    """End to end: the refiner's one-call objective and Hessians change no bit of a plan
+    (the same Newton steps), against the same plan with both assembled in numpy."""
+    from routeplan import load_scenario, plan
+
+    scn = load_scenario("scenarios/random_field_20.yaml")
+    fast = plan(scn)
+    monkeypatch.setattr(exposure, "_route_objective", None)
+    monkeypatch.setattr(exposure, "_hessians", None)
+    slow = plan(scn)
+    assert fast.objective == slow.objective and fast.nit == slow.nit
+    assert np.array_equal(fast.waypoints, slow.waypoints)
