@@ -39,8 +39,18 @@ def _random_loop(rng, n):
     return np.vstack([pts, pts[:1]])
 
 
+@pytest.fixture(params=["dense", "sorted"])
+def winding_path(request, monkeypatch):
+    """Both ways ``winding_numbers`` counts crossings: every edge against every point
+    (few pairs), and each edge against the points in its height span (many)."""
+    from routeplan.planning import topology
+
+    monkeypatch.setattr(topology, "_DENSE_PAIRS", 1 << 30 if request.param == "dense" else -1)
+    return request.param
+
+
 @pytest.mark.parametrize("seed", range(6))
-def test_winding_numbers_agree_with_the_turning_angle(seed):
+def test_winding_numbers_agree_with_the_turning_angle(seed, winding_path):
     rng = np.random.default_rng(seed)
     loop = _random_loop(rng, int(rng.integers(3, 12)))
     loop = np.vstack([loop, loop[1:]])  # go round twice: windings of 2 and -2 appear
@@ -51,7 +61,7 @@ def test_winding_numbers_agree_with_the_turning_angle(seed):
     assert np.abs(want).max() >= 2 or not want.any()
 
 
-def test_winding_of_squares_in_both_directions_and_degenerate_loops():
+def test_winding_of_squares_in_both_directions_and_degenerate_loops(winding_path):
     ccw = np.array([[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]], float)
     pts = np.array([[1, 1], [3, 1], [1, 3], [-1, -1], [1.0, 0.5]])
     assert winding_numbers(ccw, pts).tolist() == [1, 0, 0, 0, 1]
@@ -60,7 +70,7 @@ def test_winding_of_squares_in_both_directions_and_degenerate_loops():
     assert winding_numbers(ccw, np.empty((0, 2))).shape == (0,)
 
 
-def test_winding_counts_a_vertex_at_the_points_height_once():
+def test_winding_counts_a_vertex_at_the_points_height_once(winding_path):
     diamond = np.array([[0, 0], [2, 1], [0, 2], [-2, 1], [0, 0]], float)  # vertices at y = 1 beside the point
     pts = np.array([[0.0, 1.0], [-1.0, 1.0], [1.9, 1.0], [3.0, 1.0], [-3.0, 1.0], [0.0, 0.0], [0.0, 2.0]])
     want = [_winding_by_angles(diamond, p) for p in pts[:5]]
