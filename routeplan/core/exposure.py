@@ -488,8 +488,8 @@ def segment_exposure(a, b, sites, powers=1.0, law=RADAR, per_site=False, offsets
             offsets = None
     # planar totals take the compiled kernel when installed, small calls too (4-25x faster
     # than the value-only numpy path below, measured at 32 x 20 and 512 x 20 pairs)
-    if offsets is None and not per_site and (fast := _compiled_kernel()):
-        return fast(a, b, sites, powers, laws, want_grad=False, threads=_threads(n_seg * n_sites))[0]
+    if offsets is None and not per_site and _compiled_kernel():
+        return segment_exposure_arrays(a, b, sites, powers, laws)
     for k in (RADAR, PASSIVE):
         idx = np.flatnonzero(laws == k)
         if idx.size == 0:

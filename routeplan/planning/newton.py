@@ -82,8 +82,10 @@ class Objective:
             e += e0 + float(((w - w0) * g0).sum())
             g = g + g0
         ln, gl = length_and_grad(w)
-        f = e + self.price * ln
-        g = g + self.price * gl
+        return self._penalised(w, e + self.price * ln, g + self.price * gl)
+
+    def _penalised(self, w, f, g):
+        """``(f, g)`` of the interior waypoints with the obstacle penalty added (if any)."""
         if self.obstacles and self.penalty_weight > 0:
             pen, gp = self._penalty(w)
             f += pen
@@ -105,12 +107,7 @@ class Objective:
         e = float(val.sum())
         if not math.isfinite(e):
             return 1e300, np.zeros(2 * (len(w) - 2))
-        f = e + self.price * float(seg_len.sum())
-        if self.obstacles and self.penalty_weight > 0:
-            pen, gp = self._penalty(w)
-            f += pen
-            g += gp
-        return f, g[1:-1].ravel()
+        return self._penalised(w, e + self.price * float(seg_len.sum()), g)
 
     def segment_hessians(self, w, step):
         """Hessian of every segment's exposure + λ · length, shape (E, 4, 4) over (a, b).
