@@ -587,6 +587,11 @@ def _compiled_kernel():
     return _compiled
 
 
+def compiled_kernel_available():
+    """Is the compiled kernel in use (numba installed, and not ``ROUTEPLAN_KERNEL=numpy``)?"""
+    return bool(_compiled_kernel())
+
+
 def _threads(pairs):
     """Threads for a compiled call of ``pairs`` segment-site pairs: one below the
     threaded size (no need to ask the system), else :func:`get_num_threads`."""

@@ -32,7 +32,8 @@ from numba import njit, prange
 from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
-           "segment_hessians_compiled", "route_objective_compiled"]
+           "segment_hessians_compiled", "route_objective_compiled", "route_objective_serial", "segment_hessians_serial",
+           "runs_on_one_thread"]
 
 _C3 = tuple(C3_TERM)
 _C5 = tuple(C5_TERM)
@@ -505,6 +506,12 @@ _route_serial = _compiled(_route_py, False)
 _route_parallel = _compiled(_route_py, True)
 
 
+route_objective_serial = _route_serial
+"""The whole-route objective kernel's single-thread build, for compiled callers
+(:mod:`routeplan.planning.newton_compiled`): ``(w, xs, ys, powers, laws, price, value,
+grad_a, grad_b, grad, seg_len)``, outputs zeroed where they accumulate."""
+
+
 def route_objective_compiled(w, sites, powers, laws, price, threads=None):
     """A polyline's (M, 2) segment exposures (M − 1,), end gradients (M − 1, 2) each,
     segment lengths (M − 1,) and the gradient (M, 2) of exposure + ``price`` · length,
@@ -521,6 +528,17 @@ def route_objective_compiled(w, sites, powers, laws, price, threads=None):
 
 _hessians_serial = _compiled(_hessians_py, False)
 _hessians_parallel = _compiled(_hessians_py, True)
+
+
+segment_hessians_serial = _hessians_serial
+"""The segment Hessians' single-thread build, for compiled callers: ``(a, b, xs, ys,
+powers, laws, step, ga0, gb0, price, hs)``."""
+
+
+def runs_on_one_thread(segments, pairs):
+    """Does :func:`_launch` run a call of ``segments`` segments and ``pairs`` segment-site
+    pairs on one thread (one chunk of segments, or below :data:`PARALLEL_PAIRS`)?"""
+    return segments <= _CHUNK or pairs < PARALLEL_PAIRS
 
 
 def segment_hessians_compiled(a, b, sites, powers, laws, step, ga0, gb0, price, threads=None):

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, cholesky_banded
+from scipy.linalg.blas import ddot as _ddot
 from scipy.linalg.lapack import dpbsv as _pbsv
 
-from ..core.exposure import assemble_route_grad, route_objective_arrays, segment_hessians_arrays
+from ..core.exposure import assemble_route_grad, compiled_kernel_available, route_objective_arrays, segment_hessians_arrays
 from ..core.field import ThreatField
 from ..core.geometry import into_bounds, nearest_on_boundary
 from ..core.polyline import length_and_grad
@@ -93,11 +94,11 @@ class Objective:
         return f, g[1:-1].ravel()
 
     def _fused(self, w):
-        """``(f, g)`` from one compiled call on a plain field with nothing linearised
-        (:func:`~routeplan.core.exposure.route_objective_arrays`; the same operations as
-        the general path below), or None."""
+        """``(f, g)`` from one compiled call on a plain field (:func:`~routeplan.core.exposure.route_objective_arrays`;
+        the same operations as the general path below), the linearised faint threats
+        added after it, or None."""
         field = self.threats
-        if self.far is not None or not (isinstance(field, ThreatField) and field.plain):
+        if not (isinstance(field, ThreatField) and field.plain):
             return None
         out = route_objective_arrays(w, *field.triple, float(self.price or 0.0))
         if out is None:
@@ -107,6 +108,10 @@ class Objective:
         e = float(val.sum())
         if not math.isfinite(e):
             return 1e300, np.zeros(2 * (len(w) - 2))
+        if self.far is not None:
+            w0, e0, g0 = self.far
+            e += e0 + float(((w - w0) * g0).sum())
+            g = g + g0
         return self._penalised(w, e + self.price * float(seg_len.sum()), g)
 
     def segment_hessians(self, w, step):
@@ -255,6 +260,34 @@ NEWTON_STUCK = "Newton: no descent step"
 
 
 
+COMPILED_STAGE = True
+"""Run the stages that qualify in one compiled call (:mod:`routeplan.planning.newton_compiled`,
+with numba): the same loop, the same result bit for bit. False runs every stage in Python."""
+
+_ENDS = (NEWTON_LIMIT, NEWTON_STUCK, "Newton: relative reduction below tolerance", NEWTON_SOFT)
+_compiled_module = None
+
+
+def _compiled_stage(obj, x):
+    """:mod:`~routeplan.planning.newton_compiled` when it takes this stage, else None: numba
+    installed (and not ``ROUTEPLAN_KERNEL=numpy``), a plain threat field, no obstacle
+    penalty, and kernel calls of one thread (:func:`~routeplan.planning.newton_compiled.applies`)."""
+    global _compiled_module
+    field = obj.threats
+    if not (COMPILED_STAGE and len(x) and isinstance(field, ThreatField) and field.plain and len(field)
+            and not (obj.obstacles and obj.penalty_weight > 0) and compiled_kernel_available()):
+        return None
+    if _compiled_module is None:
+        try:
+            from . import newton_compiled
+        except ImportError:  # numba without the pieces it needs: the Python loop
+            newton_compiled = False
+        _compiled_module = newton_compiled
+    if not (_compiled_module and _compiled_module.applies(len(x) + 1, len(field))):
+        return None
+    return _compiled_module
+
+
 @dataclass(frozen=True, eq=False)
 class NewtonResult:
     """Outcome of :func:`newton_stage`."""
@@ -346,6 +379,27 @@ def _positive_definite(ab):
     return True
 
 
+def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse, gamma):
+    """:func:`newton_stage` by :func:`routeplan.planning.newton_compiled.stage` (its arguments laid out)."""
+    field = obj.threats
+    sites, powers, laws = field.triple
+    m1 = len(x) + 2
+    w_far, e_far, g_far = obj.far if obj.far is not None else (np.zeros((m1, 2)), 0.0, np.zeros((m1, 2)))
+
+    def f64(a):
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    xo, f, nit, end, nfev = compiled.stage(
+        f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
+        np.ascontiguousarray(laws, dtype=np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
+        float(e_far), f64(g_far), lo, hi, float(step), int(maxiter), float(ftol),
+        -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
+        compiled.ROUTINES)
+    obj.nfev += nfev
+    obj._last = None  # the Python loop's gradient cache is not the compiled loop's
+    return NewtonResult(obj.full(xo.ravel()), f, nit, _ENDS[end])
+
+
 def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):
     """Damped Newton on the banded Hessian, projected onto the bounds.
 
@@ -369,8 +423,12 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
     # a seed outside the bounds starts from its projection: every step is projected, so
     # from outside the first would jump by the whole distance and no line search could pass
     x = into_bounds(w0, scenario.bounds)[1:-1].copy()
-    f, g = obj(x.ravel())
     step = 1e-7 * scenario.field_frame[1]
+    compiled = _compiled_stage(obj, x)
+    if compiled is not None:  # the same loop in one compiled call (planning/newton_compiled.py)
+        return _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse,
+                             gamma)
+    f, g = obj(x.ravel())
     damping, nit, message = 0.0, 0, NEWTON_LIMIT
     ab0, age, small = None, 0, 0
     for nit in range(1, maxiter + 1):
@@ -386,7 +444,7 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
             message = NEWTON_STUCK  # the Hessian overflowed or cannot be damped into shape
             break
         p = p.reshape(-1, 2)
-        found = _line_search(obj, x, p, f, float(gv @ p.ravel()), lo, hi)
+        found = _line_search(obj, x, p, f, float(_ddot(gv, p.ravel())), lo, hi)  # BLAS, as the compiled loop
         if found is None:
             if age > 1:  # a stale Hessian: refresh before damping harder
                 ab0 = None
