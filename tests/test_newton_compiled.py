@@ -112,7 +112,8 @@ def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
 
 
 def test_stages_it_does_not_take_run_in_python(monkeypatch):
-    """An obstacle penalty, or threaded kernel calls, keep the Python loop."""
+    """An obstacle penalty keeps the Python loop; a stage whose kernel calls are threaded
+    is taken, and threaded alike (the same numbers as the Python loop's threaded calls)."""
     from shapely.geometry import Point
 
     scn = _field(15, 3)
@@ -121,12 +122,17 @@ def test_stages_it_does_not_take_run_in_python(monkeypatch):
     blocked = Objective(scn, w[0], w[-1], [Point(scn.goal * 0.5).buffer(0.5)], 10.0)
     newton_stage(blocked, w, scn, maxiter=5, ftol=1e-8)
     assert seen["compiled"] == 0
-    big = _field(400, 3)
-    wb = resample(_stage_case(big, 9, 0.0, 1), 257)  # 256 segments x 400 threats: a threaded call
-    newton_stage(Objective(big, wb[0], wb[-1], [], 0.0), wb, big, maxiter=1, ftol=1e-8)
-    assert seen["compiled"] == 0
-    newton_stage(Objective(scn, w[0], w[-1], [], 0.0), w, scn, maxiter=1, ftol=1e-8)
+    big = _field(300, 3)
+    wb = resample(_stage_case(big, 9, 0.0, 1), 129)  # 128 segments x 300 threats: threaded calls
+
+    def run():
+        obj = Objective(big, wb[0], wb[-1], [], 0.0)
+        return newton_stage(obj, wb, big, maxiter=4, ftol=1e-8), obj.nfev
+
+    (fast, nf_fast), (slow, nf_slow) = _both(monkeypatch, run)
     assert seen["compiled"] == 1
+    assert np.array_equal(fast.waypoints, slow.waypoints)
+    assert (fast.objective, fast.nit, nf_fast) == (slow.objective, slow.nit, nf_slow)
 
 
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 130, 255, 256, 1000, 1031, 5000])

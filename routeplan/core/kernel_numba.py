@@ -21,6 +21,7 @@ Results agree with the numpy kernel to rounding (tests/test_kernel_compiled.py).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import types
@@ -33,7 +34,7 @@ from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
            "segment_hessians_compiled", "route_objective_compiled", "route_objective_serial", "segment_hessians_serial",
-           "runs_on_one_thread"]
+           "route_objective_parallel", "segment_hessians_parallel", "runs_on_one_thread", "thread_pool"]
 
 _C3 = tuple(C3_TERM)
 _C5 = tuple(C5_TERM)
@@ -282,20 +283,32 @@ _pool = threading.Lock()  # numba's default thread pool takes one parallel call 
 _set_threads = threading.local()  # the count this thread last gave numba (numba keeps it per thread)
 
 
+@contextlib.contextmanager
+def thread_pool(threads):
+    """Hold numba's thread pool for threaded calls on ``threads`` threads: yields True
+    when it is held (numba's thread count set), False when ``threads`` is 1 or another
+    Python thread holds it (the caller then runs single-threaded builds)."""
+    threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
+    if threads <= 1 or not _pool.acquire(blocking=False):
+        yield False
+        return
+    try:
+        if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
+            numba.set_num_threads(threads)
+            _set_threads.n = threads
+        yield True
+    finally:
+        _pool.release()
+
+
 def _launch(serial, parallel, pairs, threads, args, segments=None):
     """Run the threaded build on at most ``threads`` threads for a large call, else the
     serial one (also for a call of one chunk of ``segments``, which one thread runs)."""
-    threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if segments is not None and segments <= _CHUNK:
         pairs = 0
-    if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
-        try:
-            if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
-                numba.set_num_threads(threads)
-                _set_threads.n = threads
-            parallel(*args)
-        finally:
-            _pool.release()
+    if pairs >= PARALLEL_PAIRS:
+        with thread_pool(threads) as held:
+            (parallel if held else serial)(*args)
     else:  # small, single-threaded by request, or another thread holds the pool
         serial(*args)
 
@@ -510,6 +523,8 @@ route_objective_serial = _route_serial
 """The whole-route objective kernel's single-thread build, for compiled callers
 (:mod:`routeplan.planning.newton_compiled`): ``(w, xs, ys, powers, laws, price, value,
 grad_a, grad_b, grad, seg_len)``, outputs zeroed where they accumulate."""
+route_objective_parallel = _route_parallel
+"""Its threaded build (the same numbers), inside :func:`thread_pool`."""
 
 
 def route_objective_compiled(w, sites, powers, laws, price, threads=None):
@@ -533,6 +548,8 @@ _hessians_parallel = _compiled(_hessians_py, True)
 segment_hessians_serial = _hessians_serial
 """The segment Hessians' single-thread build, for compiled callers: ``(a, b, xs, ys,
 powers, laws, step, ga0, gb0, price, hs)``."""
+segment_hessians_parallel = _hessians_parallel
+"""Its threaded build (the same numbers), inside :func:`thread_pool`."""
 
 
 def runs_on_one_thread(segments, pairs):

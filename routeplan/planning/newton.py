@@ -18,7 +18,13 @@ from scipy.linalg import LinAlgError, cholesky_banded
 from scipy.linalg.blas import ddot as _ddot
 from scipy.linalg.lapack import dpbsv as _pbsv
 
-from ..core.exposure import assemble_route_grad, compiled_kernel_available, route_objective_arrays, segment_hessians_arrays
+from ..core.exposure import (
+    assemble_route_grad,
+    compiled_kernel_available,
+    get_num_threads,
+    route_objective_arrays,
+    segment_hessians_arrays,
+)
 from ..core.field import ThreatField
 from ..core.geometry import into_bounds, nearest_on_boundary
 from ..core.polyline import length_and_grad
@@ -270,8 +276,7 @@ _compiled_module = None
 
 def _compiled_stage(obj, x):
     """:mod:`~routeplan.planning.newton_compiled` when it takes this stage, else None: numba
-    installed (and not ``ROUTEPLAN_KERNEL=numpy``), a plain threat field, no obstacle
-    penalty, and kernel calls of one thread (:func:`~routeplan.planning.newton_compiled.applies`)."""
+    installed (and not ``ROUTEPLAN_KERNEL=numpy``), a plain threat field, no obstacle penalty."""
     global _compiled_module
     field = obj.threats
     if not (COMPILED_STAGE and len(x) and isinstance(field, ThreatField) and field.plain and len(field)
@@ -283,9 +288,7 @@ def _compiled_stage(obj, x):
         except ImportError:  # numba without the pieces it needs: the Python loop
             newton_compiled = False
         _compiled_module = newton_compiled
-    if not (_compiled_module and _compiled_module.applies(len(x) + 1, len(field))):
-        return None
-    return _compiled_module
+    return _compiled_module or None
 
 
 @dataclass(frozen=True, eq=False)
@@ -381,6 +384,8 @@ def _positive_definite(ab):
 
 def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse, gamma):
     """:func:`newton_stage` by :func:`routeplan.planning.newton_compiled.stage` (its arguments laid out)."""
+    from ..core.kernel_numba import runs_on_one_thread, thread_pool
+
     field = obj.threats
     sites, powers, laws = field.triple
     m1 = len(x) + 2
@@ -389,12 +394,19 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
     def f64(a):
         return np.ascontiguousarray(a, dtype=np.float64)
 
-    xo, f, nit, end, nfev = compiled.stage(
-        f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
-        np.ascontiguousarray(laws, dtype=np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
-        float(e_far), f64(g_far), lo, hi, float(step), int(maxiter), float(ftol),
-        -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
-        compiled.ROUTINES)
+    args = (f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
+            np.ascontiguousarray(laws, dtype=np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
+            float(e_far), f64(g_far), lo, hi, float(step), int(maxiter), float(ftol),
+            -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
+            compiled.ROUTINES)
+    # the kernel calls the Python loop would thread, threaded too (the same numbers either way)
+    segs, n = len(x) + 1, len(sites)
+    par_obj, par_hess = (not runs_on_one_thread(segs, k * segs * n) for k in (1, 4))
+    if par_obj or par_hess:
+        with thread_pool(get_num_threads()) as held:
+            xo, f, nit, end, nfev = compiled.stage(*args, held and par_obj, held and par_hess)
+    else:
+        xo, f, nit, end, nfev = compiled.stage(*args, False, False)
     obj.nfev += nfev
     obj._last = None  # the Python loop's gradient cache is not the compiled loop's
     return NewtonResult(obj.full(xo.ravel()), f, nit, _ENDS[end])

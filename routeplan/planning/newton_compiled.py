@@ -28,9 +28,14 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from ..core.kernel_numba import route_objective_serial, runs_on_one_thread, segment_hessians_serial
+from ..core.kernel_numba import (
+    route_objective_parallel,
+    route_objective_serial,
+    segment_hessians_parallel,
+    segment_hessians_serial,
+)
 
-__all__ = ["stage", "applies", "ROUTINES", "LIMIT", "STUCK", "CONVERGED", "SOFT"]
+__all__ = ["stage", "ROUTINES", "LIMIT", "STUCK", "CONVERGED", "SOFT"]
 
 LIMIT, STUCK, CONVERGED, SOFT = 0, 1, 2, 3
 """The stage's end, as :func:`stage` returns it (the messages of ``newton``)."""
@@ -183,7 +188,7 @@ def _full(x, start, goal, w):
 
 @njit(cache=True, error_model="numpy")
 def _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, g, ga, gb, value, seg_len, grad,
-               lin):
+               lin, threaded):
     """``Objective.__call__`` (its compiled path): the objective at ``x``, its gradient of
     the interior waypoints into ``g`` (m, 2), the end gradients into ``ga``, ``gb``.
     Returns ``(f, evaluated)``: ``evaluated`` False when the route is not finite (then
@@ -201,7 +206,10 @@ def _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, 
     value[:] = 0.0
     ga[:] = 0.0
     gb[:] = 0.0
-    route_objective_serial(w, xs, ys, powers, laws, price, value, ga, gb, grad, seg_len)
+    if threaded:
+        route_objective_parallel(w, xs, ys, powers, laws, price, value, ga, gb, grad, seg_len)
+    else:
+        route_objective_serial(w, xs, ys, powers, laws, price, value, ga, gb, grad, seg_len)
     e = _pairwise(value, 0, n_seg)
     if not math.isfinite(e):
         g[:] = 0.0
@@ -221,9 +229,12 @@ def _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, 
 
 
 @njit(cache=True, error_model="numpy")
-def _banded(w, xs, ys, powers, laws, step, ga0, gb0, price, hs, ab):
+def _banded(w, xs, ys, powers, laws, step, ga0, gb0, price, hs, ab, threaded):
     """:func:`~routeplan.planning.newton.banded_hessian` (no penalty) into ``ab`` (4, 2m)."""
-    segment_hessians_serial(w[:-1], w[1:], xs, ys, powers, laws, step, ga0, gb0, price, hs)
+    if threaded:
+        segment_hessians_parallel(w[:-1], w[1:], xs, ys, powers, laws, step, ga0, gb0, price, hs)
+    else:
+        segment_hessians_serial(w[:-1], w[1:], xs, ys, powers, laws, step, ga0, gb0, price, hs)
     m = w.shape[0] - 2
     ab[:] = 0.0
     for q in range(m):
@@ -364,10 +375,10 @@ def _damped_step(fns, ab, gv, damping, diag_scale, rhs, band, p, iw):
 @njit(cache=True, error_model="numpy")
 def _evaluate(x, prob, g, grads):
     """The objective at ``x`` (``prob`` the field and route ends, ``grads`` the buffers)."""
-    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0 = prob
+    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess = prob
     w, ga, gb, value, seg_len, grad, lin = grads
     return _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, g, ga, gb, value, seg_len,
-                      grad, lin)
+                      grad, lin, par_obj)
 
 
 @njit(cache=True, error_model="numpy")
@@ -393,7 +404,7 @@ def _line_search(x, p, f, slope, lo, hi, prob, xn, gn, grads):
 def _hessian(x, prob, step, cache, grads, gscratch, hs, ab0):
     """``banded_hessian`` at ``x`` into ``ab0``; the end gradients from ``cache`` (``(last_x,
     ga_x, gb_x, have)``) when the last evaluation was at ``x``. Returns the evaluations (4 or 5)."""
-    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0 = prob
+    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess = prob
     last_x, ga_x, gb_x, have = cache
     w, ga, gb = grads[0], grads[1], grads[2]
     at_x = have[0]
@@ -407,7 +418,7 @@ def _hessian(x, prob, step, cache, grads, gscratch, hs, ab0):
         calls += 1
         _evaluate(x, prob, gscratch, grads)
     _full(x, start, goal, w)
-    _banded(w, xs, ys, powers, laws, step, ga, gb, price, hs, ab0)
+    _banded(w, xs, ys, powers, laws, step, ga, gb, price, hs, ab0, par_hess)
     return calls
 
 
@@ -422,16 +433,18 @@ def _remember(x, grads, cache):
 
 @njit(cache=True, error_model="numpy")
 def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, step, maxiter, ftol, soft_iters,
-          soft_ftol, hessian_reuse, gamma, fns):
+          soft_ftol, hessian_reuse, gamma, fns, par_obj, par_hess):
     """:func:`~routeplan.planning.newton.newton_stage`'s loop, compiled (see the module).
 
     ``x`` (m, 2) the interior waypoints, already in the bounds ``lo``, ``hi``; ``far``
     with ``w0``, ``e0``, ``g0`` the linearised threats (``Objective.far``); ``soft_iters``
-    negative for None; ``fns`` :data:`ROUTINES`. Returns ``(x, f, nit, end, nfev)``,
+    negative for None; ``fns`` :data:`ROUTINES`; ``par_obj``, ``par_hess`` whether the
+    objective and the Hessians take the kernels' threaded builds (inside
+    :func:`~routeplan.core.kernel_numba.thread_pool`). Returns ``(x, f, nit, end, nfev)``,
     ``end`` one of :data:`LIMIT`, :data:`STUCK`, :data:`CONVERGED`, :data:`SOFT`.
     """
     m, n = x.shape[0], 2 * x.shape[0]
-    prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0)
+    prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess)
     grads = (np.empty((m + 2, 2)), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(m + 1), np.empty(m + 1),
              np.empty((m + 2, 2)), np.empty(2 * m + 4))  # w, ga, gb, value, seg_len, grad, lin
     cache = (np.full((m, 2), np.nan), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(1, np.bool_))
@@ -489,9 +502,3 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
             end = SOFT
             break
     return x, f, nit, end, nfev
-
-
-def applies(n_segments, n_sites):
-    """Would the Python loop's kernel calls of a stage run on one thread
-    (:func:`routeplan.core.kernel_numba.runs_on_one_thread`)? Those stages take :func:`stage`."""
-    return runs_on_one_thread(n_segments, n_segments * n_sites)
