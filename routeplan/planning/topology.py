@@ -18,6 +18,7 @@ going around the pair beats going between them, for that pair alone.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -182,17 +183,38 @@ def evaluate_passages(found, scenario):
 
 
 def _evaluated(ps, sites, powers, laws):
-    """One passage with its criterion (Lemma 6.3.1; Apollonius circles for unequal powers)."""
-    p, q = sites[ps.i], sites[ps.j]
-    between = crosses_segment(ps.points, p, q)
-    if not between or laws[ps.i] != laws[ps.j] or laws[ps.i] != 4:
+    """One passage with its criterion (Lemma 6.3.1; Apollonius circles for unequal powers).
+
+    The criterion is a function of the two sites, their powers and laws, and the
+    passage's points only, and the candidates of one plan share many passages (a third
+    of them on 20-radar fields), as do the plans of one replanning :class:`~routeplan.Planner`:
+    its values are kept (:func:`_criterion`, keyed by those numbers exactly).
+    """
+    i, j = ps.i, ps.j
+    pts = np.ascontiguousarray(ps.points, dtype=float)
+    between, ratio, decision = _criterion(float(sites[i, 0]), float(sites[i, 1]), float(sites[j, 0]),
+                                          float(sites[j, 1]), float(powers[i]), float(powers[j]), int(laws[i]),
+                                          int(laws[j]), pts.tobytes())
+    if ratio is None:
         return replace(ps, between=between)
-    wi, wj = powers[ps.i], powers[ps.j]
+    return replace(ps, between=between, ratio=ratio, decision=decision)
+
+
+@functools.lru_cache(maxsize=1 << 14)
+def _criterion(px, py, qx, qy, wi, wj, law_i, law_j, points):
+    """``(between, ratio, decision)`` of a passage along ``points`` (the bytes of its
+    (K, 2) float array: entry first, exit last) between sites p and q."""
+    pts = np.frombuffer(points, dtype=float).reshape(-1, 2)
+    p, q = np.array([px, py]), np.array([qx, qy])
+    entry, exit_ = pts[0], pts[-1]
+    between = crosses_segment(pts, p, q)
+    if not between or law_i != law_j or law_i != 4:
+        return between, None, None
     if math.isclose(wi, wj, rel_tol=1e-9):
         a = 0.5 * math.dist(p, q)
         mid = 0.5 * (p + q)
         e = np.array([-(q - p)[1], (q - p)[0]]) / (2 * a)
-        xa, xb = float((ps.entry - mid) @ e), float((ps.exit - mid) @ e)
+        xa, xb = float((entry - mid) @ e), float((exit_ - mid) @ e)
         ratio = float(two_radar.decision_ratio(math.atan(abs(xa) / a), math.atan(abs(xb) / a)))
     else:
         circ = two_radar.apollonius_circle(p, q, wi / wj, wj)
@@ -202,5 +224,5 @@ def _evaluated(ps, sites, powers, laws):
             n = math.hypot(*v)
             return circ.center + circ.radius * v / n if n > 0 else circ.point(circ.between_angle)
 
-        ratio = float(two_radar.apollonius_decision(p, q, wi / wj, onto(ps.entry), onto(ps.exit), wj, tol=1e-9).ratio)
-    return replace(ps, between=between, ratio=ratio, decision="between" if ratio < 1.0 else "around")
+        ratio = float(two_radar.apollonius_decision(p, q, wi / wj, onto(entry), onto(exit_), wj, tol=1e-9).ratio)
+    return between, ratio, "between" if ratio < 1.0 else "around"
