@@ -69,12 +69,12 @@ def _stage_case(scn, points, shake, seed):
     return w
 
 
-@pytest.mark.parametrize("case", ["plain", "on_bounds", "linearised", "no_soft_stop", "iteration_limit",
-                                  "fresh_hessians", "no_price"])
+@pytest.mark.parametrize("case", ["plain", "on_bounds", "linearised", "curvature", "no_soft_stop",
+                                  "iteration_limit", "fresh_hessians", "no_price"])
 def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
     """Stages that exercise each branch: waypoints held on the bounds, the faint threats
-    linearised, the soft stop off, the iteration limit, a Hessian every step, λ = 0."""
-    n = 80 if case == "linearised" else 15
+    linearised, the Hessians on the near threats only, the soft stop off, the iteration limit, a Hessian every step, λ = 0."""
+    n = {"linearised": 80, "curvature": 200}.get(case, 15)
     scn = _field(n, 7, law_mix=True, price=0.0 if case == "no_price" else 1.0)
     w = _stage_case(scn, 25, 0.8, 11)
     if case == "on_bounds":  # a radar just above the bottom bound: the route is held on it
@@ -94,7 +94,10 @@ def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
         obj = Objective(scn, w[0], w[-1], [], 0.0)
         if case == "linearised":
             obj.split_far_field(w, 0.05)
-            assert obj.far is not None
+            assert obj.far is not None and obj.curvature is None
+        if case == "curvature":  # the Hessians take fewer threats than the steps
+            obj.split_far_field(w, 1e-3)
+            assert obj.curvature is not None and len(obj.curvature) < len(obj.threats)
         res = newton_stage(obj, w, scn, **kwargs)
         return res, obj.nfev
 

@@ -33,6 +33,16 @@ __all__ = ["Objective", "NewtonResult", "newton_stage", "banded_hessian", "tange
            "NEWTON_LIMIT", "NEWTON_SOFT", "NEWTON_STUCK"]
 
 
+CURVATURE_SHARE = 0.1
+"""The threats of least exposure on a stage's route that together contribute at most this
+share are left out of its Hessians (:meth:`Objective.split_far_field`). Measured on the
+2-core AMD EPYC VM, random fields of ``benchmarks/plan_scaling.py`` (refiner seconds, no
+subset against 0.1): 300 threats 0.11-0.20 against 0.07-0.09, 1000 threats 0.41-0.46
+against 0.21-0.31, 10⁴ threats 4.0 against 2.6; the objectives within 1.2e-11 (relative)
+of each other, mostly lower with the subset. 0.3 took 153 Newton steps instead of 72 on
+one 100-threat field, and ended 2e-9 higher at 10⁴."""
+
+
 class Objective:
     """exposure + λ·length (+ obstacle penalty) over the interior waypoints, with gradient."""
 
@@ -45,31 +55,43 @@ class Objective:
         self.penalty_weight = penalty_weight
         self.nfev = 0
         self.far = None
+        self.curvature = None  # the threats the Hessians take, when not all of self.threats
 
     def full(self, x):
         return np.vstack([self.start, x.reshape(-1, 2), self.goal])
 
-    def split_far_field(self, w, share):
+    def split_far_field(self, w, share, curvature_share=CURVATURE_SHARE):
         """Linearise the threats that contribute little on route ``w`` (one stage).
 
         The threats of least exposure along ``w`` that together contribute at most
         ``share`` of the total enter the stage's objective through their exact value
-        and gradient at ``w`` only; the others are evaluated exactly at every step. Each stage re-linearises, and every
-        reported number is recomputed with all threats.
+        and gradient at ``w`` only; the others are evaluated exactly at every step. Each
+        stage re-linearises, and every reported number is recomputed with all threats.
+
+        The stage's Hessians (only the model of its Newton steps: the objective, the
+        gradient and the line search keep the threats above) leave out, in the same
+        way, the threats that together contribute at most ``curvature_share``: their
+        curvature across the route is a smaller share still (it falls off two powers of
+        the range faster than the exposure). Needs 50 threats or more for either.
         """
         field = self.all_threats
-        self.threats, self.far = field, None
+        self.threats, self.far, self.curvature = field, None, None
         if share <= 0 or len(field) < 50:
             return
         per = field.route_exposure(w, per_threat=True)
         order = np.argsort(per)
+        tail = np.cumsum(per[order])
+        total = per.sum()
         far = np.zeros(len(per), bool)
-        far[order[np.cumsum(per[order]) <= share * per.sum()]] = True
-        if far.sum() < 0.1 * len(field):
-            return
-        e0, g0 = field.take(np.flatnonzero(far)).route_exposure_and_grad(w)
-        self.far = (w.copy(), e0, g0)
-        self.threats = field.take(np.flatnonzero(~far))
+        far[order[tail <= share * total]] = True
+        faint = np.zeros(len(per), bool)
+        faint[order[tail <= max(curvature_share, share) * total]] = True
+        if share > 0 and far.sum() >= 0.1 * len(field):
+            e0, g0 = field.take(np.flatnonzero(far)).route_exposure_and_grad(w)
+            self.far = (w.copy(), e0, g0)
+            self.threats = field.take(np.flatnonzero(~far))
+        if curvature_share > 0 and (~faint).sum() <= 0.5 * len(self.threats):
+            self.curvature = field.take(np.flatnonzero(~faint))
 
     def __call__(self, x):
         self.nfev += 1
@@ -133,7 +155,12 @@ class Objective:
         """
         field = self.threats
         last = getattr(self, "_last", None)
-        if last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
+        if self.curvature is not None:  # the end gradients of the threats the Hessians take
+            field = self.curvature
+            out = route_objective_arrays(w, *field.triple, float(self.price or 0.0))
+            _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:]) if out is None else out[:3]
+            self.nfev += 1
+        elif last is not None and last[0].shape == w.shape and np.array_equal(last[0], w):
             ga0, gb0 = last[1], last[2]
         else:
             _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:])
@@ -388,6 +415,7 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
 
     field = obj.threats
     sites, powers, laws = field.triple
+    h_sites, h_powers, h_laws = (field if obj.curvature is None else obj.curvature).triple
     m1 = len(x) + 2
     w_far, e_far, g_far = obj.far if obj.far is not None else (np.zeros((m1, 2)), 0.0, np.zeros((m1, 2)))
 
@@ -398,10 +426,12 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
             np.ascontiguousarray(laws, dtype=np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
             float(e_far), f64(g_far), lo, hi, float(step), int(maxiter), float(ftol),
             -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
-            compiled.ROUTINES)
+            compiled.ROUTINES, obj.curvature is not None, f64(h_sites[:, 0]), f64(h_sites[:, 1]), f64(h_powers),
+            np.ascontiguousarray(h_laws, dtype=np.int64))
     # the kernel calls the Python loop would thread, threaded too (the same numbers either way)
-    segs, n = len(x) + 1, len(sites)
-    par_obj, par_hess = (not runs_on_one_thread(segs, k * segs * n) for k in (1, 4))
+    segs = len(x) + 1
+    par_obj = not runs_on_one_thread(segs, segs * len(sites))
+    par_hess = not runs_on_one_thread(segs, 4 * segs * len(h_sites))
     if par_obj or par_hess:
         with thread_pool(get_num_threads()) as held:
             xo, f, nit, end, nfev = compiled.stage(*args, held and par_obj, held and par_hess)

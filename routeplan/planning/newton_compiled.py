@@ -375,7 +375,7 @@ def _damped_step(fns, ab, gv, damping, diag_scale, rhs, band, p, iw):
 @njit(cache=True, error_model="numpy")
 def _evaluate(x, prob, g, grads):
     """The objective at ``x`` (``prob`` the field and route ends, ``grads`` the buffers)."""
-    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess = prob
+    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, curv = prob
     w, ga, gb, value, seg_len, grad, lin = grads
     return _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, g, ga, gb, value, seg_len,
                       grad, lin, par_obj)
@@ -402,16 +402,31 @@ def _line_search(x, p, f, slope, lo, hi, prob, xn, gn, grads):
 
 @njit(cache=True, error_model="numpy")
 def _hessian(x, prob, step, cache, grads, gscratch, hs, ab0):
-    """``banded_hessian`` at ``x`` into ``ab0``; the end gradients from ``cache`` (``(last_x,
-    ga_x, gb_x, have)``) when the last evaluation was at ``x``. Returns the evaluations (4 or 5)."""
-    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess = prob
+    """``banded_hessian`` at ``x`` into ``ab0``. The end gradients: of the Hessians' own
+    threats when they are fewer (``prob``'s curvature arrays), else from ``cache``
+    (``(last_x, ga_x, gb_x, have)``) when the last evaluation was at ``x``, else evaluated
+    again. Returns the evaluations (4 or 5)."""
+    start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, curv = prob
     last_x, ga_x, gb_x, have = cache
     w, ga, gb = grads[0], grads[1], grads[2]
+    calls = 4
+    if sub:
+        hxs, hys, hpowers, hlaws = curv
+        calls += 1
+        _full(x, start, goal, w)
+        grads[3][:] = 0.0
+        ga[:] = 0.0
+        gb[:] = 0.0
+        if par_hess:
+            route_objective_parallel(w, hxs, hys, hpowers, hlaws, price, grads[3], ga, gb, grads[5], grads[4])
+        else:
+            route_objective_serial(w, hxs, hys, hpowers, hlaws, price, grads[3], ga, gb, grads[5], grads[4])
+        _banded(w, hxs, hys, hpowers, hlaws, step, ga, gb, price, hs, ab0, par_hess)
+        return calls
     at_x = have[0]
     for i in range(x.shape[0]):
         if last_x[i, 0] != x[i, 0] or last_x[i, 1] != x[i, 1]:
             at_x = False
-    calls = 4
     if at_x:
         ga[:], gb[:] = ga_x, gb_x
     else:  # the gradients at x again (the same numbers: the kernel is deterministic)
@@ -433,18 +448,19 @@ def _remember(x, grads, cache):
 
 @njit(cache=True, error_model="numpy")
 def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, step, maxiter, ftol, soft_iters,
-          soft_ftol, hessian_reuse, gamma, fns, par_obj, par_hess):
+          soft_ftol, hessian_reuse, gamma, fns, sub, hxs, hys, hpowers, hlaws, par_obj, par_hess):
     """:func:`~routeplan.planning.newton.newton_stage`'s loop, compiled (see the module).
 
     ``x`` (m, 2) the interior waypoints, already in the bounds ``lo``, ``hi``; ``far``
     with ``w0``, ``e0``, ``g0`` the linearised threats (``Objective.far``); ``soft_iters``
-    negative for None; ``fns`` :data:`ROUTINES`; ``par_obj``, ``par_hess`` whether the
+    negative for None; ``fns`` :data:`ROUTINES`; ``sub`` with ``hxs`` … ``hlaws`` the
+    threats the Hessians take when they are fewer (``Objective.curvature``); ``par_obj``, ``par_hess`` whether the
     objective and the Hessians take the kernels' threaded builds (inside
     :func:`~routeplan.core.kernel_numba.thread_pool`). Returns ``(x, f, nit, end, nfev)``,
     ``end`` one of :data:`LIMIT`, :data:`STUCK`, :data:`CONVERGED`, :data:`SOFT`.
     """
     m, n = x.shape[0], 2 * x.shape[0]
-    prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess)
+    prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, (hxs, hys, hpowers, hlaws))
     grads = (np.empty((m + 2, 2)), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(m + 1), np.empty(m + 1),
              np.empty((m + 2, 2)), np.empty(2 * m + 4))  # w, ga, gb, value, seg_len, grad, lin
     cache = (np.full((m, 2), np.nan), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(1, np.bool_))
