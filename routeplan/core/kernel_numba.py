@@ -304,11 +304,17 @@ def thread_pool(threads):
 def _launch(serial, parallel, pairs, threads, args, segments=None):
     """Run the threaded build on at most ``threads`` threads for a large call, else the
     serial one (also for a call of one chunk of ``segments``, which one thread runs)."""
+    threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if segments is not None and segments <= _CHUNK:
         pairs = 0
-    if pairs >= PARALLEL_PAIRS:
-        with thread_pool(threads) as held:
-            (parallel if held else serial)(*args)
+    if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
+        try:
+            if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
+                numba.set_num_threads(threads)
+                _set_threads.n = threads
+            parallel(*args)
+        finally:
+            _pool.release()
     else:  # small, single-threaded by request, or another thread holds the pool
         serial(*args)
 
