@@ -145,3 +145,36 @@ def test_pairwise_sum_is_numpys(n):
     assert _pairwise(a, 0, n) == a.sum()
     if n > 3:
         assert _pairwise(a, 3, n - 3) == a[3:].sum()
+
+
+def test_cached_builds_are_dropped_when_a_file_they_depend_on_changes(tmp_path, monkeypatch):
+    """numba keys a cache by the function's own file; ``refresh_stale_cache`` also by the
+    files whose code or constants the builds hold (here a stand-in dependency)."""
+    import importlib
+    import sys
+
+    from routeplan.core.kernel_numba import refresh_stale_cache
+
+    (tmp_path / "stale_probe.py").write_text(
+        "from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n")
+    dep = tmp_path / "dep.py"
+    dep.write_text("A = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("stale_probe")
+    try:
+        assert mod.twice(2.0) == 4.0  # compiled, and cached on disk
+        index = mod.twice._cache._cache_file
+        assert index._load_index()
+        refresh_stale_cache(vars(mod), [str(dep)])  # no stamp yet: flushed, stamp written
+        stamp = tmp_path / "__pycache__" / "stale_probe.depends"
+        assert stamp.exists() and not index._load_index()
+        mod.twice.recompile()
+        mod.twice(1.0)
+        assert index._load_index()
+        refresh_stale_cache(vars(mod), [str(dep)])  # unchanged: kept
+        assert index._load_index()
+        dep.write_text("A = 2\n")
+        refresh_stale_cache(vars(mod), [str(dep)])  # changed: flushed
+        assert not index._load_index()
+    finally:
+        sys.modules.pop("stale_probe", None)

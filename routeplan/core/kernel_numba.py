@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import threading
 import types
 
@@ -34,7 +35,7 @@ from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
            "segment_hessians_compiled", "route_objective_compiled", "route_objective_serial", "segment_hessians_serial",
-           "route_objective_parallel", "segment_hessians_parallel", "runs_on_one_thread", "thread_pool"]
+           "route_objective_parallel", "segment_hessians_parallel", "runs_on_one_thread", "thread_pool", "refresh_stale_cache"]
 
 _C3 = tuple(C3_TERM)
 _C5 = tuple(C5_TERM)
@@ -265,6 +266,42 @@ def _compiled(py_func, parallel):
         py_func = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + "_parallel")
         py_func.__qualname__ = py_func.__name__
     return njit(cache=True, parallel=parallel, error_model="numpy")(py_func)
+
+
+def refresh_stale_cache(namespace, depends):
+    """Drop numba's cached builds of the compiled functions in ``namespace`` (a module's
+    globals) when a file in ``depends`` changed since they were cached.
+
+    numba keys a function's cache by its own source file only, but a cached build holds
+    the code of the functions it calls and the values of the globals it reads, which
+    may live in other files (this module's kernels, ``core/series.py``'s constants): a
+    change there would leave a stale build in use. The files' digest is kept beside the
+    cache; when it differs the builds are flushed (and compiled again on first call).
+    Anything unexpected (no cache, a read-only directory) leaves numba's own behaviour.
+    """
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in depends:
+        with open(path, "rb") as fh:
+            digest.update(fh.read())
+    dispatchers = [v for v in namespace.values() if isinstance(v, numba.core.dispatcher.Dispatcher)
+                   and getattr(v.py_func, "__module__", None) == namespace["__name__"]
+                   and getattr(v, "_cache", None) is not None and hasattr(v._cache, "flush")]
+    if not dispatchers:
+        return
+    try:
+        folder = dispatchers[0]._cache.cache_path
+        stamp = os.path.join(folder, f"{namespace['__name__']}.depends")
+        old = open(stamp).read() if os.path.exists(stamp) else None
+        if old != digest.hexdigest():
+            for d in dispatchers:
+                d._cache.flush()
+            os.makedirs(folder, exist_ok=True)
+            with open(stamp, "w") as fh:
+                fh.write(digest.hexdigest())
+    except (OSError, AttributeError):  # pragma: no cover - numba's own cache behaviour then
+        pass
 
 
 _dense_serial = _compiled(_dense_py, False)
@@ -600,3 +637,5 @@ def segment_quadrature_lists_compiled(a, b, group, starts, ends, splits, sources
 
 
 assert RADAR == 4 and PASSIVE == 2  # the compiled loops spell the laws out
+
+refresh_stale_cache(globals(), [os.path.join(os.path.dirname(__file__), "series.py")])

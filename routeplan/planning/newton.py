@@ -90,7 +90,7 @@ class Objective:
             e0, g0 = field.take(np.flatnonzero(far)).route_exposure_and_grad(w)
             self.far = (w.copy(), e0, g0)
             self.threats = field.take(np.flatnonzero(~far))
-        if curvature_share > 0 and (~faint).sum() <= 0.5 * len(self.threats):
+        if curvature_share > 0 and 0 < (~faint).sum() <= 0.5 * len(self.threats):
             self.curvature = field.take(np.flatnonzero(~faint))
 
     def __call__(self, x):

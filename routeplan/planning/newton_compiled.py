@@ -28,7 +28,9 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from ..core import kernel_numba, series
 from ..core.kernel_numba import (
+    refresh_stale_cache,
     route_objective_parallel,
     route_objective_serial,
     segment_hessians_parallel,
@@ -518,3 +520,5 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
             end = SOFT
             break
     return x, f, nit, end, nfev
+
+refresh_stale_cache(globals(), [kernel_numba.__file__, series.__file__])  # the kernels' code is in the builds
