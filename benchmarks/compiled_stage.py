@@ -38,8 +38,9 @@ def main():
 
     def probe(obj, x):
         mod = real(obj, x)
-        taken["all"] += 1
-        taken["compiled"] += mod is not None
+        if newton.COMPILED_STAGE:  # the stages of the compiled runs only
+            taken["all"] += 1
+            taken["compiled"] += mod is not None
         return mod
 
     newton._compiled_stage = probe
@@ -62,7 +63,7 @@ def main():
                          and (a.nit, a.nfev) == (b.nit, b.nfev))
         newton.COMPILED_STAGE = True
         fast, slow = 1000 * np.median(times[True]), 1000 * np.median(times[False])
-        share = taken["compiled"] / max(taken["all"], 1) * 2  # counted both ways; only the compiled runs take any
+        share = taken["compiled"] / max(taken["all"], 1)
         print(f"{n:>7} {fast:>12.1f} {slow:>10.1f} {fast / slow:>6.2f} {share:>15.0%} {str(same):>10}")
 
 

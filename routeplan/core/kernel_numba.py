@@ -293,7 +293,10 @@ def refresh_stale_cache(namespace, depends):
     try:
         folder = dispatchers[0]._cache.cache_path
         stamp = os.path.join(folder, f"{namespace['__name__']}.depends")
-        old = open(stamp).read() if os.path.exists(stamp) else None
+        old = None
+        if os.path.exists(stamp):
+            with open(stamp) as fh:
+                old = fh.read()
         if old != digest.hexdigest():
             for d in dispatchers:
                 d._cache.flush()
@@ -320,22 +323,32 @@ _pool = threading.Lock()  # numba's default thread pool takes one parallel call 
 _set_threads = threading.local()  # the count this thread last gave numba (numba keeps it per thread)
 
 
+def _take_pool(threads):
+    """Take numba's thread pool for threaded calls on ``threads`` threads (its count set):
+    False when ``threads`` is 1 or another Python thread holds it."""
+    if threads <= 1 or not _pool.acquire(blocking=False):
+        return False
+    try:
+        if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
+            numba.set_num_threads(threads)
+            _set_threads.n = threads
+    except BaseException:
+        _pool.release()
+        raise
+    return True
+
+
 @contextlib.contextmanager
 def thread_pool(threads):
     """Hold numba's thread pool for threaded calls on ``threads`` threads: yields True
     when it is held (numba's thread count set), False when ``threads`` is 1 or another
     Python thread holds it (the caller then runs single-threaded builds)."""
-    threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
-    if threads <= 1 or not _pool.acquire(blocking=False):
-        yield False
-        return
+    held = _take_pool(min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS))
     try:
-        if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
-            numba.set_num_threads(threads)
-            _set_threads.n = threads
-        yield True
+        yield held
     finally:
-        _pool.release()
+        if held:
+            _pool.release()
 
 
 def _launch(serial, parallel, pairs, threads, args, segments=None):
@@ -344,11 +357,8 @@ def _launch(serial, parallel, pairs, threads, args, segments=None):
     threads = min(threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS)
     if segments is not None and segments <= _CHUNK:
         pairs = 0
-    if pairs >= PARALLEL_PAIRS and threads > 1 and _pool.acquire(blocking=False):
+    if pairs >= PARALLEL_PAIRS and _take_pool(threads):
         try:
-            if getattr(_set_threads, "n", None) != threads:  # setting it again costs a call
-                numba.set_num_threads(threads)
-                _set_threads.n = threads
             parallel(*args)
         finally:
             _pool.release()
