@@ -159,7 +159,7 @@ def plot_plan(result, scenario, ax=None):
     records = details.candidates if details is not None else ()
     ax = _axes(ax)
     plot_scenario(scenario, ax=ax)
-    if roadmap is not None and roadmap.graph.number_of_edges():
+    if roadmap is not None and len(roadmap.edges.uv):
         ax.add_collection(LineCollection(roadmap.edge_array(), colors="white", linewidths=0.5, alpha=0.45,
                                          zorder=3, label="Voronoi roadmap"))
     shown = {"kept": False, "pruned": False}

@@ -135,6 +135,30 @@ def test_num_threads_validation():
     assert ex.get_num_threads() >= 1
 
 
+def test_one_thread_holds_for_its_own_thread_and_is_restored():
+    import threading
+
+    ex.set_num_threads(3)
+    seen = {}
+    try:
+        with ex.one_thread():
+            assert ex.get_num_threads() == 1
+            other = threading.Thread(target=lambda: seen.setdefault("other", ex.get_num_threads()))
+            other.start()
+            other.join()
+            with ex.one_thread():  # nested: still one, and the outer block's count comes back
+                assert ex.get_num_threads() == 1
+            assert ex.get_num_threads() == 1
+        assert ex.get_num_threads() == 3
+        with pytest.raises(RuntimeError):
+            with ex.one_thread():
+                raise RuntimeError("inside")
+        assert ex.get_num_threads() == 3  # restored after an exception too
+    finally:
+        ex.set_num_threads(None)
+    assert seen["other"] == 3  # another Python thread keeps the process's count
+
+
 @pytest.mark.parametrize("law", [4, 2])
 def test_gradient_matches_finite_differences(law):
     rng = rng_for(f"grad{law}")

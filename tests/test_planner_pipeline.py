@@ -198,3 +198,59 @@ ROADMAP_OPTIMA = {
 def test_roadmap_optimum_of_each_bundled_scenario_is_pinned(name):
     res = plan(load_scenario(f"scenarios/{name}.yaml"), method="roadmap")
     assert res.objective == pytest.approx(ROADMAP_OPTIMA[name], rel=1e-9)
+
+
+def test_candidates_refined_side_by_side_give_the_loop_s_plan_bit_for_bit(monkeypatch):
+    """pipeline.map_candidates refines the candidates on parallel Python threads (each
+    kernel call inside on one thread); the plan is the sequential loop's to the last bit,
+    and inside a worker every kernel call is single-threaded."""
+    import routeplan.planning.pipeline as pmod
+    from routeplan.core import exposure as ex
+
+    rng = np.random.default_rng(5)
+    threats = [Threat(f"R{i}", rng.uniform(0, 8, 2), float(rng.uniform(0.5, 2))) for i in range(40)]
+    from routeplan import Constraints
+    scn = Scenario(threats, start=(-1, -1), goal=(9, 9), bounds=(-2, -2, 10, 10),
+                   constraints=Constraints(length_price=1.0))
+    workers = []
+    real = pmod.map_candidates
+
+    def spy(fn, items, scenario):
+        items, outer = list(items), ex.get_num_threads()
+
+        def inside(item):
+            if len(items) > 1 and outer > 1:  # side by side
+                workers.append(ex.get_num_threads())
+            return fn(item)
+        return real(inside, items, scenario)
+
+    monkeypatch.setattr(pmod, "map_candidates", spy)
+    try:
+        ex.set_num_threads(2)
+        side = plan(scn, keep_details=True)
+        ex.set_num_threads(1)
+        loop = plan(scn, keep_details=True)
+    finally:
+        ex.set_num_threads(None)
+    np.testing.assert_array_equal(side.waypoints, loop.waypoints)
+    assert side.objective == loop.objective and side.nit == loop.nit and side.nfev == loop.nfev
+    for a, b in zip(side.details.candidates, loop.details.candidates):
+        for ra, rb in zip(a.runs(), b.runs()):
+            np.testing.assert_array_equal(ra.waypoints, rb.waypoints)
+    assert workers and set(workers) == {1}  # side by side, every kernel call on one thread
+    assert sum(not r.pruned for r in side.details.candidates) >= 2  # so there was something to run side by side
+
+
+def test_map_candidates_keeps_the_order_and_passes_errors_on():
+    import routeplan.planning.pipeline as pmod
+
+    scn = load_scenario("scenarios/random_field_20.yaml")
+    assert pmod.map_candidates(lambda x: x * x, range(7), scn) == [x * x for x in range(7)]
+
+    def boom(x):
+        if x == 3:
+            raise ValueError("three")
+        return x
+
+    with pytest.raises(ValueError, match="three"):
+        pmod.map_candidates(boom, range(5), scn)

@@ -676,26 +676,32 @@ def test_the_roadmap_is_the_same_with_nodes_added_one_by_one(monkeypatch):
     assert sorted(fast.graph.edges(data="weight")) == sorted(slow.graph.edges(data="weight"))
 
 
-def test_the_search_reads_the_edges_the_builder_kept_and_they_are_the_graph_s():
-    """planning.search takes the edge arrays the builder kept; they are the graph's edges,
-    weights and lengths, and edge ids along a path name those edges."""
+def test_the_search_reads_the_edge_arrays_and_they_are_the_graph_s():
+    """planning.search and the screen read the roadmap's edge arrays; the networkx graph,
+    built only when asked for, has the same edges, weights, lengths, exposures and site
+    pairs, and edge ids along a path name those edges."""
     from routeplan.planning import search as smod
 
     rm = build_roadmap(routeplan.load_scenario("scenarios/random_field_20.yaml"))
-    uv, w, ln, ex = smod._edge_arrays(rm.graph)
-    assert uv is rm.graph.graph["edge_arrays"][0]
-    kept = {(int(min(u, v)), int(max(u, v))): t for (u, v), *t in zip(uv.tolist(), w.tolist(), ln.tolist(), ex.tolist())}
-    read = {(min(u, v), max(u, v)): [d["weight"], d["length"], d["exposure"]] for u, v, d in rm.graph.edges(data=True)}
+    assert rm._graph is None  # building the roadmap does not build the networkx graph
+    e = rm.edges
+    assert e.uv.dtype == np.int64 and e.uv.shape == (rm.info.edges, 2) and np.all(e.uv[:, 0] < e.uv[:, 1])
+    kept = {(u, v): [w, ln, ex, rm.edges.pair(k)]
+            for k, ((u, v), w, ln, ex) in enumerate(zip(e.uv.tolist(), e.weight.tolist(), e.length.tolist(),
+                                                        e.exposure.tolist()))}
+    read = {(min(u, v), max(u, v)): [d["weight"], d["length"], d["exposure"], d["sites"]]
+            for u, v, d in rm.graph.edges(data=True)}
     assert kept == read
+    assert rm.graph.number_of_nodes() == len(rm.positions) == rm.info.nodes
+    assert any(p is not None and p[1] == -1 for *_, p in kept.values())  # threat-sentinel pairs
+    assert any(p is not None and p[1] >= 0 for *_, p in kept.values())  # threat pairs
     arr = smod._Arrays(rm)
     nodes = arr.path(arr.weight, rm.start, rm.goal)
-    ids = arr.edge_ids(nodes)
-    assert [tuple(sorted(map(int, uv[i]))) for i in ids] == [tuple(sorted(p)) for p in zip(nodes, nodes[1:])]
+    ids = rm.edges.ids(nodes)
+    assert ids == arr.edge_ids(nodes)
+    assert [tuple(map(int, e.uv[i])) for i in ids] == [tuple(sorted(p)) for p in zip(nodes, nodes[1:])]
     with pytest.raises(KeyError):
-        arr.edge_ids([rm.start, rm.start])
-    del rm.graph.graph["edge_arrays"]  # a graph without them is read edge by edge
-    again = smod._Arrays(rm)
-    assert again.path(again.weight, rm.start, rm.goal) == nodes
+        rm.edges.ids([rm.start, rm.start])
 
 
 @pytest.mark.parametrize("seed,tol", [(0, 1e-12), (1, 0.05), (2, 0.2)])

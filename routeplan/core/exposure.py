@@ -62,6 +62,7 @@ Hebert, *Air Vehicle Path Planning*, AFIT 2001: Eqs. (2.1), (3.1), (4.1), (5.1).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import threading
@@ -86,6 +87,7 @@ __all__ = [
     "exposure_density",
     "set_num_threads",
     "get_num_threads",
+    "one_thread",
     "segment_exposure_grad_arrays",
     "route_exposure_and_grad_arrays",
     "assemble_route_grad",
@@ -359,6 +361,7 @@ def _blocks(n_seg, n_sites):
 
 
 _num_threads = None
+_thread_count = threading.local()  # a Python thread's own count (:func:`one_thread`)
 
 
 def set_num_threads(n=None):
@@ -377,8 +380,27 @@ def set_num_threads(n=None):
     _num_threads = None if n is None else int(n)
 
 
+@contextlib.contextmanager
+def one_thread():
+    """Kernel calls made by this Python thread inside the block run on one thread.
+
+    For work that is itself spread over Python threads (each thread one core, as
+    :func:`routeplan.planning.pipeline.map_candidates` does), so that no call inside
+    it takes the other cores too. Other threads keep their own count.
+    """
+    before = getattr(_thread_count, "n", None)
+    _thread_count.n = 1
+    try:
+        yield
+    finally:
+        _thread_count.n = before
+
+
 def get_num_threads():
-    """Number of threads a large kernel call uses (see :func:`set_num_threads`)."""
+    """Number of threads a large kernel call uses (see :func:`set_num_threads`, :func:`one_thread`)."""
+    own = getattr(_thread_count, "n", None)
+    if own is not None:
+        return own
     if _num_threads is not None:
         return _num_threads
     env = os.environ.get("ROUTEPLAN_NUM_THREADS")

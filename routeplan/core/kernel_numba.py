@@ -260,12 +260,13 @@ def _per_site_py(a, b, xs, ys, powers, laws, out):
 
 
 def _compiled(py_func, parallel):
-    """``py_func`` compiled (threaded with ``parallel``). numba's cache is keyed by the
-    function's qualified name, so the threaded build compiles a renamed copy."""
+    """``py_func`` compiled (threaded with ``parallel``), releasing the GIL (Python threads
+    may run compiled calls side by side). numba's cache is keyed by the function's
+    qualified name, so the threaded build compiles a renamed copy."""
     if parallel:
         py_func = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + "_parallel")
         py_func.__qualname__ = py_func.__name__
-    return njit(cache=True, parallel=parallel, error_model="numpy")(py_func)
+    return njit(cache=True, parallel=parallel, error_model="numpy", nogil=True)(py_func)
 
 
 def refresh_stale_cache(namespace, depends):

@@ -448,7 +448,7 @@ def _remember(x, grads, cache):
     have[0] = True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, step, maxiter, ftol, soft_iters,
           soft_ftol, hessian_reuse, gamma, fns, sub, hxs, hys, hpowers, hlaws, par_obj, par_hess):
     """:func:`~routeplan.planning.newton.newton_stage`'s loop, compiled (see the module).

@@ -34,7 +34,8 @@ from .roadmap import build_roadmap, field_spacing
 from .search import Candidate, distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
-__all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate"]
+__all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
+           "map_candidates"]
 
 
 def _timings(marks):
@@ -123,6 +124,37 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     return records
 
 
+def map_candidates(fn, items, scenario):
+    """``[fn(item) for item in items]``, the items side by side on the cores.
+
+    The candidates' refinements are independent, and their Newton stages run compiled
+    without the GIL (:mod:`~routeplan.planning.newton_compiled`), so on a plain field
+    without obstacles (where the compiled stage takes every stage) up to
+    :func:`~routeplan.core.exposure.get_num_threads` Python threads refine one
+    candidate each, every kernel call inside on one thread
+    (:func:`~routeplan.core.exposure.one_thread`). Each refinement does what it does
+    alone, so the results are those of the loop, bit for bit; with one thread (a study's
+    workers), or elsewhere, it is the loop.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..core.exposure import compiled_kernel_available, get_num_threads, one_thread
+    from . import newton
+
+    items = list(items)
+    n = min(get_num_threads(), len(items))
+    if not (n > 1 and newton.COMPILED_STAGE and scenario.field.plain and not scenario.obstacles
+            and compiled_kernel_available()):
+        return [fn(item) for item in items]
+
+    def alone(item):
+        with one_thread():
+            return fn(item)
+
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(alone, items))
+
+
 def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spacing):
     """Waypoints of a candidate's coarse stage.
 
@@ -157,15 +189,15 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
     spacing = 0.0
     if refiner_splits(scenario.field, far_field_tol) and len(scenario.field) > 1:
         spacing = field_spacing(scenario.threat_arrays()[0])
-    out = []
-    for r in records:
-        if not r.pruned:
-            n = coarse_resolution(r.candidate.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
-            r = replace(r, coarse=refine_route(r.candidate.waypoints, scenario, obs, tol=tol, max_points=n,
-                                               start_points=n, far_field_tol=far_field_tol,
-                                               step_far_field_tol=step_far_field_tol))
-        out.append(r)
-    return out
+
+    def coarse(r):
+        n = coarse_resolution(r.candidate.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
+        return refine_route(r.candidate.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
+                            far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol)
+
+    kept = [r for r in records if not r.pruned]
+    runs = iter(map_candidates(coarse, kept, scenario))
+    return [r if r.pruned else replace(r, coarse=next(runs)) for r in records]
 
 
 def _rivals(records, finalists, margin):
@@ -195,9 +227,10 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
         n_next = 2 * n_next - 1
         if n_next > max(max_points // 4, 65):
             break
-        for i in alive:
-            step = refine_route(current[i].waypoints, scenario, obs, tol=tol, start_points=n_next, max_points=n_next,
-                                far_field_tol=far_field_tol)
+        steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
+                                                      start_points=n_next, max_points=n_next,
+                                                      far_field_tol=far_field_tol), alive, scenario)
+        for i, step in zip(alive, steps):
             if step.objective <= current[i].objective:
                 current[i] = step
                 history[i] += step.valid_objectives
@@ -233,10 +266,11 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03,
         return records, None
     current, alive, history = _race(records, alive, scenario, tol, max_points, far_field_tol)
     best = None
-    for i in alive:
+    finals = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, scenario.obstacles, tol=tol,
+                                                   max_points=max_points, prior=history[i],
+                                                   far_field_tol=far_field_tol), alive, scenario)
+    for i, res in zip(alive, finals):
         warm = current[i]
-        res = refine_route(warm.waypoints, scenario, scenario.obstacles, tol=tol, max_points=max_points,
-                           prior=history[i], far_field_tol=far_field_tol)
         records[i] = replace(records[i], refined=res if res.objective <= warm.objective else warm)
         if best is None or records[i].refined.objective < records[best].refined.objective:
             best = i

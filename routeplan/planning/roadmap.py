@@ -31,8 +31,10 @@ certified, and reported in :class:`RoadmapInfo`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from dataclasses import field as _field
 
 import networkx as nx
 import numpy as np
@@ -43,7 +45,7 @@ from ..core.geometry import buffered, polygons_of, rings, segments_clear
 from ..errors import NoRouteError
 from .results import MethodInfo
 
-__all__ = ["Roadmap", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
+__all__ = ["Roadmap", "RoadmapEdges", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
 
 NODE_TOLERANCE = 1e-9
 """Roadmap nodes closer than this share of the field's extent are one node."""
@@ -72,30 +74,91 @@ class RoadmapInfo(MethodInfo):
         return {"roadmap": self.to_dict()}
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
+class RoadmapEdges:
+    """The roadmap's edges as arrays (one row per edge, in the builder's order).
+
+    Attributes
+    ----------
+    uv : ndarray of int64, shape (E, 2)
+        End nodes (smaller id first).
+    weight, length, exposure : ndarray, shape (E,)
+        Exposure + λ·length, length and exposure of each edge.
+    sites : ndarray of int64, shape (E, 2)
+        The pair of threat indices whose equidistant locus the edge lies on:
+        ``(i, j)`` for two threats, ``(i, -1)`` for a threat and a sentinel,
+        ``(-1, -1)`` for none (boundary, links, sentinel pairs).
+    """
+
+    uv: np.ndarray
+    weight: np.ndarray
+    length: np.ndarray
+    exposure: np.ndarray
+    sites: np.ndarray
+
+    @functools.cached_property
+    def _lookup(self):
+        keys = (self.uv[:, 0] << 32) | self.uv[:, 1]  # node ids are far below 2³¹
+        order = np.argsort(keys, kind="stable")
+        return keys[order], order
+
+    def ids(self, nodes):
+        """The rows of the edges along node path ``nodes``.
+
+        Raises
+        ------
+        KeyError
+            If a step of the path is not an edge.
+        """
+        nodes = np.asarray(nodes, dtype=np.int64)
+        keys = (np.minimum(nodes[:-1], nodes[1:]) << 32) | np.maximum(nodes[:-1], nodes[1:])
+        sorted_keys, order = self._lookup
+        at = np.minimum(np.searchsorted(sorted_keys, keys), max(len(sorted_keys) - 1, 0))
+        if len(keys) and not (len(sorted_keys) and np.array_equal(sorted_keys[at], keys)):
+            raise KeyError("a step of the path is not an edge of the roadmap")
+        return order[at].tolist()
+
+    def pair(self, k):
+        """The ``sites`` of edge ``k`` as the graph's edge attribute has it: a tuple, or None."""
+        i, j = self.sites[k].tolist()
+        return None if i < 0 else (i, j)
+
+
+@dataclass(eq=False)
 class Roadmap:
     """The roadmap graph.
 
     Attributes
     ----------
-    graph : networkx.Graph
-        Nodes are integers with attribute ``pos`` (ndarray (2,)); edges carry ``weight``
-        (exposure + λ·length), ``exposure``, ``length`` and ``sites`` (the pair of threat
-        indices whose equidistant locus the edge lies on, or None).
     positions : ndarray, shape (V, 2)
         Node positions (absolute coordinates).
     start, goal : int
         Node ids of the start and the goal.
     length_price : float
         λ used in the weights.
+    edges : RoadmapEdges
+        The edges as arrays (what the search and the screen read).
+    graph : networkx.Graph
+        The same roadmap as a networkx graph, built on first use: nodes are integers
+        with attribute ``pos`` (ndarray (2,)); edges carry ``weight`` (exposure +
+        λ·length), ``exposure``, ``length`` and ``sites`` (the pair of threat indices
+        whose equidistant locus the edge lies on, or None). The planner itself never
+        builds it (at 10⁵ threats that took seconds).
     """
 
-    graph: nx.Graph
     positions: np.ndarray
     start: int
     goal: int
     length_price: float
+    edges: RoadmapEdges
     info: RoadmapInfo | None = None
+    _graph: nx.Graph | None = _field(default=None, init=False, repr=False)
+
+    @property
+    def graph(self):
+        if self._graph is None:
+            self._graph = _networkx_graph(self.positions, self.edges)
+        return self._graph
 
     def path_points(self, nodes):
         """Waypoints (K, 2) of a node path."""
@@ -103,8 +166,18 @@ class Roadmap:
 
     def edge_array(self):
         """Edges as an (E, 2, 2) array of endpoint coordinates (for plotting)."""
-        uv = np.array(list(self.graph.edges()), dtype=int).reshape(-1, 2)
-        return self.positions[uv]
+        return self.positions[self.edges.uv.reshape(-1, 2)]
+
+
+def _networkx_graph(positions, edges):
+    """The roadmap as a :class:`networkx.Graph` (see :class:`Roadmap`)."""
+    graph = nx.Graph()
+    graph.add_nodes_from((idx, {"pos": pt}) for idx, pt in enumerate(positions))
+    graph.add_edges_from(
+        (u, v, {"weight": w, "exposure": e, "length": ln, "sites": None if i < 0 else (i, j)})
+        for u, v, w, e, ln, i, j in zip(*edges.uv.T.tolist(), edges.weight.tolist(), edges.exposure.tolist(),
+                                        edges.length.tolist(), *edges.sites.T.tolist()))
+    return graph
 
 
 class _NodeIndex:
@@ -343,13 +416,21 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
     # back to absolute coordinates, inside the bounds to the last bit (the re-centring rounds)
     absolute = np.clip(pos + centre, [xmin, ymin], [xmax, ymax])
     absolute[s_id], absolute[g_id] = scenario.start, scenario.goal  # exactly, not through the re-centring
-    graph, far = _weighted_graph(edges, pos, absolute, obs, field, scenario.length_price, absolute if masked else pos,
-                                 far_field_tol)
-    if not nx.has_path(graph, s_id, g_id):
+    arrays, far = _weighted_edges(edges, pos, obs, field, scenario.length_price, absolute if masked else pos,
+                                  far_field_tol)
+    if not _connected(len(absolute), arrays.uv, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
-    return Roadmap(graph, absolute, s_id, g_id, scenario.length_price,
-                   info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, graph.number_of_nodes(),
-                                    graph.number_of_edges(), **far))
+    return Roadmap(absolute, s_id, g_id, scenario.length_price, arrays,
+                   info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, len(absolute), len(arrays.uv), **far))
+
+
+def _connected(n, uv, a, b):
+    """Is node ``b`` reachable from node ``a`` along the edges ``uv`` (E, 2) of ``n`` nodes?"""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    adj = coo_matrix((np.ones(len(uv)), (uv[:, 0], uv[:, 1])), shape=(n, n)).tocsr()
+    return bool(np.isin(b, breadth_first_order(adj, a, directed=False, return_predecessors=False)))
 
 
 def _add_ridges(vor, n_real, box, tol, nodes, edges):
@@ -556,15 +637,16 @@ def _add_visibility(pos, obstacle_nodes, s_id, g_id, start, goal, k_near, add_ed
         add_edge(pos[u], goal, None)
 
 
-def _weighted_graph(edges, pos, absolute, obs, field, lam, costed, far_field_tol):
-    """The graph of the edges clear of obstacles, weighted by exposure + λ·length (the
-    exposure computed on the node positions ``costed``: exact, or with the far part
-    bounded), and the far-field entries of :class:`RoadmapInfo`."""
-    keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
+def _weighted_edges(edges, pos, obs, field, lam, costed, far_field_tol):
+    """The edges clear of obstacles as :class:`RoadmapEdges`, weighted by exposure +
+    λ·length (the exposure computed on the node positions ``costed``: exact, or with the
+    far part bounded; edges of non-finite exposure are left out), and the far-field
+    entries of :class:`RoadmapInfo`."""
+    keys = np.array(list(edges.keys()), dtype=np.int64).reshape(-1, 2)
+    pairs = np.array([(-1, -1) if p is None else p for p in edges.values()], dtype=np.int64).reshape(-1, 2)
     a, b = pos[keys[:, 0]], pos[keys[:, 1]]
     keep = segments_clear(a, b, obs)
-    keys, a, b = keys[keep], a[keep], b[keep]
-    pairs = [edges[tuple(k)] for k in keys]
+    keys, pairs, a, b = keys[keep], pairs[keep], a[keep], b[keep]
     length = np.hypot(*(b - a).T)
     far = {}
     if len(field) and farfield.applies(field, far_field_tol):
@@ -578,14 +660,5 @@ def _weighted_graph(edges, pos, absolute, obs, field, lam, costed, far_field_tol
         exposure = field.segment_exposure(costed[keys[:, 0]], costed[keys[:, 1]])
     else:
         exposure = np.zeros(len(a))
-    graph = nx.Graph()
-    graph.add_nodes_from((idx, {"pos": pt}) for idx, pt in enumerate(absolute))
     ok = np.isfinite(exposure)
-    weight = exposure + lam * length
-    graph.add_edges_from(
-        (u, v, {"weight": w, "exposure": e, "length": ln, "sites": pairs[k]})
-        for k, u, v, w, e, ln in zip(np.flatnonzero(ok).tolist(), *keys[ok].T.tolist(), weight[ok].tolist(),
-                                     exposure[ok].tolist(), length[ok].tolist()))
-    # the same edges as arrays, for the search (planning.search reads them while they match)
-    graph.graph["edge_arrays"] = (keys[ok].astype(np.int64), weight[ok], length[ok], exposure[ok])
-    return graph, far
+    return RoadmapEdges(keys[ok], (exposure + lam * length)[ok], length[ok], exposure[ok], pairs[ok]), far

@@ -40,13 +40,10 @@ class _Arrays:
     """The roadmap as CSR arrays for scipy's compiled Dijkstra (built once per roadmap)."""
 
     def __init__(self, roadmap):
-        g = roadmap.graph
-        uv, self.weight, self.length, self.exposure = _edge_arrays(g)
-        n = max(g.number_of_nodes(), int(uv.max(initial=-1)) + 1)
-        uv = np.sort(uv, axis=1)  # (smaller, larger) end: an edge's key
-        keys = uv[:, 0] * n + uv[:, 1]
-        self._by_key = np.argsort(keys, kind="stable")
-        self._sorted_keys = keys[self._by_key]
+        e = roadmap.edges
+        uv, self.weight, self.length, self.exposure = e.uv, e.weight, e.length, e.exposure
+        self.edges = e
+        n = max(len(roadmap.positions), int(uv.max(initial=-1)) + 1)
         rows = np.concatenate([uv[:, 0], uv[:, 1]])
         cols = np.concatenate([uv[:, 1], uv[:, 0]])
         eid = np.concatenate([np.arange(len(uv)), np.arange(len(uv))])
@@ -57,14 +54,8 @@ class _Arrays:
         self._matrix = None  # the CSR matrix, built once; each search sets its weights
 
     def edge_ids(self, nodes):
-        """The ids of the edges along a node path."""
-        nodes = np.asarray(nodes, dtype=np.int64)
-        a, b = np.minimum(nodes[:-1], nodes[1:]), np.maximum(nodes[:-1], nodes[1:])
-        keys = a * self.n + b
-        at = np.minimum(np.searchsorted(self._sorted_keys, keys), max(len(self._sorted_keys) - 1, 0))
-        if len(keys) and not (len(self._sorted_keys) and np.array_equal(self._sorted_keys[at], keys)):
-            raise KeyError("a step of the path is not an edge of the roadmap")
-        return self._by_key[at].tolist()
+        """The ids of the edges along a node path (:meth:`RoadmapEdges.ids`)."""
+        return self.edges.ids(nodes)
 
     def path(self, weights, start, goal):
         """Least-weight node path under per-edge ``weights`` (E,)."""
@@ -82,18 +73,6 @@ class _Arrays:
         while out[-1] != start:
             out.append(int(pred[out[-1]]))
         return out[::-1]
-
-
-def _edge_arrays(graph):
-    """``(uv (E, 2), weight, length, exposure (E,))`` of the graph's edges: the arrays its
-    builder kept (``graph.graph["edge_arrays"]``, at 10⁵ threats 2.5 s less than reading
-    3·10⁵ edges back through networkx) while they still describe it, else read from it."""
-    kept = graph.graph.get("edge_arrays")
-    if kept is not None and len(kept[0]) == graph.number_of_edges():
-        return kept
-    edges = list(graph.edges(data=True))
-    uv = np.array([(u, v) for u, v, _ in edges], dtype=np.int64).reshape(-1, 2)
-    return (uv, *(np.array([d[key] for *_, d in edges], float) for key in ("weight", "length", "exposure")))
 
 
 def _arrays(roadmap):
@@ -116,7 +95,7 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
         3.3 s). The name is kept for the option's users.
     weight : str or ndarray
         Edge attribute to minimise (``"weight"`` or ``"length"``), or one weight per edge
-        in the order of ``roadmap.graph.edges()``.
+        in the order of ``roadmap.edges`` (:class:`~routeplan.planning.roadmap.RoadmapEdges`).
     extra_price : float
         Raise every edge's weight by ``extra_price`` · its length.
 

@@ -146,11 +146,10 @@ def passages(roadmap, node_path):
     list of Passage (criterion not yet evaluated)
     """
     out = []
-    g = roadmap.graph
+    sites = roadmap.edges.sites[roadmap.edges.ids(node_path)].tolist() if len(node_path) > 1 else []
     run_pair, run_nodes = None, []
-    for u, v in zip(node_path, node_path[1:]):
-        pair = g.edges[u, v].get("sites")
-        pair = pair if pair is not None and pair[1] >= 0 else None
+    for u, v, (i, j) in zip(node_path, node_path[1:], sites):
+        pair = (i, j) if i >= 0 and j >= 0 else None
         if pair == run_pair and pair is not None:
             run_nodes.append(v)
             continue
