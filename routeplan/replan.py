@@ -78,6 +78,28 @@ def _freeing_gain(field, price, w3, obj, scale):
     return 0.5 * float(g @ step)
 
 
+def _beside(first, second, scenario):
+    """``(first(), second())``, ``first`` on another Python thread (its kernel calls on one
+    thread, :func:`~routeplan.core.exposure.one_thread`) where the candidates' refinements
+    run side by side (:func:`~routeplan.planning.pipeline.map_candidates`), else in turn."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .core.exposure import one_thread
+    from .planning.pipeline import refines_side_by_side
+
+    if not refines_side_by_side(scenario, 2):
+        return first(), second()
+
+    def alone():
+        with one_thread():
+            return first()
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        job = pool.submit(alone)
+        other = second()
+        return job.result(), other
+
+
 def cut_route(route, position):
     """The part of polyline ``route`` after its point nearest ``position``, from ``position``.
 
@@ -282,7 +304,13 @@ class Planner:
     def _field_changed(self, new, warm_seed, add_threats, move_threats):
         """``(best or None, absolute resolution error, records)`` after a threat edit: the
         warm route, the other topologies and the ways past each new threat race the changed
-        field's own roadmap topologies from the coarse resolution, as in a fresh plan."""
+        field's own roadmap topologies from the coarse resolution, as in a fresh plan.
+
+        The warm seeds do not need the changed field's roadmap, so their coarse stages run
+        on another core while it is built, searched and screened (:func:`_beside`); a
+        roadmap candidate that is cheaper than the warm seed of its topology then takes
+        that seed's place, as if it had been offered first.
+        """
         o = self.options
         old, passing = self._alternatives(new, new.start, add_threats, move_threats)
         best = {}  # signature -> the seed of least objective of that topology
@@ -294,18 +322,29 @@ class Planner:
         # at the coarse resolution: a seed that refinement cannot improve comes back as it is
         for w in [warm_seed] + old + passing:
             offer(seed_candidate(resample(w, o.coarse_points), new))
+        warm = list(best.values())
+
+        def coarse(cands):
+            return refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
+                                 o.far_field_tol, o.coarse_far_field_tol, o.max_points)
+
         # and the changed field's own roadmap topologies: an edit can open a corridor that
         # no route of the last plan is near (measured: a pop-up on 100-radar fields, 1.1 %
         # missed without them). Of two seeds of one topology the cheaper starts: the warm
         # route resampled beside a pop-up starts far above the roadmap's route round it
         # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
-        rm = build_roadmap(new, far_field_tol=o.far_field_tol)
-        for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune, o.prune_margin):
-            if not rec.pruned:
-                offer(rec.candidate)
+        def roadmap_candidates():
+            rm = build_roadmap(new, far_field_tol=o.far_field_tol)
+            return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
+                                                    o.prune_margin) if not rec.pruned]
+
+        warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new)
+        for c in found:
+            offer(c)
+        done = {id(r.candidate): r for r in warm_records}
         cands = list(best.values())
-        records = refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
-                                o.far_field_tol, o.coarse_far_field_tol, o.max_points)
+        fresh = iter(coarse([c for c in cands if id(c) not in done]))
+        records = [done[id(c)] if id(c) in done else next(fresh) for c in cands]
         records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,
                                     o.far_field_tol)
         if i is None or not math.isfinite(records[i].refined.objective):

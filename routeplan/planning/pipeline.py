@@ -35,7 +35,7 @@ from .search import Candidate, distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
-           "map_candidates"]
+           "map_candidates", "refines_side_by_side"]
 
 
 def _timings(marks):
@@ -124,6 +124,18 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     return records
 
 
+def refines_side_by_side(scenario, n):
+    """Do ``n`` refinements on ``scenario`` run on parallel Python threads
+    (:func:`map_candidates`)? With at least two threads (``n``, and
+    :func:`~routeplan.core.exposure.get_num_threads`), where the compiled Newton stage
+    takes every stage: the ``[fast]`` extra, a plain field, no obstacles."""
+    from ..core.exposure import compiled_kernel_available, get_num_threads
+    from . import newton
+
+    return bool(n > 1 and get_num_threads() > 1 and newton.COMPILED_STAGE and scenario.field.plain
+                and not scenario.obstacles and compiled_kernel_available())
+
+
 def map_candidates(fn, items, scenario):
     """``[fn(item) for item in items]``, the items side by side on the cores.
 
@@ -138,13 +150,11 @@ def map_candidates(fn, items, scenario):
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..core.exposure import compiled_kernel_available, get_num_threads, one_thread
-    from . import newton
+    from ..core.exposure import get_num_threads, one_thread
 
     items = list(items)
     n = min(get_num_threads(), len(items))
-    if not (n > 1 and newton.COMPILED_STAGE and scenario.field.plain and not scenario.obstacles
-            and compiled_kernel_available()):
+    if not refines_side_by_side(scenario, n):
         return [fn(item) for item in items]
 
     def alone(item):
