@@ -78,7 +78,7 @@ def _freeing_gain(field, price, w3, obj, scale):
     return 0.5 * float(g @ step)
 
 
-def _beside(first, second, scenario):
+def _beside(first, second, scenario, far_field_tol):
     """``(first(), second())``, ``first`` on another Python thread (its kernel calls on one
     thread, :func:`~routeplan.core.exposure.one_thread`) where the candidates' refinements
     run side by side (:func:`~routeplan.planning.pipeline.map_candidates`), else in turn."""
@@ -87,7 +87,7 @@ def _beside(first, second, scenario):
     from .core.exposure import one_thread
     from .planning.pipeline import refines_side_by_side
 
-    if not refines_side_by_side(scenario, 2):
+    if not refines_side_by_side(scenario, 2, far_field_tol):
         return first(), second()
 
     def alone():
@@ -338,7 +338,7 @@ class Planner:
             return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
                                                     o.prune_margin) if not rec.pruned]
 
-        warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new)
+        warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new, o.far_field_tol)
         for c in found:
             offer(c)
         done = {id(r.candidate): r for r in warm_records}

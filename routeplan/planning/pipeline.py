@@ -124,24 +124,28 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     return records
 
 
-def refines_side_by_side(scenario, n):
+def refines_side_by_side(scenario, n, far_field_tol=0.0):
     """Do ``n`` refinements on ``scenario`` run on parallel Python threads
     (:func:`map_candidates`)? With at least two threads (``n``, and
     :func:`~routeplan.core.exposure.get_num_threads`), where the compiled Newton stage
-    takes every stage: the ``[fast]`` extra, a plain field, no obstacles."""
+    takes every stage: the ``[fast]`` extra, a plain field the refiner costs without the
+    near/far split (:func:`~routeplan.planning.refine.refiner_splits`; with it the stages
+    run the Python loop, whose threaded kernel calls use the cores already: measured at
+    10⁵ threats, side by side made the refiner 25 % slower), no obstacles."""
     from ..core.exposure import compiled_kernel_available, get_num_threads
     from . import newton
 
     return bool(n > 1 and get_num_threads() > 1 and newton.COMPILED_STAGE and scenario.field.plain
-                and not scenario.obstacles and compiled_kernel_available())
+                and not scenario.obstacles and not refiner_splits(scenario.field, far_field_tol)
+                and compiled_kernel_available())
 
 
-def map_candidates(fn, items, scenario):
+def map_candidates(fn, items, scenario, far_field_tol=0.0):
     """``[fn(item) for item in items]``, the items side by side on the cores.
 
     The candidates' refinements are independent, and their Newton stages run compiled
     without the GIL (:mod:`~routeplan.planning.newton_compiled`), so on a plain field
-    without obstacles (where the compiled stage takes every stage) up to
+    without obstacles (where the compiled stage takes every stage, :func:`refines_side_by_side`) up to
     :func:`~routeplan.core.exposure.get_num_threads` Python threads refine one
     candidate each, every kernel call inside on one thread
     (:func:`~routeplan.core.exposure.one_thread`). Each refinement does what it does
@@ -154,7 +158,7 @@ def map_candidates(fn, items, scenario):
 
     items = list(items)
     n = min(get_num_threads(), len(items))
-    if not refines_side_by_side(scenario, n):
+    if not refines_side_by_side(scenario, n, far_field_tol):
         return [fn(item) for item in items]
 
     def alone(item):
@@ -206,7 +210,7 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
                             far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol)
 
     kept = [r for r in records if not r.pruned]
-    runs = iter(map_candidates(coarse, kept, scenario))
+    runs = iter(map_candidates(coarse, kept, scenario, far_field_tol))
     return [r if r.pruned else replace(r, coarse=next(runs)) for r in records]
 
 
@@ -239,7 +243,7 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
             break
         steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
                                                       start_points=n_next, max_points=n_next,
-                                                      far_field_tol=far_field_tol), alive, scenario)
+                                                      far_field_tol=far_field_tol), alive, scenario, far_field_tol)
         for i, step in zip(alive, steps):
             if step.objective <= current[i].objective:
                 current[i] = step
@@ -278,7 +282,7 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03,
     best = None
     finals = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, scenario.obstacles, tol=tol,
                                                    max_points=max_points, prior=history[i],
-                                                   far_field_tol=far_field_tol), alive, scenario)
+                                                   far_field_tol=far_field_tol), alive, scenario, far_field_tol)
     for i, res in zip(alive, finals):
         warm = current[i]
         records[i] = replace(records[i], refined=res if res.objective <= warm.objective else warm)
