@@ -215,14 +215,14 @@ def test_candidates_refined_side_by_side_give_the_loop_s_plan_bit_for_bit(monkey
     workers = []
     real = pmod.map_candidates
 
-    def spy(fn, items, scenario):
+    def spy(fn, items, scenario, far_field_tol=0.0):
         items, outer = list(items), ex.get_num_threads()
 
         def inside(item):
             if len(items) > 1 and outer > 1:  # side by side
                 workers.append(ex.get_num_threads())
             return fn(item)
-        return real(inside, items, scenario)
+        return real(inside, items, scenario, far_field_tol)
 
     monkeypatch.setattr(pmod, "map_candidates", spy)
     try:
@@ -254,3 +254,27 @@ def test_map_candidates_keeps_the_order_and_passes_errors_on():
 
     with pytest.raises(ValueError, match="three"):
         pmod.map_candidates(boom, range(5), scn)
+
+
+def test_no_side_by_side_where_the_compiled_stage_does_not_take_the_stages(monkeypatch):
+    """The refiner's near/far split (10⁵ threats), obstacles, one thread, or the Python
+    stage loop: the candidates are refined in turn."""
+    import routeplan.planning.pipeline as pmod
+    import routeplan.planning.refine as rmod
+    from routeplan.core import exposure as ex
+    from routeplan.planning import newton
+
+    scn = load_scenario("scenarios/random_field_20.yaml")
+    if not ex.compiled_kernel_available() or ex.get_num_threads() < 2:
+        pytest.skip("side by side needs the [fast] extra and two cores")
+    assert pmod.refines_side_by_side(scn, 2)
+    assert not pmod.refines_side_by_side(scn, 1)
+    from routeplan.core import farfield
+
+    monkeypatch.setattr(farfield, "FAR_FIELD_SITES", 10)
+    monkeypatch.setattr(rmod, "REFINER_SPLIT_SITES", 10)  # the refiner would split this field
+    assert pmod.refines_side_by_side(scn, 2, 0.0)  # exact everywhere: it does not
+    assert not pmod.refines_side_by_side(scn, 2, 1e-6)
+    monkeypatch.setattr(rmod, "REFINER_SPLIT_SITES", 50_000)
+    monkeypatch.setattr(newton, "COMPILED_STAGE", False)
+    assert not pmod.refines_side_by_side(scn, 2)
