@@ -50,7 +50,7 @@ def topology_signature(waypoints, sites):
     loop = np.vstack([pts, pts[:1]])
     wind = winding_numbers(loop, sites)
     idx = np.flatnonzero(wind)
-    return tuple((int(i), int(wind[i])) for i in idx)
+    return tuple(zip(idx.tolist(), wind[idx].tolist()))
 
 
 _DENSE_PAIRS = 1 << 14
