@@ -199,3 +199,46 @@ def test_no_criterion_when_one_site_is_off_the_plane_or_range_limited(which):
     plain = Scenario([Threat("N", (0.0, 0.5)), Threat("S", (0.0, -0.5))], (-2.0, 0.0), (2.0, 0.0))
     (out,) = evaluate_passages([Passage(0, 1, on[0], on[-1], False, points=on)], plain)
     assert out.ratio is not None
+
+
+def test_short_polylines_cross_as_the_array_test_says(monkeypatch):
+    """crosses_segment tests short polylines edge by edge in plain floats: the same answer
+    as the array form on random and degenerate (lattice: collinear, through vertices) cases."""
+    from routeplan.planning import topology as tmod
+
+    rng = np.random.default_rng(11)
+    cases = []
+    for trial in range(3000):
+        k = int(rng.integers(2, tmod._SHORT + 1))
+        poly = rng.normal(0, 1, (k, 2)) if trial % 3 == 0 else rng.integers(-3, 4, (k, 2)) * 0.5
+        cases.append((np.asarray(poly, float), rng.integers(-3, 4, 2) * 0.5, rng.integers(-3, 4, 2) * 0.5))
+    short = [crosses_segment(poly, p, q) for poly, p, q in cases]
+    monkeypatch.setattr(tmod, "_SHORT", 0)  # every polyline through the arrays
+    assert short == [crosses_segment(poly, p, q) for poly, p, q in cases]
+    assert 0.1 < np.mean(short) < 0.9  # both answers well represented
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_winding_numbers_are_the_arrays_counts(monkeypatch, seed):
+    """With the [fast] extra winding_numbers runs compiled; the counts are those of the
+    dense and the height-sorted array forms, on random loops and on lattice ones (edges
+    through points, horizontal edges, points on vertices)."""
+    from routeplan.core.exposure import compiled_kernel_available
+    from routeplan.planning import topology as tmod
+
+    if not compiled_kernel_available():
+        pytest.skip("the compiled winding numbers need the [fast] extra (numba)")
+    rng = np.random.default_rng(seed)
+    for trial in range(60):
+        k = int(rng.integers(3, 200))
+        loop = rng.normal(0, 3, (k, 2)) if trial % 2 else rng.integers(-5, 6, (k, 2)).astype(float)
+        loop = np.vstack([loop, loop[:1]])
+        pts = rng.normal(0, 3, (300, 2)) if trial % 3 else rng.integers(-5, 6, (300, 2)).astype(float)
+        got = tmod.winding_numbers(loop, pts)
+        monkeypatch.setattr(tmod, "_COMPILED_PAIRS", -1)
+        dense = tmod.winding_numbers(loop, pts)
+        monkeypatch.setattr(tmod, "_DENSE_PAIRS", -1)
+        sparse = tmod.winding_numbers(loop, pts)
+        monkeypatch.undo()
+        np.testing.assert_array_equal(got, dense)
+        np.testing.assert_array_equal(got, sparse)

@@ -58,6 +58,29 @@ _DENSE_PAIRS = 1 << 14
 (fewer array operations); above it, each edge only against the points in its height span."""
 
 
+_COMPILED_PAIRS = 1 << 22
+"""Up to this many edge-point pairs the compiled loop (every pair's height test) beats
+the arrays; beyond, the height-sorted form below tests only the pairs that can cross."""
+_counts = None
+
+
+def _compiled_counts():
+    """:func:`routeplan.planning.topology_compiled.winding_counts` when the compiled
+    kernels are in use (:func:`~routeplan.core.exposure.compiled_kernel_available`), else None."""
+    global _counts
+    from ..core.exposure import compiled_kernel_available
+
+    if not compiled_kernel_available():
+        return None
+    if _counts is None:
+        try:
+            from .topology_compiled import winding_counts
+        except ImportError:  # numba without the pieces it needs: the arrays
+            winding_counts = False
+        _counts = winding_counts
+    return _counts or None
+
+
 def winding_numbers(loop, points):
     """Winding number of the closed polyline ``loop`` (K, 2; last = first) about each point.
 
@@ -65,7 +88,8 @@ def winding_numbers(loop, points):
     across the ray with the point on its left counts +1, one going down with the point
     on its right −1 (the crossing-number form of the winding number; a few comparisons
     per edge and point, no trigonometry). Only points inside the loop's bounding box
-    can have a non-zero winding.
+    can have a non-zero winding. With the ``[fast]`` extra the comparisons run compiled
+    (:mod:`~routeplan.planning.topology_compiled`), with the same counts.
 
     Returns
     -------
@@ -79,6 +103,11 @@ def winding_numbers(loop, points):
     if len(inside) == 0 or len(loop) < 3:
         return wind
     p = points[inside]
+    compiled = _compiled_counts() if (len(loop) - 1) * len(p) <= _COMPILED_PAIRS else None
+    if compiled is not None:  # the same comparisons in one compiled loop (planning/topology_compiled.py)
+        wind[inside] = compiled(np.ascontiguousarray(loop), np.ascontiguousarray(p[:, 0]),
+                                np.ascontiguousarray(p[:, 1]))
+        return wind
     a, b = loop[:-1], loop[1:]
     if len(a) * len(p) <= _DENSE_PAIRS:  # few pairs: every edge against every point at once
         ax, ay, bx, by = (c[:, None] for c in (a[:, 0], a[:, 1], b[:, 0], b[:, 1]))
@@ -124,8 +153,29 @@ class Passage:
                 "between": self.between, "ratio": self.ratio, "decision": self.decision}
 
 
+_SHORT = 16
+"""Polylines of at most this many points are tested edge by edge in plain floats (the
+same operations, in the same order, as the arrays: a passage has a handful of points,
+and numpy's call overhead was most of the screen)."""
+
+
 def crosses_segment(poly, p, q):
-    """Does polyline ``poly`` cross the open segment p-q?"""
+    """Does polyline ``poly`` cross the open segment p-q?
+
+    An edge a-b crosses it when p and q lie strictly on opposite sides of a-b, and a and
+    b on opposite sides of p-q or one of them on it (not both: collinear is not a crossing).
+    """
+    if len(poly) <= _SHORT:
+        (px, py), (qx, qy) = (float(p[0]), float(p[1])), (float(q[0]), float(q[1]))
+        pts = np.asarray(poly, float).tolist()
+        for (ax, ay), (bx, by) in zip(pts, pts[1:]):
+            o1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            o2 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
+            o3 = (qx - px) * (ay - py) - (qy - py) * (ax - px)
+            o4 = (qx - px) * (by - py) - (qy - py) * (bx - px)
+            if o1 * o2 < 0 and o3 * o4 <= 0 and (o3 != 0 or o4 != 0):
+                return True
+        return False
     a, b = poly[:-1], poly[1:]
 
     def orient(u, v, w):
