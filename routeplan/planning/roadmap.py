@@ -241,13 +241,21 @@ class _NodeIndex:
         theirs = (held[:, 0] - lo[0] + 1) * width + (held[:, 1] - lo[1] + 1) if len(held) else mine[:0]
         _, inverse, counts = np.unique(mine, return_inverse=True, return_counts=True)
         out = counts[inverse] > 1  # another point in the same cell
-        out |= np.isin(mine, theirs)
-        taken = np.concatenate([mine, theirs])
+        out |= _member(mine, np.sort(theirs))
+        taken = np.sort(np.concatenate([mine, theirs]))  # sorted once for the eight neighbours
         for dx in (-1, 0, 1):
             for dy in (-1, 0, 1):
                 if dx or dy:
-                    out |= np.isin(mine + dx * width + dy, taken)
+                    out |= _member(mine + dx * width + dy, taken)
         return out
+
+
+def _member(values, ordered):
+    """``np.isin(values, ordered)`` for a sorted ``ordered`` (one binary search per value)."""
+    if len(ordered) == 0:
+        return np.zeros(len(values), bool)
+    at = np.minimum(np.searchsorted(ordered, values), len(ordered) - 1)
+    return ordered[at] == values
 
 
 def _clip_segments(p, q, box):
