@@ -82,10 +82,10 @@ def _beside(first, second, scenario, far_field_tol):
     """``(first(), second())``, ``first`` on another Python thread (its kernel calls on one
     thread, :func:`~routeplan.core.exposure.one_thread`) where the candidates' refinements
     run side by side (:func:`~routeplan.planning.pipeline.map_candidates`), else in turn."""
-    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import wait
 
     from .core.exposure import one_thread
-    from .planning.pipeline import refines_side_by_side
+    from .planning.pipeline import refines_side_by_side, workers
 
     if not refines_side_by_side(scenario, 2, far_field_tol):
         return first(), second()
@@ -94,10 +94,13 @@ def _beside(first, second, scenario, far_field_tol):
         with one_thread():
             return first()
 
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        job = pool.submit(alone)
+    job = workers(1).submit(alone)
+    try:
         other = second()
-        return job.result(), other
+    except BaseException:
+        wait([job])  # the worker's run ends before the error goes on
+        raise
+    return job.result(), other
 
 
 def cut_route(route, position):

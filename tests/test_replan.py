@@ -313,3 +313,29 @@ def test_a_window_of_one_waypoint_is_re_optimised():
     fld, price = planner.scenario.field, planner.scenario.length_price
     before = fld.route_exposure(kept) + price * float(np.hypot(*np.diff(kept, axis=0).T).sum())
     assert not np.array_equal(res.waypoints[1], w[-2]) and res.objective < before
+
+
+def test_beside_runs_both_and_lets_an_error_through_after_the_other_ends():
+    """replan._beside runs its first job on a worker while the second runs here; an error
+    of the second goes on only once the first has ended (nothing left running)."""
+    import time
+
+    from routeplan.replan import _beside
+
+    scn = _field(20, 0)
+    done = []
+
+    def first():
+        time.sleep(0.05)
+        done.append("first")
+        return 1
+
+    assert _beside(first, lambda: 2, scn, 0.0) == (1, 2)
+
+    def second():
+        raise RuntimeError("second")
+
+    done.clear()
+    with pytest.raises(RuntimeError, match="second"):
+        _beside(first, second, scn, 0.0)
+    assert done == ["first"]

@@ -729,3 +729,27 @@ def test_the_ridges_go_in_as_one_put_edge_per_ridge_would_put_them(seed, tol):
         rmod._put_edges(got, uv, rp, n_real)
         assert list(got.items()) == list(want.items())
     assert any(v is None for v in want.values()) and any(v is not None and v[1] == -1 for v in want.values())
+
+
+def test_path_rows_from_the_dict_and_from_the_sorted_keys_agree(monkeypatch):
+    """RoadmapEdges.ids looks a path's edges up in a dict on small roadmaps and by binary
+    search in sorted keys on large ones: the same rows, the same KeyError."""
+    from routeplan.planning import search as smod
+
+    rm = build_roadmap(routeplan.load_scenario("scenarios/random_field_20.yaml"))
+    arr = smod._Arrays(rm)
+    paths = [arr.path(arr.weight, rm.start, rm.goal), arr.path(arr.length, rm.start, rm.goal)]
+    e = rm.edges
+    assert e._rows is not None  # 20 threats: the dict (built now, before the limit drops)
+    monkeypatch.setattr(rmod, "_DICT_EDGES", -1)
+    big = rmod.RoadmapEdges(e.uv, e.weight, e.length, e.exposure, e.sites)
+    assert big._rows is None
+    for nodes in paths + [paths[0][::-1]]:
+        assert e.ids(nodes) == big.ids(nodes)
+        assert [tuple(e.uv[k]) for k in e.ids(nodes)] == [tuple(sorted(s)) for s in zip(nodes, nodes[1:])]
+    for bad in ([rm.start, rm.start], [rm.start, 10**6]):
+        with pytest.raises(KeyError):
+            e.ids(bad)
+        with pytest.raises(KeyError):
+            big.ids(bad)
+    assert e.ids([rm.start]) == big.ids([rm.start]) == []

@@ -19,6 +19,7 @@ recomputed exactly from its waypoints.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import replace
 
@@ -152,8 +153,6 @@ def map_candidates(fn, items, scenario, far_field_tol=0.0):
     alone, so the results are those of the loop, bit for bit; with one thread (a study's
     workers), or elsewhere, it is the loop.
     """
-    from concurrent.futures import ThreadPoolExecutor
-
     from ..core.exposure import get_num_threads, one_thread
 
     items = list(items)
@@ -165,8 +164,25 @@ def map_candidates(fn, items, scenario, far_field_tol=0.0):
         with one_thread():
             return fn(item)
 
-    with ThreadPoolExecutor(max_workers=n) as pool:
-        return list(pool.map(alone, items))
+    return list(workers(n).map(alone, items))
+
+
+_workers = {}
+_workers_lock = threading.Lock()
+
+
+def workers(n):
+    """A pool of ``n`` Python threads for refinements side by side, kept for the process
+    (starting threads cost about as much as a small coarse stage). Its tasks never
+    submit to a pool themselves (inside one, every call runs on one thread,
+    :func:`~routeplan.core.exposure.one_thread`), so callers may share it."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with _workers_lock:
+        pool = _workers.get(n)
+        if pool is None:
+            pool = _workers[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix=f"routeplan-{n}")
+        return pool
 
 
 def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spacing):

@@ -74,6 +74,10 @@ class RoadmapInfo(MethodInfo):
         return {"roadmap": self.to_dict()}
 
 
+_DICT_EDGES = 1 << 17
+"""Roadmaps of at most this many edges look a path's edges up in a dict."""
+
+
 @dataclass(frozen=True, eq=False)
 class RoadmapEdges:
     """The roadmap's edges as arrays (one row per edge, in the builder's order).
@@ -102,6 +106,14 @@ class RoadmapEdges:
         order = np.argsort(keys, kind="stable")
         return keys[order], order
 
+    @functools.cached_property
+    def _rows(self):
+        """{(u, v): row} of a roadmap small enough for a dict (a path's rows then cost a
+        few dict lookups instead of a dozen array calls), else None."""
+        if len(self.uv) > _DICT_EDGES:
+            return None
+        return dict(zip(map(tuple, self.uv.tolist()), range(len(self.uv))))
+
     def ids(self, nodes):
         """The rows of the edges along node path ``nodes``.
 
@@ -110,6 +122,13 @@ class RoadmapEdges:
         KeyError
             If a step of the path is not an edge.
         """
+        rows = self._rows
+        if rows is not None:
+            steps = np.asarray(nodes, dtype=np.int64).tolist()
+            try:
+                return [rows[(u, v) if u < v else (v, u)] for u, v in zip(steps, steps[1:])]
+            except KeyError:
+                raise KeyError("a step of the path is not an edge of the roadmap") from None
         nodes = np.asarray(nodes, dtype=np.int64)
         keys = (np.minimum(nodes[:-1], nodes[1:]) << 32) | np.maximum(nodes[:-1], nodes[1:])
         sorted_keys, order = self._lookup
