@@ -145,14 +145,13 @@ def _passing(route, site, radius, side):
         return w
     u = w[-1] - w[0]
     u = u / max(float(np.hypot(*u)), 1e-300)
-    for i in near:
-        di = w[i] - site
-        if side < 0:
-            di = 2.0 * float(di @ u) * u - di
-        n = float(np.hypot(*di))
-        if n == 0.0:
-            di, n = np.array([-u[1], u[0]]), 1.0
-        w[i] = site + radius * di / n
+    di = w[near] - site
+    if side < 0:  # the dot products as float(di[k] @ u) gives them, to the bit
+        di = (2.0 * (di[:, 0] * u[0] + di[:, 1] * u[1]))[:, None] * u - di
+    n = np.hypot(di[:, 0], di[:, 1])
+    on = n == 0.0
+    di[on], n[on] = (-u[1], u[0]), 1.0
+    w[near] = site + radius * di / n[:, None]
     return w
 
 

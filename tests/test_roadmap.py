@@ -210,7 +210,7 @@ def test_boundary_edges_run_around_the_box_through_every_clipped_end(shift, lift
             (-0.2 + shift, 1.5 + lift), (-1.0 + shift, 0.9 + lift), (1.7 + shift, -0.5 + lift)]
     nodes = rmod._NodeIndex(1e-9)
     got, add = _recorder()
-    rmod._add_boundary(box, ends, 1e-9, nodes, add)
+    rmod._add_boundary(box, ends, 1e-9, nodes, lambda u, v, pair: add(nodes.points[u], nodes.points[v], pair))
     # ten points (six ends, four corners) make ten edges, each along one side
     assert len(got) == 10
     total = 0.0

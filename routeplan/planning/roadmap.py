@@ -427,7 +427,7 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
         raise NoRouteError(f"cannot build the Voronoi roadmap: {exc}") from None
     on_boundary = _add_ridges(vor, n_real, box, tol, nodes, edges)
     _add_overflights(vor, shape, box, add_edge)
-    _add_boundary(box, on_boundary, tol, nodes, add_edge)
+    _add_boundary(box, on_boundary, tol, nodes, lambda u, v, pair: _put_edge(edges, u, v, pair))
     obstacle_nodes = _add_obstacles(obs, box, 1e-3 * extent, nodes, add_edge)
     _add_range_rings(shape, box, spacing, 1e-3 * extent, nodes, add_edge)
     s_id, g_id = nodes.add(start), nodes.add(goal)
@@ -547,8 +547,9 @@ def _on_box_mask(pts, box, tol):
     return d <= tol
 
 
-def _add_boundary(box, on_boundary, tol, nodes, add_edge):
-    """The boundary of the bounds as edges, split at every clipped ridge end and corner."""
+def _add_boundary(box, on_boundary, tol, nodes, put):
+    """The boundary of the bounds as edges, split at every clipped ridge end and corner
+    (``put(u, v, pair)`` records an edge between node ids)."""
     corners = [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]
     w, h = box[2] - box[0], box[3] - box[1]
 
@@ -564,7 +565,7 @@ def _add_boundary(box, on_boundary, tol, nodes, add_edge):
 
     bpts = sorted({nodes.add(p) for p in on_boundary + corners}, key=lambda k: along(nodes.points[k]))
     for u, v in zip(bpts, bpts[1:] + bpts[:1]):
-        add_edge(nodes.points[u], nodes.points[v], None)
+        put(u, v, None)
 
 
 def _add_obstacles(obs, box, margin, nodes, add_edge):
