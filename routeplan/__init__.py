@@ -86,10 +86,18 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None
 
     def create_module(self, spec):
-        return importlib.import_module(self._target(spec.name))
+        module = importlib.import_module(self._target(spec.name))
+        self._own = getattr(self, "_own", {})
+        self._own[spec.name] = module.__spec__  # the import machinery sets the old path's next
+        return module
 
     def exec_module(self, module):
-        pass
+        # the module keeps its own spec: with the old path's, its ``__spec__.parent`` and
+        # ``__package__`` disagree, and every relative import made inside it later warns
+        # (an error under ``-W error``)
+        own = self._own.pop(module.__spec__.name, None)
+        if own is not None:
+            module.__spec__ = own
 
 
 if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):

@@ -9,7 +9,10 @@ import importlib
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 import pytest
+
+import routeplan
 
 PACKAGE = Path(__file__).resolve().parent.parent / "routeplan"
 
@@ -154,6 +157,27 @@ def test_no_reference_to_a_design_file_outside_the_repository():
 def test_old_module_paths_still_import(old):
     new = importlib.import_module("routeplan").MOVED_MODULES[old]
     assert importlib.import_module(old) is importlib.import_module(new)
+    module = importlib.import_module(new)  # and it keeps its own spec, so relative imports in it stay quiet
+    assert module.__spec__.name == new and module.__spec__.parent == module.__package__
+
+
+def test_an_old_path_import_leaves_relative_imports_quiet():
+    """After ``import routeplan.topology`` (an old path), code in the module it names makes
+    function-level relative imports under warnings-as-errors (they warned, and so failed,
+    when the old path's spec replaced the module's own)."""
+    import warnings
+
+    importlib.import_module("routeplan.topology")
+    from routeplan.planning import topology
+
+    rng = np.random.default_rng(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        topology._counts = None  # the compiled kernel looked up again: a relative import inside
+        assert topology.winding_numbers(np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 2.0], [0.0, 0.0]]),
+                                        np.array([[1.0, 0.5], [5.0, 5.0]])).tolist() == [1, 0]
+        routeplan.plan(routeplan.Scenario([routeplan.Threat("R", rng.uniform(1, 2, 2), 1.0)],
+                                          start=(0, 0), goal=(3, 3), bounds=(-1, -1, 4, 4)))
 
 
 DOCS = PACKAGE.parent / "docs" / "architecture.md"

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core.analytic import two_radar
+from ..core.exposure import compiled_kernel_available
 
 __all__ = ["topology_signature", "winding_numbers", "crosses_segment", "Passage", "passages", "evaluate_passages"]
 
@@ -68,8 +69,6 @@ def _compiled_counts():
     """:func:`routeplan.planning.topology_compiled.winding_counts` when the compiled
     kernels are in use (:func:`~routeplan.core.exposure.compiled_kernel_available`), else None."""
     global _counts
-    from ..core.exposure import compiled_kernel_available
-
     if not compiled_kernel_available():
         return None
     if _counts is None:
