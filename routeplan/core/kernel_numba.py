@@ -33,6 +33,14 @@ from numba import njit, prange
 
 from .series import C3_TERM, C5_TERM, PASSIVE, RADAR, SERIES_THETA
 
+# numba gives LLVM the symbols of its parallel runtime (``allocate_sched``, …) only when it
+# launches its threads. The compiled Newton stage calls the threaded kernels; compiled in a
+# process whose kernels were loaded from the cache and had not run threaded yet, it
+# aborted the process ("LLVM ERROR: Symbol not found: allocate_sched", seen once with
+# an old cache that also made a one-radar plan segfault: benchmarks/RESULTS.md). So the
+# threads are launched before any build is compiled or loaded.
+numba.get_num_threads()
+
 __all__ = ["segment_exposure_grad_compiled", "route_exposure_per_site_compiled", "segment_exposure_lists_compiled", "segment_quadrature_lists_compiled",
            "segment_hessians_compiled", "route_objective_compiled", "route_objective_serial", "segment_hessians_serial",
            "route_objective_parallel", "segment_hessians_parallel", "runs_on_one_thread", "thread_pool", "refresh_stale_cache"]
