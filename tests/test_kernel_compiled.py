@@ -322,3 +322,36 @@ def test_a_plan_is_the_same_with_the_one_call_objective_and_hessians(monkeypatch
     slow = plan(scn)
     assert fast.objective == slow.objective and fast.nit == slow.nit
     assert np.array_equal(fast.waypoints, slow.waypoints)
+
+
+def test_each_kernel_has_one_build_whatever_its_inputs_flags():
+    """Read-only and writable inputs (the field's frozen arrays, fresh ones, read-only
+    points) share one build of each kernel and of the compiled Newton stage: numba
+    compiles one per signature, and the read-only flag is part of it (five builds of the
+    stage, nine of the dense kernel, over a run of the test-suite before)."""
+    from routeplan import Scenario, Threat, plan
+    from routeplan.core import kernel_numba as kn
+    from routeplan.planning import newton_compiled
+
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform(-1, 1, (6, 2)), rng.uniform(-1, 1, (6, 2))
+    sites, powers, laws = rng.uniform(2, 3, (3, 2)), np.ones(3), np.array([4, 2, 4])
+
+    def frozen(x):
+        x = x.copy()
+        x.flags.writeable = False
+        return x
+
+    for args in [(a, b, sites, powers, laws), tuple(frozen(x) for x in (a, b, sites, powers, laws)),
+                 (a, frozen(b), frozen(sites), powers, frozen(laws))]:
+        kn.segment_exposure_grad_compiled(*args, threads=1)
+        kn.route_exposure_per_site_compiled(*args, threads=1)
+        kn.segment_hessians_compiled(*args, 1e-6, args[0] * 0, args[1] * 0, 0.1, threads=1)
+    kn.warm_up()
+    for dispatcher in (kn._dense_serial, kn._per_site_serial, kn._hessians_serial, kn._route_serial,
+                       kn._lists_serial, kn._quad_serial):
+        assert len(dispatcher.signatures) == 1, dispatcher
+    for threats in ([Threat("R", (1.0, 1.2))], [Threat("R", (1.0, 1.2)), Threat("P", (2.5, 0.5), kind="passive")]):
+        plan(Scenario(threats, start=(0, 0), goal=(3, 3)))
+    assert len(newton_compiled.stage.signatures) == 1
+    assert len(kn._route_serial.signatures) == 1 and len(kn._hessians_serial.signatures) == 1

@@ -388,3 +388,25 @@ def test_methods_can_turn_the_global_check_on(tmp_path):
     assert df[df["method"] == "straight"]["message"].str.contains("global check").all()
     with pytest.raises(ScenarioError, match="verfy"):
         loads_study("trials: 1\nmethods: [{name: refined, options: {verfy: true}}]\ngenerator: {threats: 3}\n")
+
+
+def test_trials_start_with_the_compiled_builds_loaded(monkeypatch, tmp_path):
+    """Each process loads (or compiles) the kernels and the compiled stage before its
+    first trial's clock and timeout start, once (a cold cache had run trials past the
+    timeout)."""
+    pytest.importorskip("numba")
+    from routeplan.analysis.study import runner
+    from routeplan.core import kernel_numba
+    from routeplan.planning import newton_compiled
+
+    calls = []
+    warm, row = kernel_numba.warm_up, runner._method_row
+    monkeypatch.setattr(runner, "_warmed", False)
+    monkeypatch.setattr(kernel_numba, "warm_up", lambda: calls.append("warm") or warm())
+    monkeypatch.setattr(runner, "_method_row", lambda *a: calls.append("method") or row(*a))
+    spec = loads_study("trials: 2\nseed: 1\nmethods: [{name: straight}, {name: refined}]\n"
+                       "generator: {threats: {min: 3, max: 5}}\n")
+    rows = runner.run_trial(spec, 0) + runner.run_trial(spec, 1)
+    assert calls == ["warm"] + ["method"] * 4  # once, before the first method's clock
+    assert {r["status"] for r in rows} == {"ok"}
+    assert kernel_numba._dense_serial.signatures and newton_compiled.stage.signatures

@@ -386,7 +386,38 @@ def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
 
 
 def _f64(x):
-    return np.ascontiguousarray(x, dtype=np.float64)
+    """A threat input of a compiled kernel (sites, powers): float64, C-contiguous,
+    read-only (:func:`frozen`)."""
+    return frozen(x, np.float64)
+
+
+def _pts(x):
+    """Points of a compiled kernel's call (segment ends, waypoints, gradients): float64,
+    C-contiguous and writable (a read-only one copied), as the compiled Newton stage
+    passes its own, so that its calls and these share one build."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return x if x.flags.writeable else x.copy()
+
+
+def _i64(x):
+    """An int64 input of a compiled kernel (:func:`frozen`)."""
+    return frozen(x, np.int64)
+
+
+def frozen(x, dtype):
+    """``x`` as a C-contiguous array of ``dtype`` that the callee may not write: a
+    read-only view when it is writable.
+
+    numba compiles one build per signature, and an array's read-only flag is part of
+    it: the same call with the field's (read-only) arrays and with fresh ones compiled
+    twice (the compiled Newton stage, whose build is the costliest, five times over a
+    run of the test suite). Every input made read-only, each kernel has one build.
+    """
+    x = np.ascontiguousarray(x, dtype=dtype)
+    if x.flags.writeable:
+        x = x.view()
+        x.flags.writeable = False
+    return x
 
 
 def segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=True, threads=None):
@@ -396,9 +427,9 @@ def segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=True, th
     ``want_grad=False``). ``threads``: at most this many threads for a large call
     (default: numba's).
     """
-    sites = _f64(sites).reshape(-1, 2)
-    args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64))
+    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
+            _i64(laws))
     return _run(_dense_serial, _dense_parallel, a.shape[0] * sites.shape[0], a.shape[0], args, want_grad,
                 threads)
 
@@ -406,10 +437,10 @@ def segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=True, th
 def route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=None):
     """Each site's exposure summed over the segments ``a → b`` (validated arrays): (N,),
     ``inf`` for a site a segment touches (zero for a site of zero power)."""
-    sites = _f64(sites).reshape(-1, 2)
+    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
     out = np.zeros(sites.shape[0])
-    args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64), out)
+    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
+            _i64(laws), out)
     _launch(_per_site_serial, _per_site_parallel, a.shape[0] * sites.shape[0], threads, args)
     return out
 
@@ -417,14 +448,14 @@ def route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=None):
 def segment_exposure_lists_compiled(a, b, group, starts, ends, sources, powers, laws, want_grad=True, threads=None):
     """Exposure and endpoint gradients of segment ``i`` against the sources
     ``starts[group[i]]:ends[group[i]]`` (``sources`` (S, 2), ``powers``, ``laws`` (S,))."""
-    sources = _f64(sources).reshape(-1, 2)
-    group = np.ascontiguousarray(group, dtype=np.int64)
-    starts = np.ascontiguousarray(starts, dtype=np.int64)
-    ends = np.ascontiguousarray(ends, dtype=np.int64)
+    sources = np.asarray(sources, dtype=np.float64).reshape(-1, 2)
+    group = _i64(group)
+    starts = _i64(starts)
+    ends = _i64(ends)
     pairs = int((ends[group] - starts[group]).sum()) if group.size else 0
     width = int(np.max(ends - starts, initial=0))
-    args = (_f64(a), _f64(b), group, starts, ends, width, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64))
+    args = (_pts(a), _pts(b), group, starts, ends, width, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
+            _i64(laws))
     return _run(_lists_serial, _lists_parallel, pairs, a.shape[0], args, want_grad, threads)
 
 
@@ -593,11 +624,11 @@ def route_objective_compiled(w, sites, powers, laws, price, threads=None):
     """A polyline's (M, 2) segment exposures (M − 1,), end gradients (M − 1, 2) each,
     segment lengths (M − 1,) and the gradient (M, 2) of exposure + ``price`` · length,
     in one call (validated arrays, M >= 2)."""
-    sites = _f64(sites).reshape(-1, 2)
+    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
     m = w.shape[0] - 1
     value, grad_a, grad_b = _outputs(m)
     grad, seg_len = np.empty((m + 1, 2)), np.empty(m)
-    args = (_f64(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), np.ascontiguousarray(laws, dtype=np.int64),
+    args = (_pts(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), _i64(laws),
             float(price), value, grad_a, grad_b, grad, seg_len)
     _launch(_route_serial, _route_parallel, m * sites.shape[0], threads, args, segments=m)
     return value, grad_a, grad_b, grad, seg_len
@@ -624,10 +655,10 @@ def segment_hessians_compiled(a, b, sites, powers, laws, step, ga0, gb0, price, 
     """Every segment's Hessian (E, 4, 4) over (a, b) of its exposure + ``price`` · length,
     by forward differences of the exact end gradients ``ga0``, ``gb0`` (E, 2) at the
     segments (validated arrays; as :meth:`routeplan.planning.newton.Objective.segment_hessians`)."""
-    sites = _f64(sites).reshape(-1, 2)
+    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
     hs = np.empty((a.shape[0], 4, 4))
-    args = (_f64(a), _f64(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64), float(step), _f64(ga0), _f64(gb0), float(price), hs)
+    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
+            _i64(laws), float(step), _pts(ga0), _pts(gb0), float(price), hs)
     _launch(_hessians_serial, _hessians_parallel, 4 * a.shape[0] * sites.shape[0], threads, args,
             segments=a.shape[0])
     return hs
@@ -642,15 +673,15 @@ def segment_quadrature_lists_compiled(a, b, group, starts, ends, splits, sources
     """Composite Gauss-Legendre quadrature (``nodes`` in [0, 1], ``weights`` summing to 1,
     on ``splits[g]`` equal pieces) of segment ``i`` against the sources
     ``starts[group[i]]:ends[group[i]]``: value and endpoint gradients."""
-    sources = _f64(sources).reshape(-1, 2)
-    group = np.ascontiguousarray(group, dtype=np.int64)
-    starts = np.ascontiguousarray(starts, dtype=np.int64)
-    ends = np.ascontiguousarray(ends, dtype=np.int64)
-    splits = np.ascontiguousarray(splits, dtype=np.int64)
+    sources = np.asarray(sources, dtype=np.float64).reshape(-1, 2)
+    group = _i64(group)
+    starts = _i64(starts)
+    ends = _i64(ends)
+    splits = _i64(splits)
     pairs = int(((ends[group] - starts[group]) * splits[group]).sum()) * len(nodes) // 8 if group.size else 0
     value, grad_a, grad_b = _outputs(a.shape[0])
-    args = (_f64(a), _f64(b), group, starts, ends, splits, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64), _f64(nodes), _f64(weights), want_grad, value, grad_a, grad_b)
+    args = (_pts(a), _pts(b), group, starts, ends, splits, _f64(sources[:, 0]), _f64(sources[:, 1]), _f64(powers),
+            _i64(laws), _f64(nodes), _f64(weights), want_grad, value, grad_a, grad_b)
     _launch(_quad_serial, _quad_parallel, pairs, threads, args)
     return value, grad_a, grad_b
 
@@ -658,3 +689,23 @@ def segment_quadrature_lists_compiled(a, b, group, starts, ends, splits, sources
 assert RADAR == 4 and PASSIVE == 2  # the compiled loops spell the laws out
 
 refresh_stale_cache(globals(), [os.path.join(os.path.dirname(__file__), "series.py")])
+
+
+def warm_up():
+    """Compile, or load from numba's cache, every kernel's single-thread build now, on
+    tiny inputs (a few ms from the cache; tens of seconds the first time on a machine).
+
+    A process that times its calls (a study's trials) runs this first, so that no
+    trial's clock or timeout takes the builds.
+    """
+    a, b = np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[1.0, 0.0], [1.0, 1.0]])
+    sites, powers, laws = np.array([[0.5, 2.0], [2.0, 0.5]]), np.ones(2), np.array([4, 2])
+    one = np.zeros(2, np.int64)
+    segment_exposure_grad_compiled(a, b, sites, powers, laws, threads=1)
+    route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=1)
+    route_objective_compiled(np.vstack([a[:1], b]), sites, powers, laws, 0.1, threads=1)
+    segment_hessians_compiled(a, b, sites, powers, laws, 1e-6, np.zeros((2, 2)), np.zeros((2, 2)), 0.1, threads=1)
+    starts, ends = np.zeros(1, np.int64), np.full(1, 2, np.int64)
+    segment_exposure_lists_compiled(a, b, one, starts, ends, sites, powers, laws, threads=1)
+    segment_quadrature_lists_compiled(a, b, one, starts, ends, np.ones(1, np.int64), sites, powers, laws,
+                                      np.array([0.5]), np.array([1.0]), threads=1)

@@ -411,7 +411,7 @@ def _positive_definite(ab):
 
 def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse, gamma):
     """:func:`newton_stage` by :func:`routeplan.planning.newton_compiled.stage` (its arguments laid out)."""
-    from ..core.kernel_numba import runs_on_one_thread, thread_pool
+    from ..core.kernel_numba import frozen, runs_on_one_thread, thread_pool
 
     field = obj.threats
     sites, powers, laws = field.triple
@@ -419,15 +419,15 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
     m1 = len(x) + 2
     w_far, e_far, g_far = obj.far if obj.far is not None else (np.zeros((m1, 2)), 0.0, np.zeros((m1, 2)))
 
-    def f64(a):
-        return np.ascontiguousarray(a, dtype=np.float64)
+    def f64(a):  # every array read-only: one build of the stage (kernel_numba.frozen)
+        return frozen(a, np.float64)
 
     args = (f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
-            np.ascontiguousarray(laws, dtype=np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
-            float(e_far), f64(g_far), lo, hi, float(step), int(maxiter), float(ftol),
+            frozen(laws, np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
+            float(e_far), f64(g_far), f64(lo), f64(hi), float(step), int(maxiter), float(ftol),
             -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
             compiled.ROUTINES, obj.curvature is not None, f64(h_sites[:, 0]), f64(h_sites[:, 1]), f64(h_powers),
-            np.ascontiguousarray(h_laws, dtype=np.int64))
+            frozen(h_laws, np.int64))
     # the kernel calls the Python loop would thread, threaded too (the same numbers either way)
     segs = len(x) + 1
     par_obj = not runs_on_one_thread(segs, segs * len(sites))

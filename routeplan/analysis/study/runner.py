@@ -111,6 +111,41 @@ def _method_row(scn, method, timeout):
     return row
 
 
+_warmed = False
+
+
+def warm_up():
+    """Compile, or load from numba's cache, what trials run, before any trial's clock starts
+    (once per process; nothing without the compiled kernels).
+
+    Without it the first trial of each process took the builds: about a second from the
+    cache, tens of seconds the first time on a machine, which ran trials past a 60 s
+    timeout (measured: two of 60 trials of a two-worker study with a cold cache) and
+    put the builds into the first trials' ``time_s``. The kernels' single-thread builds
+    and a tiny refined plan (the compiled Newton stage, the topology's loop) are what
+    every method uses; a study's own methods are not run here (they may be anything).
+    """
+    global _warmed
+    if _warmed:
+        return
+    _warmed = True
+    from ...core.exposure import compiled_kernel_available, one_thread
+
+    if not compiled_kernel_available():
+        return
+    from ...core import kernel_numba
+    from ...model import Scenario, Threat
+    from ...planner import plan
+
+    kernel_numba.warm_up()
+    with warnings.catch_warnings(), one_thread():
+        warnings.simplefilter("ignore")
+        try:
+            plan(Scenario([Threat("R", (1.0, 1.2))], start=(0.0, 0.0), goal=(3.0, 3.0)))
+        except RouteplanError:  # pragma: no cover - the builds are loaded all the same
+            pass
+
+
 def run_trial(spec, trial):
     """The rows of one trial: one per method, in the study's order.
 
@@ -127,6 +162,7 @@ def run_trial(spec, trial):
     from ...core.exposure import set_num_threads
 
     set_num_threads(1)
+    warm_up()
     base = {"trial": int(trial)}
     try:
         scn = generate_scenario(spec.generator, spec.seed, trial)
@@ -326,6 +362,8 @@ def _run_locked(spec, rd, workers, resume, backend, scheduler, progress):
                 n_rows += len(rows)
                 bar.update(len(b))
         else:
+            if scheduler is None:  # workers on this machine: the builds cached once, before they load them
+                warm_up()
             with _executor(backend, workers, scheduler) as ex:
                 futures = {ex.submit(run_batch, config, b): b for b in batches}
                 try:
