@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -166,7 +168,7 @@ def test_cached_builds_are_dropped_when_a_file_they_depend_on_changes(tmp_path, 
         index = mod.twice._cache._cache_file
         assert index._load_index()
         refresh_stale_cache(vars(mod), [str(dep)])  # no stamp yet: flushed, stamp written
-        stamp = tmp_path / "__pycache__" / "stale_probe.depends"
+        stamp = Path(mod.twice._cache.cache_path) / "stale_probe.depends"  # beside the cache (NUMBA_CACHE_DIR)
         assert stamp.exists() and not index._load_index()
         mod.twice.recompile()
         mod.twice(1.0)
