@@ -137,12 +137,12 @@ def warm_up():
     from ...model import Scenario, Threat
     from ...planner import plan
 
-    kernel_numba.warm_up()
     with warnings.catch_warnings(), one_thread():
         warnings.simplefilter("ignore")
         try:
+            kernel_numba.warm_up()
             plan(Scenario([Threat("R", (1.0, 1.2))], start=(0.0, 0.0), goal=(3.0, 3.0)))
-        except RouteplanError:  # pragma: no cover - the builds are loaded all the same
+        except Exception:  # pragma: no cover - a build that fails fails in the trials too, as their rows
             pass
 
 
