@@ -191,3 +191,41 @@ def test_verify_checks_the_seed_and_is_kept_on_the_flown_result():
     assert res.flight is not None and res.verification is not None
     assert res.verification.ratio == pytest.approx(1.0, abs=1e-4)
     assert "verification" in res.to_dict() and "flight" in res.to_dict()
+
+
+def test_clearance_is_the_signed_distance_of_every_piece():
+    """The obstacles' clearance of each fillet segment (its distance, or minus its length
+    inside) and arc sample (its distance, or minus its depth), computed only where a
+    piece meets an obstacle, equals the formula computed for every piece, at corners
+    that cross the obstacle and corners that clear it."""
+    import shapely
+
+    from routeplan.planning import flyable
+
+    scn = routeplan.Scenario(
+        [routeplan.Threat("R1", (0.0, 1.5))], (-3.0, 0.0), (3.0, 0.2),
+        no_fly=[NoFlyZone("block", [[-0.6, -0.5], [0.6, -0.5], [0.6, 0.5], [-0.6, 0.5]]),
+                NoFlyZone("tri", [[1.2, -0.4], [1.8, -0.4], [1.5, 0.3]])],
+        bounds=(-4, -4, 4, 4), vehicle=Kinematics(0.3))
+    corners = np.column_stack([np.linspace(-3.0, 3.0, 17), 0.3 * np.sin(np.linspace(0, 6, 17))])
+    prob = flyable._Problem(corners, scn, {})
+    rng = np.random.default_rng(4)
+    obstacles = prob.obstacles
+    crossing = 0
+    for k in range(8):
+        x = prob.x0() + rng.normal(0.0, 0.02 * k, prob.x0().size)
+        seg, arc = prob._signed_distances(x)
+        w, radii = prob.corners(x)
+        a, b, centers, starts, turns = flyable._fillet_geometry(w, radii)
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        inside = shapely.length(shapely.intersection(lines, obstacles))
+        want_seg = np.where(inside > 0, -inside, shapely.distance(obstacles, lines))
+        pts = shapely.points(flyable._arc_samples(centers, starts, turns, radii).reshape(-1, 2))
+        d = np.where(shapely.contains(obstacles, pts), -shapely.distance(obstacles.boundary, pts),
+                     shapely.distance(obstacles, pts))
+        sagitta = radii * (1 - np.cos(np.abs(turns) / (2 * 8 - 2)))
+        want_arc = d.reshape(len(radii), 8) - sagitta[:, None]
+        np.testing.assert_array_equal(seg[:, 0], want_seg / prob.scale)
+        np.testing.assert_array_equal(arc, want_arc / prob.scale)
+        crossing += int((want_seg < 0).any() and (d < 0).any())
+    assert crossing >= 4  # pieces inside the obstacles were compared, not only clear ones

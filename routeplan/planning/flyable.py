@@ -246,13 +246,19 @@ class _Problem:
         w, radii = self.corners(x)
         a, b, centers, starts, turns = _fillet_geometry(w, radii)
         lines = shapely.linestrings(np.stack([a, b], axis=1))
-        dist = shapely.distance(self.obstacles, lines)
-        inside = shapely.length(shapely.intersection(lines, self.obstacles))
-        seg = np.where(inside > 0, -inside, dist)[:, None]
+        seg = shapely.distance(self.obstacles, lines)
+        touch = np.flatnonzero(seg == 0)  # only a segment that meets an obstacle can be inside one
+        if touch.size:
+            inside = shapely.length(shapely.intersection(lines[touch], self.obstacles))
+            seg[touch] = np.where(inside > 0, -inside, 0.0)
+        seg = seg[:, None]
         pts = _arc_samples(centers, starts, turns, radii)
         flat = shapely.points(pts.reshape(-1, 2))
         d = shapely.distance(self.obstacles, flat)
-        d = np.where(shapely.contains(self.obstacles, flat), -shapely.distance(self.obstacles.boundary, flat), d)
+        on = np.flatnonzero(d == 0)  # only a point at distance 0 can be inside
+        if on.size:
+            d[on] = np.where(shapely.contains(self.obstacles, flat[on]),
+                             -shapely.distance(self.obstacles.boundary, flat[on]), 0.0)
         sagitta = radii * (1 - np.cos(np.abs(turns) / (2 * (pts.shape[1] - 1))))
         arc = d.reshape(pts.shape[:2]) - sagitta[:, None]
         return seg / self.scale, arc / self.scale
