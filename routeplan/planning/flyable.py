@@ -163,6 +163,8 @@ class _Problem:
         self.groups = self._groups()
         obstacles = scenario.obstacles
         self.obstacles = shapely.union_all(obstacles) if obstacles else None
+        if self.obstacles is not None:  # prepared: distances and containment indexed (the same values)
+            shapely.prepare(self.obstacles)
 
     def _groups(self):
         """For each colour and coordinate: the variables moved together, and for every
