@@ -386,8 +386,8 @@ def _run(serial, parallel, pairs, n_seg, args, want_grad, threads):
 
 
 def _f64(x):
-    """A threat input of a compiled kernel (sites, powers): float64, C-contiguous,
-    read-only (:func:`frozen`)."""
+    """A float64 input that a compiled kernel only reads (the threats' coordinates and
+    powers, a quadrature rule): C-contiguous, read-only (:func:`frozen`)."""
     return frozen(x, np.float64)
 
 
@@ -693,7 +693,8 @@ refresh_stale_cache(globals(), [os.path.join(os.path.dirname(__file__), "series.
 
 def warm_up():
     """Compile, or load from numba's cache, every kernel's single-thread build now, on
-    tiny inputs (a few ms from the cache; tens of seconds the first time on a machine).
+    tiny inputs (well under a second from the cache; tens of seconds the first time on
+    a machine).
 
     A process that times its calls (a study's trials) runs this first, so that no
     trial's clock or timeout takes the builds.
