@@ -390,7 +390,7 @@ def test_methods_can_turn_the_global_check_on(tmp_path):
         loads_study("trials: 1\nmethods: [{name: refined, options: {verfy: true}}]\ngenerator: {threats: 3}\n")
 
 
-def test_trials_start_with_the_compiled_builds_loaded(monkeypatch, tmp_path):
+def test_trials_start_with_the_compiled_builds_loaded(monkeypatch):
     """Each process loads (or compiles) the kernels and the compiled stage before its
     first trial's clock and timeout start, once (a cold cache had run trials past the
     timeout)."""
