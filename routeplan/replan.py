@@ -47,6 +47,7 @@ from .planning.newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
 from .planning.refine import refine_route, refiner_splits, resolution_error
 from .planning.results import CandidateRecord, PlanResult, Status
 from .planning.roadmap import build_roadmap, field_spacing
+from .planning.roadmap_edit import edited_roadmap
 
 __all__ = ["Planner", "cut_route"]
 
@@ -179,6 +180,7 @@ class Planner:
         self.scenario = scenario
         self.result = None
         self._routes = []  # (objective, waypoints): the last plan's route, then its other topologies
+        self._roadmap = None  # the roadmap of the current threats (built, or edited from the last one)
         self._resolution = math.inf  # the last route's estimated resolution error (absolute)
 
     def plan(self):
@@ -189,6 +191,7 @@ class Planner:
 
     def _keep(self, res):
         self.result = res
+        self._roadmap = getattr(res.details, "roadmap", None)
         records = getattr(res.details, "candidates", ()) or ()
         self._routes = [(res.objective, np.asarray(res.waypoints, float))] + self._others(records)
         chosen = [rec.best for rec in records if rec.chosen and rec.best is not None]
@@ -275,7 +278,8 @@ class Planner:
         if not edits:  # the vehicle moved on: the rest of the route is optimal (Bellman)
             best, resolution, records = self._moved_on(new, warm_seed)
         else:  # the field changed: the warm route races the other topologies
-            best, resolution, records = self._field_changed(new, warm_seed, add_threats, move_threats)
+            best, resolution, records = self._field_changed(new, warm_seed, add_threats, remove_threats,
+                                                            move_threats)
         if best is None:  # no warm candidate is feasible: plan afresh
             self.scenario = new
             return self.plan()
@@ -303,17 +307,37 @@ class Planner:
                             max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
         return (warm.objective, warm.waypoints, warm.status, warm.message), _absolute_error(warm), ()
 
-    def _field_changed(self, new, warm_seed, add_threats, move_threats):
+    def _edited_roadmap(self, new, remove_threats, move_threats):
+        """The roadmap of ``new`` derived from the current one
+        (:func:`~routeplan.planning.roadmap_edit.edited_roadmap`), or None (build it)."""
+        old = self.scenario
+        ids = [t.id for t in old.threats]
+        gone = {getattr(n, "id", n) for n in remove_threats or ()}
+        index, k = [], 0
+        for tid in ids:
+            index.append(-1 if tid in gone else k)
+            k += tid not in gone
+        names = {tid: i for i, tid in enumerate(ids)}
+        moved = [names[n] for n in (move_threats or {})]
+        return edited_roadmap(self._roadmap, old, new, index, moved, self.options.far_field_tol)
+
+    def _field_changed(self, new, warm_seed, add_threats, remove_threats, move_threats):
         """``(best or None, absolute resolution error, records)`` after a threat edit: the
         warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
 
-        The warm seeds do not need the changed field's roadmap, so their coarse stages run
-        on another core while it is built, searched and screened (:func:`_beside`); a
-        roadmap candidate that is cheaper than the warm seed of its topology then takes
-        that seed's place, as if it had been offered first.
+        The roadmap is derived from the last one where it can be (:meth:`_edited_roadmap`:
+        about a millisecond); its candidates are then found first, and every seed's coarse
+        stage runs after (side by side, :func:`~routeplan.planning.pipeline.refine_coarse`).
+        Where it must be built, the warm seeds, which do not need it, have their coarse
+        stages run on another core while it is built, searched and screened
+        (:func:`_beside`; measured with the derived roadmap, that order was slower: 22
+        against 17 ms at 20 threats, 42-48 against 33-41 ms at 100). Either way a roadmap
+        candidate cheaper than the warm seed of its topology takes that seed's place, as
+        if it had been offered first.
         """
         o = self.options
+        edited = self._edited_roadmap(new, remove_threats, move_threats)
         old, passing = self._alternatives(new, new.start, add_threats, move_threats)
         best = {}  # signature -> the seed of least objective of that topology
 
@@ -336,11 +360,15 @@ class Planner:
         # route resampled beside a pop-up starts far above the roadmap's route round it
         # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
         def roadmap_candidates():
-            rm = build_roadmap(new, far_field_tol=o.far_field_tol)
+            rm = edited if edited is not None else build_roadmap(new, far_field_tol=o.far_field_tol)
+            self._roadmap = rm
             return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
                                                     o.prune_margin) if not rec.pruned]
 
-        warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new, o.far_field_tol)
+        if edited is not None:  # cheap: the candidates first, so no warm seed is refined in vain
+            warm_records, found = [], roadmap_candidates()
+        else:
+            warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new, o.far_field_tol)
         for c in found:
             offer(c)
         done = {id(r.candidate): r for r in warm_records}

@@ -45,7 +45,7 @@ from ..core.geometry import buffered, polygons_of, rings, segments_clear
 from ..errors import NoRouteError
 from .results import MethodInfo
 
-__all__ = ["Roadmap", "RoadmapEdges", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
+__all__ = ["Roadmap", "RoadmapEdges", "VoronoiFrame", "build_roadmap", "field_spacing", "sentinel_rings", "NODE_TOLERANCE"]
 
 NODE_TOLERANCE = 1e-9
 """Roadmap nodes closer than this share of the field's extent are one node."""
@@ -143,6 +143,24 @@ class RoadmapEdges:
         return None if i < 0 else (i, j)
 
 
+@dataclass(frozen=True, eq=False)
+class VoronoiFrame:
+    """The Voronoi diagram a roadmap was built on, in its re-centred frame."""
+
+    vor: Voronoi
+    owners: cKDTree
+    """Of the Voronoi generators (threats, then sentinels)."""
+    n_real: int
+    """The generators that are threats."""
+    centre: np.ndarray
+    box_poly: object
+    """The bounds, re-centred (shapely Polygon)."""
+    tol: float
+    """Node tolerance (absolute)."""
+    edits: int = 0
+    """Threats added, removed or moved since the diagram was built."""
+
+
 @dataclass(eq=False)
 class Roadmap:
     """The roadmap graph.
@@ -171,6 +189,9 @@ class Roadmap:
     length_price: float
     edges: RoadmapEdges
     info: RoadmapInfo | None = None
+    frame: VoronoiFrame | None = _field(default=None, repr=False)
+    """What an edit of the threats needs (:mod:`~routeplan.planning.roadmap_edit`), on a
+    plain field without obstacles costed exactly; else None."""
     _graph: nx.Graph | None = _field(default=None, init=False, repr=False)
 
     @property
@@ -447,8 +468,12 @@ def build_roadmap(scenario, visibility_neighbours=8, far_field_tol=farfield.DEFA
                                   far_field_tol)
     if not _connected(len(absolute), arrays.uv, s_id, g_id):
         raise NoRouteError("start and goal are not connected: no-fly zones or keep-out discs wall one off")
+    frame = None
+    if scenario.field.plain and not masked and not obs and not far:  # what a replan can edit
+        frame = VoronoiFrame(vor, owners, n_real, centre, box_poly, tol)
     return Roadmap(absolute, s_id, g_id, scenario.length_price, arrays,
-                   info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, len(absolute), len(arrays.uv), **far))
+                   info=RoadmapInfo(len(vor.vertices), len(sentinels), spacing, len(absolute), len(arrays.uv), **far),
+                   frame=frame)
 
 
 def _connected(n, uv, a, b):
