@@ -160,6 +160,11 @@ class VoronoiFrame:
     edits: int = 0
     """Threats added, removed or moved since the diagram was built."""
 
+    def cells_about(self, pt):
+        """Vertices (re-centred, clipped to the bounds) of the cells about re-centred point
+        ``pt``: the cell that holds it and its nearest threat's (as the start is joined)."""
+        return _cells_of(self.vor, self.owners, pt, self.n_real, self.box_poly)
+
 
 @dataclass(eq=False)
 class Roadmap:

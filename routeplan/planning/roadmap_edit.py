@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..core import farfield
-from .roadmap import Roadmap, RoadmapEdges, _cells_of
+from .roadmap import Roadmap, RoadmapEdges
 
 __all__ = ["edited_roadmap", "REUSE_EDITS"]
 
@@ -146,7 +146,7 @@ def _join_start(rm, new, pos, links):
     cell that holds it, its nearest threat's) and to the goal, as the builder joins the
     start; existing nodes within the node tolerance are reused. Returns (start id, positions)."""
     fr = rm.frame
-    cells = _cells_of(fr.vor, fr.owners, np.asarray(new.start, float) - fr.centre, fr.n_real, fr.box_poly)
+    cells = fr.cells_about(np.asarray(new.start, float) - fr.centre)
     xmin, ymin, xmax, ymax = new.bounds
     corners = np.clip(np.vstack(cells) + fr.centre, [xmin, ymin], [xmax, ymax])
     dist, near = cKDTree(pos).query(corners)

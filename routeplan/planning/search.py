@@ -1,8 +1,11 @@
 """Graph search on the roadmap: Dijkstra / A*, and the k best distinct topologies.
 
-Searches run scipy's compiled Dijkstra on CSR arrays of the roadmap (built once per
-roadmap): exact least-weight routes, as A* with the admissible heuristic λ·|x − goal|
-found them before, in C rather than Python.
+Searches run Dijkstra on CSR arrays of the roadmap (built once per roadmap): exact
+least-weight routes, as A* with the admissible heuristic λ·|x − goal| found them before.
+With the ``[fast]`` extra one compiled loop searches and returns the route's nodes and
+edge rows (:mod:`~routeplan.planning.search_compiled`: a roadmap's dozen-odd searches
+for the candidates 4.3-4.6 → 2.3-3.1 ms at 20 threats, 7.4 → 4.7 ms at 100, 27 → 18 ms
+at 1000, the same routes); without it scipy's compiled Dijkstra.
 
 A list of k shortest simple paths mostly repeats one topology (small detours around the
 same threats). Distinct topologies are found instead by repeated searches in which the
@@ -37,7 +40,7 @@ class Candidate:
 
 
 class _Arrays:
-    """The roadmap as CSR arrays for scipy's compiled Dijkstra (built once per roadmap)."""
+    """The roadmap as CSR arrays for the searches (built once per roadmap)."""
 
     def __init__(self, roadmap):
         e = roadmap.edges
@@ -59,8 +62,25 @@ class _Arrays:
 
     def path(self, weights, start, goal):
         """Least-weight node path under per-edge ``weights`` (E,)."""
+        return self.route(weights, start, goal)[0]
+
+    def route(self, weights, start, goal):
+        """``(nodes, rows)``: the least-weight node path under per-edge ``weights`` (E,) and
+        its edges' rows (None when not known without a lookup).
+
+        With the ``[fast]`` extra one compiled search
+        (:func:`~routeplan.planning.search_compiled.least_weight_route`), else scipy's.
+        """
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import dijkstra
+
+        compiled = _compiled_route()
+        if compiled is not None:
+            nodes, rows = compiled(self.indptr, self.cols, self.eid, np.ascontiguousarray(weights, dtype=np.float64),
+                                   int(start), int(goal))
+            if len(nodes) == 0:
+                raise NoRouteError("no roadmap route from start to goal")
+            return nodes.tolist(), rows.tolist()
 
         if self._matrix is None:
             self._matrix = csr_matrix((weights[self.eid], self.cols, self.indptr), shape=(self.n, self.n))
@@ -72,7 +92,27 @@ class _Arrays:
         out = [int(goal)]
         while out[-1] != start:
             out.append(int(pred[out[-1]]))
-        return out[::-1]
+        return out[::-1], None
+
+
+_route_fn = None
+
+
+def _compiled_route():
+    """:func:`routeplan.planning.search_compiled.least_weight_route` when the compiled
+    kernels are in use (:func:`~routeplan.core.exposure.compiled_kernel_available`), else None."""
+    global _route_fn
+    from ..core.exposure import compiled_kernel_available
+
+    if not compiled_kernel_available():
+        return None
+    if _route_fn is None:
+        try:
+            from .search_compiled import least_weight_route
+        except ImportError:  # numba without the pieces it needs: scipy's
+            least_weight_route = False
+        _route_fn = least_weight_route
+    return _route_fn or None
 
 
 def _arrays(roadmap):
@@ -90,7 +130,7 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
     ----------
     roadmap : Roadmap
     algorithm : {"astar", "dijkstra"}
-        Both give the least-weight route; both run scipy's compiled Dijkstra on the
+        Both give the least-weight route; both run a compiled Dijkstra on the
         roadmap's CSR arrays (on a roadmap of 10⁴ threats, 20 networkx A* searches took
         3.3 s). The name is kept for the option's users.
     weight : str or ndarray
@@ -103,6 +143,11 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
     -------
     list of int
     """
+    return _route(roadmap, algorithm, weight, extra_price)[0]
+
+
+def _route(roadmap, algorithm="astar", weight="weight", extra_price=0.0):
+    """:func:`shortest_route`'s node path and its edge rows (:meth:`_Arrays.route`)."""
     if algorithm not in ("astar", "dijkstra"):
         raise InputError(f"algorithm must be 'astar' or 'dijkstra', got {algorithm!r}")
     arr = _arrays(roadmap)
@@ -111,14 +156,17 @@ def shortest_route(roadmap, algorithm="astar", weight="weight", extra_price=0.0)
             raise InputError(f"weight must be 'weight' or 'length', got {weight!r}")
         weight = arr.weight if weight == "weight" else arr.length
     w = np.asarray(weight, float) + extra_price * arr.length
-    return arr.path(w, roadmap.start, roadmap.goal)
+    nodes, rows = arr.route(w, roadmap.start, roadmap.goal)
+    return nodes, (rows if rows is not None else arr.edge_ids(nodes))
 
 
-def _candidate(roadmap, nodes, sites):
+def _candidate(roadmap, nodes, sites, ids=None):
     """The :class:`Candidate` of a node path: its edges' exposures and lengths summed in
-    the path's order, its waypoints and their topology signature."""
+    the path's order, its waypoints and their topology signature (``ids``: the path's
+    edge rows, when known)."""
     arr = _arrays(roadmap)
-    ids = arr.edge_ids(nodes)
+    if ids is None:
+        ids = arr.edge_ids(nodes)
     exposure = sum(arr.exposure[ids].tolist())
     length = sum(arr.length[ids].tolist())
     wp = roadmap.path_points(nodes)
@@ -160,16 +208,15 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
     search = arr.weight + extra_price * arr.length
 
     found = {}
-    first = shortest_route(roadmap, algorithm, weight=search)
-    best = _candidate(roadmap, first, sites)
+    nodes, ids = _route(roadmap, algorithm, weight=search)
+    best = _candidate(roadmap, nodes, sites, ids)
     found[best.signature] = best
-    nodes = first
     for _ in range((max_searches or 6 * k) - 1):
         if len(found) >= k:
             break
-        search[arr.edge_ids(nodes)] *= penalty
-        nodes = shortest_route(roadmap, algorithm, weight=search)
-        cand = _candidate(roadmap, nodes, sites)
+        search[ids] *= penalty
+        nodes, ids = _route(roadmap, algorithm, weight=search)
+        cand = _candidate(roadmap, nodes, sites, ids)
         old = found.get(cand.signature)
         if old is None or (cand.objective + extra_price * cand.length < old.objective + extra_price * old.length):
             found[cand.signature] = cand
