@@ -109,8 +109,8 @@ def test_site_pairs_follow_the_threats_new_indices():
     seen = 0
     for uv, s in zip(out.edges.uv, out.edges.sites.tolist()):
         key = tuple(sorted(map(tuple, out.positions[uv].tolist())))
-        if key not in before:
-            assert s == [-1, -1]  # a new link
+        if key not in before:  # a link, or a side of the new threat's cell
+            assert s == [-1, -1] or new_ids[s[0]] == "POP"
             continue
         i, j = before[key]
         want = [old_ids[x] for x in (i, j) if x >= 0 and x != r]
@@ -173,3 +173,39 @@ def test_replans_edit_the_roadmap_and_agree_with_fresh_plans():
         ref = plan(planner.scenario)
         assert res.objective <= ref.objective * (1 + 2e-5)
         w = res.waypoints
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_a_new_threat_gets_its_voronoi_cell_joined_to_the_ridges_it_cuts(seed):
+    """Each side of the new threat's cell lies on the bisector of the new threat and the
+    threat its pair names, nearer those two than any other threat; each corner is joined
+    to both ends of a roadmap edge that passes through it."""
+    old = _field(30, seed)
+    rm = build_roadmap(old)
+    rng = np.random.default_rng(seed)
+    side = np.sqrt(30 / 0.3125)
+    q = rng.uniform(0.2 * side, 0.8 * side, 2)
+    new, index, moved = _edit(old, added=[Threat("POP", q, 1.0)])
+    out = edited_roadmap(rm, old, new, index, moved)
+    k = len(new.threats) - 1
+    sites = new.threat_arrays()[0]
+    ring = np.flatnonzero(out.edges.sites[:, 0] == k)
+    assert len(ring) >= 3
+    corners = set()
+    for r in ring.tolist():
+        a, b = out.positions[out.edges.uv[r]]
+        j = int(out.edges.sites[r, 1])
+        corners.update(out.edges.uv[r].tolist())
+        if j < 0:  # a side across a sentinel
+            continue
+        for p in (a, 0.5 * (a + b), b):
+            d = np.hypot(*(sites - p).T)
+            assert d[k] == pytest.approx(d[j], rel=1e-9, abs=1e-9)
+            assert d[k] <= d.min() * (1 + 1e-9)
+    old_edges = {tuple(sorted(map(tuple, rm.positions[uv].tolist()))) for uv in rm.edges.uv}
+    for c in corners:
+        nbrs = out.edges.uv[(out.edges.uv == c).any(axis=1)]
+        others = [int(v) for v in nbrs.ravel() if v != c and v not in corners]
+        pairs = [(u, v) for i, u in enumerate(others) for v in others[i + 1:]]
+        on = [tuple(sorted(map(tuple, out.positions[[u, v]].tolist()))) in old_edges for u, v in pairs]
+        assert any(on), "a corner of the cell is joined to both ends of the ridge it lies on"

@@ -160,10 +160,11 @@ class VoronoiFrame:
     edits: int = 0
     """Threats added, removed or moved since the diagram was built."""
 
-    def cells_about(self, pt):
+    def cells_about(self, pt, nearest=1):
         """Vertices (re-centred, clipped to the bounds) of the cells about re-centred point
-        ``pt``: the cell that holds it and its nearest threat's (as the start is joined)."""
-        return _cells_of(self.vor, self.owners, pt, self.n_real, self.box_poly)
+        ``pt``: the cell that holds it and its nearest threat's (as the start is joined),
+        or those of its ``nearest`` nearest generators and threats."""
+        return _cells_of(self.vor, self.owners, pt, self.n_real, self.box_poly, nearest)
 
 
 @dataclass(eq=False)
@@ -655,17 +656,23 @@ def _add_range_rings(field, box, spacing, margin, nodes, add_edge):
                 add_edge(nodes.points[u], nodes.points[v], None)
 
 
-def _cells_of(vor, owners, pt, n_real, box_poly):
+def _cells_of(vor, owners, pt, n_real, box_poly, nearest=1):
     """Vertices (clipped to the bounds) of the Voronoi cells around ``pt``.
 
     The cell that contains it (of a threat or a sentinel) and the cell of the nearest
     threat: both are convex, so links to their vertices cross no other generator.
+    ``nearest`` > 1: the cells of that many nearest generators and of that many nearest
+    threats.
     """
     from shapely.geometry import Polygon
 
-    gens = {int(owners.query(pt)[1])}
+    if nearest == 1:
+        gens = {int(owners.query(pt)[1])}
+    else:
+        gens = set(np.atleast_1d(owners.query(pt, k=min(nearest, len(vor.points)))[1]).tolist())
     if n_real:
-        gens.add(int(np.argmin(np.hypot(*(vor.points[:n_real] - pt).T))))
+        d = np.hypot(*(vor.points[:n_real] - pt).T)
+        gens.update([int(np.argmin(d))] if nearest == 1 else np.argsort(d)[:nearest].tolist())
     out = []
     for g in gens:
         region = vor.regions[vor.point_region[g]]

@@ -16,8 +16,9 @@ half of a replan's critical path when it is built again (about 8, 20 and 100 ms 
   each side of a threat that came (the threat lies in some old cell, whose ridges pass
   it on both sides), priced by the new weights; where a threat went, its cell's
   vertices are joined to its position (the corridors straight through the gap that the
-  merged cells' ridges would give). A vehicle that moved is joined, as the builder
-  joins the start, to the vertices of the old diagram's cells about it and to the goal;
+  merged cells' ridges would give). A vehicle that moved is joined to the vertices of
+  the old diagram's cells about it (more of them than the builder joins the start to:
+  :data:`START_CELLS`) and to the goal;
 * **the screen's site pairs** follow the threats' new indices; a ridge of a threat that
   went keeps its other threat alone (as a threat-and-sentinel ridge does).
 
@@ -39,10 +40,21 @@ from scipy.spatial import cKDTree
 from ..core import farfield
 from .roadmap import Roadmap, RoadmapEdges
 
-__all__ = ["edited_roadmap", "REUSE_EDITS"]
+__all__ = ["edited_roadmap", "REUSE_EDITS", "START_CELLS"]
 
 REUSE_EDITS = 8
 """Threats added, removed or moved since its build after which a roadmap is built again."""
+
+START_CELLS = 3
+"""A moved start is joined to the cells of this many nearest generators and threats.
+
+The diagram's sentinels were placed about the old start (the field's hull holds start
+and goal), so a fresh build joins a moved start to cells the old diagram does not have
+there. Joined as the builder joins it (its cell and its nearest threat's), 2 of 192
+replans of chained edits with the vehicle moved ended 0.09 % and 1.6 % above the fresh
+plan (its topology was not among the derived roadmap's candidates); joined to the cells
+of its 3 nearest generators and 3 nearest threats, none did (the links are costed
+exactly, and the search takes a link only where it is cheap)."""
 
 
 def _can_edit(rm, old, new, far_field_tol):
@@ -51,7 +63,10 @@ def _can_edit(rm, old, new, far_field_tol):
             and not new.obstacles and not farfield.applies(new.field, far_field_tol)
             and not farfield.applies(old.field, far_field_tol)
             and np.array_equal(new.goal, old.goal) and tuple(new.bounds) == tuple(old.bounds)
-            and new.length_price == old.length_price)
+            and new.length_price == old.length_price
+            # a threat on another's position is merged into it: the field's sites are then
+            # not the threats one to one, and the indices do not follow
+            and len(old.field) == len(old.threats) and len(new.field) == len(new.threats))
 
 
 def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT_TOLERANCE):
@@ -75,7 +90,8 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     -------
     Roadmap or None
         None when the roadmap must be built again: not a plain field without obstacles
-        costed exactly, goal, bounds or length price changed, or more than
+        costed exactly, goal, bounds or length price changed, threats merged (two on
+        one position), or more than
         :data:`REUSE_EDITS` threats edited since the diagram was built.
     """
     if not _can_edit(rm, old, new, far_field_tol):
@@ -107,7 +123,7 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     sites[swap] = sites[swap][:, ::-1]
     keep = np.ones(len(uv), bool)
     start = rm.start
-    links = []  # new edges (u, v) between node ids, costed below
+    links = []  # new edges (u, v, site i, site j) between node ids, costed below
     if not np.array_equal(new.start, pos[rm.start]):  # the vehicle moved: a new start node
         keep &= (uv[:, 0] != rm.start) & (uv[:, 1] != rm.start)
         start, pos = _join_start(rm, new, pos, links)
@@ -118,15 +134,21 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
         ring = np.unique(uv[(e.sites == r).any(axis=1)])
         if len(ring):
             pos = np.vstack([pos, p])
-            links += [(len(pos) - 1, int(q)) for q in ring.tolist()]
+            links += [(len(pos) - 1, int(q), -1, -1) for q in ring.tolist()]
+    for q in came.tolist():  # the cell of each threat that came, joined to the ridges it cuts
+        pos = _join_cell(rm.frame, new, q, pos, uv, sites, links)
     uv, sites = uv[keep], sites[keep]
     exposure, length = exposure[keep], length[keep]
     if links:
-        luv = np.unique(np.sort(np.array(links, dtype=np.int64), axis=1), axis=0)
-        luv = luv[luv[:, 0] != luv[:, 1]]
+        lk = np.array(links, dtype=np.int64)
+        lk[:, :2] = np.sort(lk[:, :2], axis=1)
+        lk = lk[lk[:, 0] != lk[:, 1]]
+        _, first = np.unique(lk[:, :2], axis=0, return_index=True)
+        lk = lk[np.sort(first)]
+        luv = lk[:, :2]
         la, lb = pos[luv[:, 0]], pos[luv[:, 1]]
         uv = np.vstack([uv, luv])
-        sites = np.vstack([sites, np.full((len(luv), 2), -1, dtype=np.int64)])
+        sites = np.vstack([sites, lk[:, 2:]])
         exposure = np.concatenate([exposure, new.field.segment_exposure(la, lb)])
         length = np.concatenate([length, np.hypot(*(lb - la).T)])
     ok = np.isfinite(exposure)
@@ -142,11 +164,11 @@ def _inside(p, bounds):
 
 
 def _join_start(rm, new, pos, links):
-    """A node at ``new.start`` joined to the vertices of the diagram's cells about it (the
-    cell that holds it, its nearest threat's) and to the goal, as the builder joins the
-    start; existing nodes within the node tolerance are reused. Returns (start id, positions)."""
+    """A node at ``new.start`` joined to the vertices of the diagram's cells about it (those
+    of its :data:`START_CELLS` nearest generators and threats) and to the goal; existing
+    nodes within the node tolerance are reused. Returns (start id, positions)."""
     fr = rm.frame
-    cells = fr.cells_about(np.asarray(new.start, float) - fr.centre)
+    cells = fr.cells_about(np.asarray(new.start, float) - fr.centre, START_CELLS)
     xmin, ymin, xmax, ymax = new.bounds
     corners = np.clip(np.vstack(cells) + fr.centre, [xmin, ymin], [xmax, ymax])
     dist, near = cKDTree(pos).query(corners)
@@ -155,12 +177,112 @@ def _join_start(rm, new, pos, links):
     fresh = []
     for q, d, k in zip(corners, dist.tolist(), near.tolist()):
         if d <= fr.tol:
-            links.append((s, k))
+            links.append((s, k, -1, -1))
         elif all(float(np.hypot(*(q - f))) > fr.tol for f in fresh):  # a vertex of both cells once
             fresh.append(q)
     if fresh:
         first = len(pos)
         pos = np.vstack([pos, fresh])
-        links += [(s, first + i) for i in range(len(fresh))]
-    links.append((s, rm.goal))
+        links += [(s, first + i, -1, -1) for i in range(len(fresh))]
+    links.append((s, rm.goal, -1, -1))
     return s, pos
+
+
+_BOX = -2
+"""The label of a cell's side on the bounds."""
+
+
+def _clip(poly, labels, q, g, label):
+    """Convex polygon ``poly`` (K, 2), side k from vertex k to k + 1 labelled
+    ``labels[k]``, cut to the half-plane of the points nearer ``q`` than ``g``; the new
+    side on their bisector is labelled ``label``."""
+    n = g - q
+    c = 0.5 * float(n @ (g + q))
+    f = poly @ n - c  # <= 0: nearer q
+    out, lab = [], []
+    k_n = len(poly)
+    for k in range(k_n):
+        p, r = poly[k], poly[(k + 1) % k_n]
+        fp, fr_ = f[k], f[(k + 1) % k_n]
+        if fp <= 0.0:
+            out.append(p)
+            lab.append(labels[k])
+            if fr_ > 0.0:
+                out.append(p + (fp / (fp - fr_)) * (r - p))
+                lab.append(label)
+        elif fr_ <= 0.0:
+            out.append(p + (fp / (fp - fr_)) * (r - p))
+            lab.append(labels[k])
+    return np.array(out).reshape(-1, 2), lab
+
+
+def _cell(q, gens, labels, bounds):
+    """The Voronoi cell of point ``q`` among generators ``gens`` (M, 2) within ``bounds``:
+    its vertices and the label of each side (the generator across it, or :data:`_BOX`)."""
+    xmin, ymin, xmax, ymax = bounds
+    poly = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
+    side = [_BOX] * 4
+    d = np.hypot(*(gens - q).T)
+    for j in np.argsort(d, kind="stable").tolist():
+        if len(poly) == 0 or d[j] > 2.0 * float(np.max(np.hypot(*(poly - q).T))):
+            break  # no farther generator can cut the cell
+        if d[j] == 0.0:
+            continue
+        poly, side = _clip(poly, side, q, gens[j], labels[j])
+    return poly, side
+
+
+def _join_cell(fr, new, q, pos, uv, sites, links):
+    """The cell of new threat ``q`` (among the other threats and the diagram's sentinels)
+    as a ring of edges between ``q`` and each neighbour, each corner joined to both ends
+    of the ridge it lies on (the ridge of its two neighbours; its two nearest nodes where
+    no such ridge is found). Returns the positions with the corners appended."""
+    sites_now = new.field.sites
+    sentinels = fr.vor.points[fr.n_real:] + fr.centre
+    gens = np.vstack([np.delete(sites_now, q, axis=0), sentinels])
+    labels = [j for j in range(len(sites_now)) if j != q] + [-1] * len(sentinels)
+    poly, side = _cell(np.asarray(sites_now[q], float), gens, labels, new.bounds)
+    k_n = len(poly)
+    if k_n < 3:
+        return pos
+    first = len(pos)
+    pos = np.vstack([pos, poly])
+    tree = None
+    for k in range(k_n):
+        a, b = first + k, first + (k + 1) % k_n
+        lab = side[k]
+        links.append((a, b, q, lab) if lab >= 0 else (a, b, q, -1) if lab == -1 else (a, b, -1, -1))
+        before, after = side[k - 1], lab  # the corner k lies between sides k - 1 and k
+        ends = _ridge_ends(poly[k], before, after, pos, uv, sites, fr.tol)
+        if ends is None:
+            if tree is None:
+                tree = cKDTree(pos[:first])
+            ends = np.atleast_1d(tree.query(poly[k], k=min(2, first))[1]).tolist()
+        links += [(a, int(v), -1, -1) for v in ends]
+    return pos
+
+
+def _ridge_ends(pt, i, j, pos, uv, sites, tol):
+    """Both ends of the edge through ``pt`` on the ridge between the generators of labels
+    ``i`` and ``j`` (threat indices; −1 a sentinel, :data:`_BOX` the bounds: an edge of
+    no threat pair there), or None when no edge passes within ``1e3 · tol``."""
+    i, j = (i, j) if i >= j else (j, i)  # a threat first
+    if j == _BOX:  # on the bounds: their boundary's edges
+        rows = np.flatnonzero(sites[:, 0] < 0)
+    elif j >= 0:
+        rows = np.flatnonzero(((sites[:, 0] == i) & (sites[:, 1] == j)) | ((sites[:, 0] == j) & (sites[:, 1] == i)))
+    elif i >= 0:
+        rows = np.flatnonzero((sites[:, 0] == i) & (sites[:, 1] < 0))
+    else:
+        rows = np.flatnonzero(sites[:, 0] < 0)
+    if rows.size == 0:
+        return None
+    a, b = pos[uv[rows, 0]], pos[uv[rows, 1]]
+    v = b - a
+    vv = np.einsum("ij,ij->i", v, v)
+    t = np.clip(np.einsum("ij,ij->i", pt - a, v) / np.maximum(vv, 1e-300), 0.0, 1.0)
+    d = np.hypot(*(a + t[:, None] * v - pt).T)
+    k = int(np.argmin(d))
+    if not d[k] <= 1e3 * tol:
+        return None
+    return [int(uv[rows[k], 0]), int(uv[rows[k], 1])]
