@@ -209,3 +209,51 @@ def test_a_new_threat_gets_its_voronoi_cell_joined_to_the_ridges_it_cuts(seed):
         pairs = [(u, v) for i, u in enumerate(others) for v in others[i + 1:]]
         on = [tuple(sorted(map(tuple, out.positions[[u, v]].tolist()))) in old_edges for u, v in pairs]
         assert any(on), "a corner of the cell is joined to both ends of the ridge it lies on"
+
+
+def _along(w, share):
+    seg = np.hypot(*np.diff(w, axis=0).T)
+    cum = np.concatenate([[0], np.cumsum(seg)])
+    j = int(np.clip(np.searchsorted(cum, share * cum[-1]) - 1, 0, len(seg) - 1))
+    return w[j] + (share * cum[-1] - cum[j]) / seg[j] * (w[j + 1] - w[j])
+
+
+def _chained_edit(rng, planner, kind, step):
+    """One edit of a flight: a pop-up near the route 30-70 % along with the vehicle moved
+    5 % on, the threat nearest the route gone, a threat moved, or the vehicle moved 2 % on."""
+    w = planner.result.waypoints
+    threats = planner.scenario.threats
+    if kind == "advance":
+        return dict(position=_along(w, 0.02))
+    if kind == "popup":
+        q = _along(w, rng.uniform(0.3, 0.7)) + rng.normal(0, 0.3, 2)
+        return dict(position=_along(w, 0.05), add_threats=[Threat(f"POP{step}", q, float(rng.uniform(0.5, 2)))])
+    if kind == "remove":
+        d = [np.min(np.hypot(*(w - t.position).T)) for t in threats]
+        return dict(remove_threats=[threats[int(np.argmin(d))].id])
+    t = threats[int(rng.integers(len(threats)))]
+    return dict(move_threats={t.id: t.position + rng.normal(0, 0.5, 2)})
+
+
+@pytest.mark.parametrize("seed", [0, 2, 9])  # 2 and 9 failed with the start joined as built, no new cells
+def test_chained_edits_with_the_vehicle_moving_agree_with_fresh_plans(seed):
+    """Twelve edits in a row (pop-ups with the vehicle moved on, removals, moves,
+    advances), every threat-edit replan on a roadmap derived from the last: none ends
+    above the fresh plan of its scenario by more than the tolerance, and none reports
+    failure where the fresh plan succeeds with as good a route."""
+    from routeplan import plan
+
+    rng = np.random.default_rng(500 + seed)
+    planner = Planner(_field(20, 300 + seed))
+    planner.plan()
+    derived = 0
+    for step in range(12):
+        kind = "popup" if step % 3 == 0 else ["popup", "remove", "move", "advance"][step % 4]
+        edit = _chained_edit(rng, planner, kind, step)
+        warm = planner.replan(**edit)
+        ref = plan(planner.scenario)
+        assert warm.objective <= ref.objective * (1 + 1e-5)
+        if ref.success and not warm.success:
+            assert warm.objective < ref.objective * (1 - 1e-5)  # a better route, not yet resolved
+        derived += kind != "advance" and planner._roadmap.frame.edits > 0
+    assert derived >= 6

@@ -5,29 +5,33 @@ its candidate topologies (:func:`routeplan.planning.pipeline.candidates`): a thi
 half of a replan's critical path when it is built again (about 8, 20 and 100 ms at 20,
 100 and 1000 threats), though most of it is known. :func:`edited_roadmap` derives it:
 
-* **the weights** stay exact: an edge's exposure is a sum over the threats (the
-  integral of Eq. 2.1 is additive in its sources), so each edge's new exposure is the
+* **the weights** stay exact: an edge's exposure is a sum over the threats (the cost
+  of Eqs. 3.1 and 4.1 is one integral per threat, Eq. 5.1 their sum), so each edge's new exposure is the
   old one less the exact exposure of the threats that went (or moved from there) plus
   that of the threats that came (or moved there), one kernel call on the edges against
   the edited threats only. Where a threat that went held more than half of an edge's
   exposure the difference would cancel digits: that edge is costed again against all
   threats. An edge that now runs through a threat is dropped, as the builder drops it;
-* **the geometry** is the last roadmap's Voronoi diagram. It still has a corridor on
-  each side of a threat that came (the threat lies in some old cell, whose ridges pass
-  it on both sides), priced by the new weights; where a threat went, its cell's
-  vertices are joined to its position (the corridors straight through the gap that the
-  merged cells' ridges would give). A vehicle that moved is joined to the vertices of
-  the old diagram's cells about it (more of them than the builder joins the start to:
-  :data:`START_CELLS`) and to the goal;
+* **the geometry** is the last roadmap's Voronoi diagram, edited where the threats
+  changed. A threat that came gets its own cell (cut from the bounds by its bisectors
+  with the nearest threats and sentinels): its sides are the new ridges between it and
+  each neighbour, and each corner, which lies on the ridge of its two neighbours, is
+  joined to both ends of that roadmap edge (measured on random fields: every corner
+  found its ridge). The old ridges inside the cell stay, priced by the new weights.
+  Where a threat went, its cell's vertices are joined to its position (the corridors
+  straight through the gap that the merged cells' ridges would give). A vehicle that
+  moved is joined to the vertices of the old diagram's cells about it (more of them
+  than the builder joins the start to: :data:`START_CELLS`) and to the goal;
 * **the screen's site pairs** follow the threats' new indices; a ridge of a threat that
   went keeps its other threat alone (as a threat-and-sentinel ridge does).
 
 The result is a roadmap of the changed field whose every weight is exact, though not
-the roadmap a fresh build would give (the fresh one has the new cells' ridges): the
-replan refines its candidates with the warm seeds and the ways past each new threat,
-and is checked against fresh plans on random edits (``tests/test_replan.py``,
-``benchmarks/replan_latency.py``). After :data:`REUSE_EDITS` edited threats the
-diagram is rebuilt.
+the roadmap a fresh build would give (its sentinels are placed about the new start, the
+merged cells of a removed threat are its own). The replan refines its candidates with
+the warm seeds and the ways past each new threat, and is checked against fresh plans on
+random and chained edits (``tests/test_replan.py``, ``tests/test_roadmap_edit.py``,
+``benchmarks/replan_latency.py``). After :data:`REUSE_EDITS` edited threats the diagram
+is rebuilt.
 """
 
 from __future__ import annotations
