@@ -674,11 +674,16 @@ def _cells_of(vor, owners, pt, n_real, box_poly, nearest=1):
         d = np.hypot(*(vor.points[:n_real] - pt).T)
         gens.update([int(np.argmin(d))] if nearest == 1 else np.argsort(d)[:nearest].tolist())
     out = []
+    xmin, ymin, xmax, ymax = box_poly.bounds
     for g in gens:
         region = vor.regions[vor.point_region[g]]
         if not region or -1 in region:
             continue
-        cell = Polygon(vor.vertices[region]).intersection(box_poly)
+        corners = vor.vertices[region]
+        if nearest > 1 and _in_box(corners, (xmin, ymin, xmax, ymax)).all():  # inside the bounds: the cell itself
+            out.append(corners)
+            continue
+        cell = Polygon(corners).intersection(box_poly)
         if not cell.is_empty and cell.geom_type == "Polygon":
             out.append(np.asarray(cell.exterior.coords)[:-1])
     if not out:
