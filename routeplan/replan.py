@@ -19,7 +19,11 @@ roadmap and refines every topology again; most of that is already known:
   field's own roadmap topologies (an edit can open a corridor no route of the last plan
   is near); of two seeds of one topology the cheaper is kept, and they are refined at
   the coarse resolution and race to full resolution as the candidates of a fresh plan
-  do (:func:`routeplan.planning.pipeline.race_finalists`).
+  do (:func:`routeplan.planning.pipeline.race_finalists`). The changed field's roadmap
+  is derived from the last one (:func:`routeplan.planning.roadmap_edit.edited_roadmap`:
+  exact weights, a cell for each new threat, about 2 ms) rather than built again, on
+  plain fields without obstacles and for up to
+  :data:`~routeplan.planning.roadmap_edit.REUSE_EDITS` edited threats in a row.
 
 The result is a :class:`~routeplan.planning.results.PlanResult` of the changed scenario
 with every number recomputed exactly, as a fresh :func:`routeplan.plan` reports it;
