@@ -111,17 +111,7 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     pos = np.array(rm.positions, float)
     e = rm.edges
     uv, length = e.uv, e.length
-    a, b = pos[uv[:, 0]], pos[uv[:, 1]]
-    exposure = np.array(e.exposure, float)
-    again = np.zeros(len(uv), bool)
-    if len(gone):
-        less = old.field.take(gone).segment_exposure(a, b)
-        again = ~(less <= 0.5 * exposure)  # most of the edge's exposure was theirs: cost it again
-        exposure = exposure - less
-    if len(came):
-        exposure = exposure + new.field.take(came).segment_exposure(a, b)
-    if again.any():
-        exposure[again] = new.field.segment_exposure(a[again], b[again])
+    exposure = _reweighted(pos[uv[:, 0]], pos[uv[:, 1]], e.exposure, old.field, new.field, gone, came)
     sites = np.where(e.sites >= 0, index[np.maximum(e.sites, 0)], -1)
     swap = (sites[:, 0] < 0) & (sites[:, 1] >= 0)
     sites[swap] = sites[swap][:, ::-1]
@@ -140,26 +130,47 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
             pos = np.vstack([pos, p])
             links += [(len(pos) - 1, int(q), -1, -1) for q in ring.tolist()]
     for q in came.tolist():  # the cell of each threat that came, joined to the ridges it cuts
-        pos = _join_cell(rm.frame, new, q, pos, uv, sites, links)
-    uv, sites = uv[keep], sites[keep]
-    exposure, length = exposure[keep], length[keep]
-    if links:
-        lk = np.array(links, dtype=np.int64)
-        lk[:, :2] = np.sort(lk[:, :2], axis=1)
-        lk = lk[lk[:, 0] != lk[:, 1]]
-        _, first = np.unique(lk[:, :2], axis=0, return_index=True)
-        lk = lk[np.sort(first)]
-        luv = lk[:, :2]
-        la, lb = pos[luv[:, 0]], pos[luv[:, 1]]
-        uv = np.vstack([uv, luv])
-        sites = np.vstack([sites, lk[:, 2:]])
-        exposure = np.concatenate([exposure, new.field.segment_exposure(la, lb)])
-        length = np.concatenate([length, np.hypot(*(lb - la).T)])
+        pos = _join_cell(rm.frame, new, q, pos, uv[keep], sites[keep], links)
+    uv, sites, exposure, length = _with_links((uv[keep], sites[keep], exposure[keep], length[keep]), links, pos,
+                                              new.field)
     ok = np.isfinite(exposure)
     price = new.length_price
     edges = RoadmapEdges(uv[ok], (exposure + price * length)[ok], length[ok], exposure[ok], sites[ok])
     info = dataclasses.replace(rm.info, nodes=len(pos), edges=len(edges.uv)) if rm.info is not None else None
     return Roadmap(pos, start, rm.goal, price, edges, info=info, frame=dataclasses.replace(rm.frame, edits=edits))
+
+
+def _reweighted(a, b, exposure, old_field, new_field, gone, came):
+    """The exposures of edges ``a → b`` in ``new_field`` from theirs in ``old_field``: less
+    the old threats ``gone``, plus the new threats ``came`` (each edge whose exposure
+    those that went held more than half of costed again against all threats)."""
+    exposure = np.array(exposure, float)
+    again = np.zeros(len(a), bool)
+    if len(gone):
+        less = old_field.take(gone).segment_exposure(a, b)
+        again = ~(less <= 0.5 * exposure)  # most of the edge's exposure was theirs: cost it again
+        exposure = exposure - less
+    if len(came):
+        exposure = exposure + new_field.take(came).segment_exposure(a, b)
+    if again.any():
+        exposure[again] = new_field.segment_exposure(a[again], b[again])
+    return exposure
+
+
+def _with_links(arrays, links, pos, field):
+    """``(uv, sites, exposure, length)`` with the new edges ``links`` (u, v, i, j)
+    appended, each once, costed exactly in ``field``."""
+    uv, sites, exposure, length = arrays
+    if not links:
+        return uv, sites, exposure, length
+    lk = np.array(links, dtype=np.int64)
+    lk[:, :2] = np.sort(lk[:, :2], axis=1)
+    lk = lk[lk[:, 0] != lk[:, 1]]
+    _, first = np.unique(lk[:, :2], axis=0, return_index=True)
+    lk = lk[np.sort(first)]
+    la, lb = pos[lk[:, 0]], pos[lk[:, 1]]
+    return (np.vstack([uv, lk[:, :2]]), np.vstack([sites, lk[:, 2:]]),
+            np.concatenate([exposure, field.segment_exposure(la, lb)]), np.concatenate([length, np.hypot(*(lb - la).T)]))
 
 
 def _inside(p, bounds):
