@@ -42,7 +42,7 @@ import numpy as np
 from .core import farfield
 from .core.geometry import route_is_clear
 from .core.polyline import length_and_grad, polyline_length, resample
-from .errors import InputError
+from .errors import InputError, NoRouteError
 from .model import Threat
 from .planner import plan
 from .planning.options import RefinedOptions
@@ -363,14 +363,20 @@ class Planner:
         # missed without them). Of two seeds of one topology the cheaper starts: the warm
         # route resampled beside a pop-up starts far above the roadmap's route round it
         # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
-        def roadmap_candidates():
-            rm = edited if edited is not None else build_roadmap(new, far_field_tol=o.far_field_tol)
+        def roadmap_candidates(rm=None):
+            rm = rm or build_roadmap(new, far_field_tol=o.far_field_tol)
             self._roadmap = rm
             return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
                                                     o.prune_margin) if not rec.pruned]
 
+        def edited_candidates():
+            try:
+                return roadmap_candidates(edited)
+            except NoRouteError:  # an edge the edit closed cut the derived roadmap: build it
+                return roadmap_candidates()
+
         if edited is not None:  # cheap: the candidates first, so no warm seed is refined in vain
-            warm_records, found = [], roadmap_candidates()
+            warm_records, found = [], edited_candidates()
         else:
             warm_records, found = _beside(lambda: coarse(warm), roadmap_candidates, new, o.far_field_tol)
         for c in found:

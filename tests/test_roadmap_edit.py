@@ -257,3 +257,26 @@ def test_chained_edits_with_the_vehicle_moving_agree_with_fresh_plans(seed):
             assert warm.objective < ref.objective * (1 - 1e-5)  # a better route, not yet resolved
         derived += kind != "advance" and planner._roadmap.frame.edits > 0
     assert derived >= 6
+
+
+def test_a_derived_roadmap_that_falls_apart_is_built_again(monkeypatch):
+    """Should an edit cut every way from start to goal on the derived roadmap (an edge
+    through a new threat is dropped), the replan builds the changed field's roadmap
+    and plans on it: the same answer as a fresh plan, no NoRouteError."""
+    import routeplan.replan as replan_mod
+    from routeplan import plan
+
+    def cut(rm, old, new, index, moved=(), far_field_tol=None):
+        out = edited_roadmap(rm, old, new, index, moved)
+        e = out.edges
+        keep = (e.uv != out.start).all(axis=1)  # nothing leaves the start
+        return dataclasses.replace(out, edges=type(e)(e.uv[keep], e.weight[keep], e.length[keep], e.exposure[keep],
+                                                      e.sites[keep]))
+
+    monkeypatch.setattr(replan_mod, "edited_roadmap", cut)
+    planner = Planner(_field(20, 13))
+    first = planner.plan()
+    q = first.waypoints[len(first.waypoints) // 2] + [0.3, -0.2]
+    res = planner.replan(add_threats=[Threat("POP", q, 1.0)])
+    assert planner._roadmap.frame.edits == 0  # built, not derived
+    assert res.objective <= plan(planner.scenario).objective * (1 + 1e-5)
