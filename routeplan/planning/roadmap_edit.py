@@ -260,6 +260,14 @@ def _join_cell(fr, new, q, pos, uv, sites, links):
     k_n = len(poly)
     if k_n < 3:
         return pos
+    # the edges that can hold a corner: those that come within the cell's reach of q
+    qq = np.asarray(sites_now[q], float)
+    a, b = pos[uv[:, 0]], pos[uv[:, 1]]
+    v = b - a
+    t = np.clip(np.einsum("ij,ij->i", qq - a, v) / np.maximum(np.einsum("ij,ij->i", v, v), 1e-300), 0.0, 1.0)
+    reach = float(np.max(np.hypot(*(poly - qq).T))) + 1e3 * fr.tol
+    near = np.flatnonzero(np.hypot(*(a + t[:, None] * v - qq).T) <= reach)
+    uv, sites = uv[near], sites[near]
     first = len(pos)
     pos = np.vstack([pos, poly])
     tree = None
