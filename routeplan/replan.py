@@ -51,7 +51,7 @@ from .planning.newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
 from .planning.refine import refine_route, refiner_splits, resolution_error
 from .planning.results import CandidateRecord, PlanResult, Status
 from .planning.roadmap import build_roadmap, field_spacing
-from .planning.roadmap_edit import edited_roadmap
+from .planning.roadmap_edit import edited_roadmap, threat_index
 
 __all__ = ["Planner", "cut_route"]
 
@@ -282,8 +282,7 @@ class Planner:
         if not edits:  # the vehicle moved on: the rest of the route is optimal (Bellman)
             best, resolution, records = self._moved_on(new, warm_seed)
         else:  # the field changed: the warm route races the other topologies
-            best, resolution, records = self._field_changed(new, warm_seed, add_threats, remove_threats,
-                                                            move_threats)
+            best, resolution, records = self._field_changed(new, warm_seed, add_threats, move_threats)
         if best is None:  # no warm candidate is feasible: plan afresh
             self.scenario = new
             return self.plan()
@@ -311,21 +310,13 @@ class Planner:
                             max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
         return (warm.objective, warm.waypoints, warm.status, warm.message), _absolute_error(warm), ()
 
-    def _edited_roadmap(self, new, remove_threats, move_threats):
+    def _edited_roadmap(self, new):
         """The roadmap of ``new`` derived from the current one
         (:func:`~routeplan.planning.roadmap_edit.edited_roadmap`), or None (build it)."""
-        old = self.scenario
-        ids = [t.id for t in old.threats]
-        gone = {getattr(n, "id", n) for n in remove_threats or ()}
-        index, k = [], 0
-        for tid in ids:
-            index.append(-1 if tid in gone else k)
-            k += tid not in gone
-        names = {tid: i for i, tid in enumerate(ids)}
-        moved = [names[n] for n in (move_threats or {})]
-        return edited_roadmap(self._roadmap, old, new, index, moved, self.options.far_field_tol)
+        index, changed = threat_index(self.scenario, new)
+        return edited_roadmap(self._roadmap, self.scenario, new, index, changed, self.options.far_field_tol)
 
-    def _field_changed(self, new, warm_seed, add_threats, remove_threats, move_threats):
+    def _field_changed(self, new, warm_seed, add_threats, move_threats):
         """``(best or None, absolute resolution error, records)`` after a threat edit: the
         warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
@@ -341,7 +332,7 @@ class Planner:
         if it had been offered first.
         """
         o = self.options
-        edited = self._edited_roadmap(new, remove_threats, move_threats)
+        edited = self._edited_roadmap(new)
         old, passing = self._alternatives(new, new.start, add_threats, move_threats)
         best = {}  # signature -> the seed of least objective of that topology
 

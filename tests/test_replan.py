@@ -291,7 +291,7 @@ def test_a_threat_edit_races_the_warm_route_the_old_topologies_and_both_ways_pas
     best = planner._routes[0][0]
     assert len(old) == sum(f <= (1 + planner.options.prune_margin) * best for f, _ in planner._routes[1:]) == 2
     assert len(passing) == 2
-    _, _, records = planner._field_changed(new, warm, [pop], None, None)
+    _, _, records = planner._field_changed(new, warm, [pop], None)
     raced = {rec.candidate.signature for rec in records}
     n = planner.options.coarse_points
     for w in [warm] + old + passing:

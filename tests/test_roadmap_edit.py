@@ -9,7 +9,7 @@ import pytest
 
 from routeplan import Constraints, NoFlyZone, Planner, Scenario, Threat
 from routeplan.planning.roadmap import build_roadmap
-from routeplan.planning.roadmap_edit import REUSE_EDITS, edited_roadmap
+from routeplan.planning.roadmap_edit import REUSE_EDITS, edited_roadmap, threat_index
 
 
 def _field(n, seed):
@@ -280,3 +280,33 @@ def test_a_derived_roadmap_that_falls_apart_is_built_again(monkeypatch):
     res = planner.replan(add_threats=[Threat("POP", q, 1.0)])
     assert planner._roadmap.frame.edits == 0  # built, not derived
     assert res.objective <= plan(planner.scenario).objective * (1 + 1e-5)
+
+
+def test_a_pop_up_on_a_threat_is_merged_and_the_weights_follow():
+    """A pop-up on an existing threat's position is merged into it (a new id, the powers
+    summed): by ids that threat went and the merged one came, so every derived weight
+    is still exact; two pop-ups on one point come as one."""
+    old = _field(30, 14)
+    rm = build_roadmap(old)
+    t = old.threats[4]  # a radar (a pop-up radar cannot share a passive sensor's position)
+    for added in ([Threat("POP", t.position, 1.0)], [Threat("P", (2.0, 2.0), 1.0), Threat("Q", (2.0, 2.0), 0.5)]):
+        with pytest.warns(Warning, match="merged"):
+            new = dataclasses.replace(old, threats=list(old.threats) + added)
+        index, changed = threat_index(old, new)
+        out = edited_roadmap(rm, old, new, index, changed)
+        assert out is not None
+        _check_exact(out, new)
+
+
+def test_threat_index_follows_ids_and_flags_changed_threats():
+    old = _field(10, 15)
+    t = old.threats
+    new = dataclasses.replace(old, threats=[t[2], dataclasses.replace(t[0], power=t[0].power * 2), t[1],
+                                            dataclasses.replace(t[5], position=t[5].position + 0.1), t[3], t[4],
+                                            t[6], t[7], Threat("NEW", (1.0, 1.0), 1.0)])
+    index, changed = threat_index(old, new)
+    assert index.tolist() == [1, 2, 0, 4, 5, 3, 6, 7, -1, -1]
+    assert changed == [0, 5]
+    out = edited_roadmap(build_roadmap(old), old, new, index, changed)
+    assert out is not None and out.frame.edits == 2 + 2 + 1  # 2 went, 2 changed, 1 came
+    _check_exact(out, new)

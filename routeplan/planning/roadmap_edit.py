@@ -44,7 +44,7 @@ from scipy.spatial import cKDTree
 from ..core import farfield
 from .roadmap import Roadmap, RoadmapEdges
 
-__all__ = ["edited_roadmap", "REUSE_EDITS", "START_CELLS"]
+__all__ = ["edited_roadmap", "threat_index", "REUSE_EDITS", "START_CELLS"]
 
 REUSE_EDITS = 8
 """Threats added, removed or moved since its build after which a roadmap is built again."""
@@ -81,12 +81,12 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     rm : Roadmap
         Of scenario ``old`` (built, or derived by this function).
     old, new : Scenario
-        ``new``'s threats are ``old``'s in order without those that went, then those
-        that came (:meth:`routeplan.replan.Planner.edited`); its start may differ.
+        The scenarios before and after the edit (its start may differ).
     index : array_like of int, shape (N_old,)
-        Each old threat's index in ``new``, −1 when it went.
+        Each old threat's index in ``new``, −1 when it went (:func:`threat_index`).
     moved : sequence of int
-        Old indices of the threats that are in ``new`` at another position.
+        Old indices of the threats that are in ``new`` changed (moved, or another
+        power or law). The threats of ``new`` that no old one maps to came.
     far_field_tol : float
         The builder's option: a field costed with the near/far split is built again.
 
@@ -102,11 +102,15 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
         return None
     index = np.asarray(index, dtype=np.int64).reshape(-1)
     moved = np.asarray(list(moved), dtype=np.int64)
-    gone = np.union1d(np.flatnonzero(index < 0), moved)  # old indices whose old position no longer counts
-    kept = int((index >= 0).sum())
-    came = np.union1d(index[moved], np.arange(kept, len(new.field))) if len(moved) else np.arange(kept, len(new.field))
+    if len(index) != len(old.field) or np.any(index >= len(new.field)):
+        return None
+    kept = index[index >= 0]
+    if len(np.unique(kept)) != len(kept):
+        return None
+    gone = np.union1d(np.flatnonzero(index < 0), moved)  # old indices whose old threat no longer counts
+    came = np.union1d(np.setdiff1d(np.arange(len(new.field)), kept), index[moved])  # new indices that do
     edits = rm.frame.edits + len(gone) + len(came) - len(moved)
-    if edits > REUSE_EDITS or len(index) != len(old.field) or kept > len(new.field):
+    if edits > REUSE_EDITS:
         return None
     pos = np.array(rm.positions, float)
     e = rm.edges
@@ -171,6 +175,24 @@ def _with_links(arrays, links, pos, field):
     la, lb = pos[lk[:, 0]], pos[lk[:, 1]]
     return (np.vstack([uv, lk[:, :2]]), np.vstack([sites, lk[:, 2:]]),
             np.concatenate([exposure, field.segment_exposure(la, lb)]), np.concatenate([length, np.hypot(*(lb - la).T)]))
+
+
+def threat_index(old, new):
+    """``(index, changed)`` of an edit from scenario ``old`` to ``new``, by threat id: each
+    old threat's index in ``new`` (−1 when no threat of ``new`` has its id), and the old
+    indices whose threat is there with another position, power or law. Two threats on
+    one position are merged into one of a new id (:class:`routeplan.model.Scenario`):
+    the old one then went, the merged one came."""
+    where = {t.id: j for j, t in enumerate(new.threats)}
+    index = np.array([where.get(t.id, -1) for t in old.threats], dtype=np.int64)
+    changed = []
+    if len(old.field) == len(old.threats) and len(new.field) == len(new.threats):
+        a, b = old.field, new.field
+        for i, j in enumerate(index.tolist()):
+            if j >= 0 and not (np.array_equal(a.sites[i], b.sites[j]) and a.powers[i] == b.powers[j]
+                               and a.laws[i] == b.laws[j]):
+                changed.append(i)
+    return index, changed
 
 
 def _inside(p, bounds):
