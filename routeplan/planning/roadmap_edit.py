@@ -68,8 +68,7 @@ def _can_edit(rm, old, new, far_field_tol):
             and not farfield.applies(old.field, far_field_tol)
             and np.array_equal(new.goal, old.goal) and tuple(new.bounds) == tuple(old.bounds)
             and new.length_price == old.length_price
-            # a threat on another's position is merged into it: the field's sites are then
-            # not the threats one to one, and the indices do not follow
+            # the indices below are the threats' and the field's sites' alike
             and len(old.field) == len(old.threats) and len(new.field) == len(new.threats))
 
 
@@ -94,8 +93,8 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     -------
     Roadmap or None
         None when the roadmap must be built again: not a plain field without obstacles
-        costed exactly, goal, bounds or length price changed, threats merged (two on
-        one position), or more than
+        costed exactly, goal, bounds or length price changed, a field whose sites are
+        not its threats one to one, or more than
         :data:`REUSE_EDITS` threats edited since the diagram was built.
     """
     if not _can_edit(rm, old, new, far_field_tol):
