@@ -14,7 +14,9 @@ time and objective: the table gives median and 95th percentile of the replan tim
 fresh plan's median, and the largest relative difference of the objectives
 (replan − fresh, negative when the warm start found the better route), and how many
 replans and how many of their fresh plans did not converge (``success`` False: both
-report it, e.g. on a pop-up so close to the route that 513 points do not resolve it).
+report it, e.g. on a pop-up so close to the route that 513 points do not resolve it),
+and how many threat-edit replans ran on a roadmap derived from the last one
+(``planning/roadmap_edit``; the others built it).
 
 Usage: python benchmarks/replan_latency.py [--sizes 20 100 1000] [--fields 5] [--edits 4]
 """
@@ -61,10 +63,10 @@ def main():
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; {args.fields} fields x {args.edits} edits per kind")
     Planner(random_field(10, 99)).plan()  # warm-up
     print(f"{'threats':>7} {'edit':>8} {'replan median ms':>16} {'p95 ms':>8} {'fresh median ms':>15} "
-          f"{'max rel diff':>12} {'not converged':>13} {'fresh not conv.':>15} {'window':>6}")
+          f"{'max rel diff':>12} {'not converged':>13} {'fresh not conv.':>15} {'window':>6} {'derived':>7}")
     for n in args.sizes:
         for kind in ("advance", "popup", "remove"):
-            times, fresh_t, diffs, bad, fresh_bad, window = [], [], [], 0, 0, 0
+            times, fresh_t, diffs, bad, fresh_bad, window, derived = [], [], [], 0, 0, 0, 0
             for f in range(args.fields):
                 rng = np.random.default_rng(1000 * n + f)
                 base = Planner(random_field(n, f))
@@ -82,9 +84,11 @@ def main():
                     bad += not res.success
                     fresh_bad += not ref.success
                     window += "re-optimised" in res.message
+                    frame = getattr(getattr(p, "_roadmap", None), "frame", None)
+                    derived += kind != "advance" and frame is not None and frame.edits > 0
             worst = max(diffs, key=abs)
             print(f"{n:>7} {kind:>8} {1e3 * np.median(times):>16.1f} {1e3 * np.percentile(times, 95):>8.1f} "
-                  f"{1e3 * np.median(fresh_t):>15.1f} {worst:>+12.1e} {bad:>13} {fresh_bad:>15} {window:>6}")
+                  f"{1e3 * np.median(fresh_t):>15.1f} {worst:>+12.1e} {bad:>13} {fresh_bad:>15} {window:>6} {derived:>7}")
 
 
 if __name__ == "__main__":
