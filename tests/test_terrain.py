@@ -205,8 +205,8 @@ def test_the_python_api_refuses_an_altitude_into_the_ground():
 
 def test_a_geotiff_dem_reads_as_the_same_ground(tmp_path):
     rasterio = pytest.importorskip("rasterio", reason="GeoTIFF DEMs need the [terrain] extra (rasterio)")
+    from affine import Affine  # rasterio's own dependency
     from matplotlib import cbook
-    from rasterio.transform import from_origin
 
     with np.load(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)) as d:
         z = d["elevation"].astype("float32")
@@ -215,8 +215,10 @@ def test_a_geotiff_dem_reads_as_the_same_ground(tmp_path):
         sy = (north - float(d["ymax"])) / (z.shape[0] - 1)
     tif = tmp_path / "dem.tif"
     # pixel centres at the npz's nodes: the origin is half a pixel north-west of the first
+    # (rasterio's from_origin, built directly: its own product warns of a deprecation)
+    origin = Affine(sx, 0.0, west - sx / 2, 0.0, -sy, north + sy / 2)
     with rasterio.open(tif, "w", driver="GTiff", height=z.shape[0], width=z.shape[1], count=1, dtype="float32",
-                       crs="EPSG:4326", transform=from_origin(west - sx / 2, north + sy / 2, sx, sy)) as ds:
+                       crs="EPSG:4326", transform=origin) as ds:
         ds.write(z, 1)
     scn = loads_scenario(GEO.replace("matplotlib:jacksboro_fault_dem.npz", str(tif)), "t.yaml")
     ref = loads_scenario(GEO, "t.yaml")
