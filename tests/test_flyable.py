@@ -229,3 +229,22 @@ def test_clearance_is_the_signed_distance_of_every_piece():
         np.testing.assert_array_equal(arc, want_arc / prob.scale)
         crossing += int((want_seg < 0).any() and (d < 0).any())
     assert crossing >= 4  # pieces inside the obstacles were compared, not only clear ones
+
+
+def test_a_small_turn_radius_flies_the_corridor_at_the_plans_cost():
+    """no_fly_corridor with turn radius 0.1: the route around the grown blocks, filleted,
+    costs what the plan does (as the radius shrinks the flyable optimum tends to the
+    polyline's), and its fillet is clear of the blocks. The sampled clearance once
+    passed a fillet that grazed a corner, the exact check then refused the seed, and the
+    route flown went straight past a radar at 15 × the plan's cost."""
+    from routeplan.planner import _flyable_seeds
+    from routeplan.planning.flyable import fly
+
+    base = _scenario("no_fly_corridor.yaml")
+    res = routeplan.plan(base)
+    scn = base.replace(vehicle=Kinematics(0.1))
+    seed = next(iter(_flyable_seeds(scn, res)))  # the plan around the blocks grown by half the radius
+    out = fly(scn, seed, res.objective)
+    assert path_is_clear(out.path, scn.obstacles)
+    cost = out.path.exposure(scn) + scn.length_price * out.path.length
+    assert cost <= res.objective * 1.002

@@ -421,7 +421,16 @@ def _feasible(w, rays, radius, sweeps=200):
 
 class _Best:
     """The feasible point of least objective seen by the optimiser (SLSQP may end a
-    hair outside its constraints, or stop early)."""
+    hair outside its constraints, or stop early).
+
+    Feasible as :func:`fly` accepts a route: besides the constraints the optimiser sees
+    (every arc fitting, the sampled clearance, the length), with obstacles the fillet
+    itself is built and checked clear of them exactly (:func:`path_is_clear`). The
+    sampled clearance can pass a fillet whose arc grazes a corner of an obstacle; such
+    a best point was then refused at the end, and the whole seed with it (measured on
+    ``no_fly_corridor`` with turn radius 0.1: both seeds around the grown obstacles were
+    refused so, and the only route left went straight past a radar, 15 × the plan's
+    cost)."""
 
     def __init__(self, prob):
         self.prob, self.x, self.f = prob, None, math.inf
@@ -439,7 +448,15 @@ class _Best:
             return False
         if p.obstacles is not None and p.clearance(x).min() < 0:
             return False
-        return p.scenario.constraints.max_length is None or p.length_slack(x) >= 0
+        if p.scenario.constraints.max_length is not None and p.length_slack(x) < 0:
+            return False
+        if p.obstacles is None:
+            return True
+        try:
+            path = fillet_route(w, p.radius, radii, tol=1e-8)
+        except ValueError:
+            return False
+        return path_is_clear(path, p.scenario.obstacles)
 
 
 def optimise_corners(scenario, corners, rays, max_iter=MAX_ITER, restarts=3):
