@@ -322,7 +322,7 @@ class Planner:
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
 
         The roadmap is derived from the last one where it can be (:meth:`_edited_roadmap`:
-        about a millisecond); its candidates are then found first, and every seed's coarse
+        2-3 ms at 20-100 threats); its candidates are then found first, and every seed's coarse
         stage runs after (side by side, :func:`~routeplan.planning.pipeline.refine_coarse`).
         Where it must be built, the warm seeds, which do not need it, have their coarse
         stages run on another core while it is built, searched and screened
@@ -355,7 +355,7 @@ class Planner:
         # route resampled beside a pop-up starts far above the roadmap's route round it
         # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
         def roadmap_candidates(rm=None):
-            rm = rm or build_roadmap(new, far_field_tol=o.far_field_tol)
+            rm = rm if rm is not None else build_roadmap(new, far_field_tol=o.far_field_tol)
             self._roadmap = rm
             return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
                                                     o.prune_margin) if not rec.pruned]

@@ -42,6 +42,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..core import farfield
+from ..core.geometry import inside_bounds
 from .roadmap import Roadmap, RoadmapEdges
 
 __all__ = ["edited_roadmap", "threat_index", "REUSE_EDITS", "START_CELLS"]
@@ -72,7 +73,7 @@ def _can_edit(rm, old, new, far_field_tol):
             and len(old.field) == len(old.threats) and len(new.field) == len(new.threats))
 
 
-def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT_TOLERANCE):
+def edited_roadmap(rm, old, new, index, changed=(), far_field_tol=farfield.DEFAULT_TOLERANCE):
     """The roadmap of scenario ``new`` derived from ``rm``, the roadmap of ``old``; or None.
 
     Parameters
@@ -83,7 +84,7 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
         The scenarios before and after the edit (its start may differ).
     index : array_like of int, shape (N_old,)
         Each old threat's index in ``new``, −1 when it went (:func:`threat_index`).
-    moved : sequence of int
+    changed : sequence of int
         Old indices of the threats that are in ``new`` changed (moved, or another
         power or law). The threats of ``new`` that no old one maps to came.
     far_field_tol : float
@@ -100,15 +101,15 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
     if not _can_edit(rm, old, new, far_field_tol):
         return None
     index = np.asarray(index, dtype=np.int64).reshape(-1)
-    moved = np.asarray(list(moved), dtype=np.int64)
+    changed = np.asarray(list(changed), dtype=np.int64)
     if len(index) != len(old.field) or np.any(index >= len(new.field)):
         return None
     kept = index[index >= 0]
     if len(np.unique(kept)) != len(kept):
         return None
-    gone = np.union1d(np.flatnonzero(index < 0), moved)  # old indices whose old threat no longer counts
-    came = np.union1d(np.setdiff1d(np.arange(len(new.field)), kept), index[moved])  # new indices that do
-    edits = rm.frame.edits + len(gone) + len(came) - len(moved)
+    gone = np.union1d(np.flatnonzero(index < 0), changed)  # old indices whose old threat no longer counts
+    came = np.union1d(np.setdiff1d(np.arange(len(new.field)), kept), index[changed])  # new indices that do
+    edits = rm.frame.edits + len(gone) + len(came) - len(changed)
     if edits > REUSE_EDITS:
         return None
     pos = np.array(rm.positions, float)
@@ -126,7 +127,7 @@ def edited_roadmap(rm, old, new, index, moved=(), far_field_tol=farfield.DEFAULT
         start, pos = _join_start(rm, new, pos, links)
     for r in gone.tolist():  # the corridors through the gap each threat that went leaves
         p = old.field.sites[r]
-        if not _inside(p, new.bounds):
+        if not inside_bounds(p[None], new.bounds):
             continue
         ring = np.unique(uv[(e.sites == r).any(axis=1)])
         if len(ring):
@@ -192,11 +193,6 @@ def threat_index(old, new):
                                and a.laws[i] == b.laws[j]):
                 changed.append(i)
     return index, changed
-
-
-def _inside(p, bounds):
-    xmin, ymin, xmax, ymax = bounds
-    return xmin <= p[0] <= xmax and ymin <= p[1] <= ymax
 
 
 def _join_start(rm, new, pos, links):

@@ -71,9 +71,6 @@ class _Arrays:
         With the ``[fast]`` extra one compiled search
         (:func:`~routeplan.planning.search_compiled.least_weight_route`), else scipy's.
         """
-        from scipy.sparse import csr_matrix
-        from scipy.sparse.csgraph import dijkstra
-
         compiled = _compiled_route()
         if compiled is not None:
             nodes, rows = compiled(self.indptr, self.cols, self.eid, np.ascontiguousarray(weights, dtype=np.float64),
@@ -81,6 +78,8 @@ class _Arrays:
             if len(nodes) == 0:
                 raise NoRouteError("no roadmap route from start to goal")
             return nodes.tolist(), rows.tolist()
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
 
         if self._matrix is None:
             self._matrix = csr_matrix((weights[self.eid], self.cols, self.indptr), shape=(self.n, self.n))
