@@ -150,10 +150,20 @@ class ThreatField:
         return self.sites, self.powers, self.laws
 
     def take(self, idx):
-        """The field of the sites ``idx`` only."""
+        """The field of the sites ``idx`` only.
+
+        Its arrays are subsets of this field's, which were validated when it was made,
+        so they are not checked again (the refiner takes subsets at every stage: the
+        checks were 0.2 ms a call at 100 threats)."""
         idx = np.asarray(idx, dtype=int)
-        return ThreatField(self.sites[idx], self.powers[idx], self.laws[idx], self.offsets[idx],
-                           self.min_range[idx], self.max_range[idx], self.terrain, self.altitude, self.domain)
+        out = object.__new__(ThreatField)
+        for name in ("sites", "powers", "laws", "offsets", "min_range", "max_range"):
+            arr = getattr(self, name)[idx]
+            arr.setflags(write=False)
+            object.__setattr__(out, name, arr)
+        for name in ("terrain", "altitude", "domain"):
+            object.__setattr__(out, name, getattr(self, name))
+        return out
 
     def shifted(self, origin):
         """The same field with the sites moved by ``-origin`` (a re-centred frame)."""

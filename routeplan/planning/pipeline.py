@@ -118,7 +118,7 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     best = min((c.objective for c in cands), default=math.inf)
     records = []
     for c in cands:
-        ps = tuple(evaluate_passages(passages(rm, c.nodes), scenario))
+        ps = tuple(evaluate_passages(passages(rm, c.nodes, c.rows), scenario))
         dominated = any(p.ratio is not None and p.ratio > 1.0 for p in ps)
         protected = c.objective <= (1.0 + prune_margin) * best
         records.append(CandidateRecord(c, ps, pruned=prune and dominated and not protected))
@@ -239,6 +239,12 @@ def _rivals(records, finalists, margin):
     return [i for n, i in enumerate(ranked[:finalists]) if n == 0 or records[i].coarse.objective <= bar]
 
 
+def _costs(run):
+    """``(objective, exposure, length)`` of a refiner result's route, as the next run
+    from it would compute them (:func:`~routeplan.planning.refine.refine_route`'s ``seed_costs``)."""
+    return run.objective, run.exposure, run.length
+
+
 def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
     """Successive halving among the rivals ``alive``; returns (records, survivors, histories).
 
@@ -259,7 +265,8 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
             break
         steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
                                                       start_points=n_next, max_points=n_next,
-                                                      far_field_tol=far_field_tol), alive, scenario, far_field_tol)
+                                                      far_field_tol=far_field_tol, seed_costs=_costs(current[i])),
+                               alive, scenario, far_field_tol)
         for i, step in zip(alive, steps):
             if step.objective <= current[i].objective:
                 current[i] = step
@@ -298,7 +305,8 @@ def race_finalists(records, scenario, tol, max_points, finalists=3, margin=0.03,
     best = None
     finals = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, scenario.obstacles, tol=tol,
                                                    max_points=max_points, prior=history[i],
-                                                   far_field_tol=far_field_tol), alive, scenario, far_field_tol)
+                                                   far_field_tol=far_field_tol, seed_costs=_costs(current[i])),
+                            alive, scenario, far_field_tol)
     for i, res in zip(alive, finals):
         warm = current[i]
         records[i] = replace(records[i], refined=res if res.objective <= warm.objective else warm)

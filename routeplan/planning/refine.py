@@ -176,7 +176,7 @@ def _result(run, obj, status, message, tol):
 
 def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
                     maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=(),
-                    far_field_tol=0.0, step_far_field_tol=0.0):
+                    far_field_tol=0.0, step_far_field_tol=0.0, seed_costs=None):
     """:func:`refine_route` for the objective exposure + ``price`` · length, without a hard limit.
 
     The stages double the segments (Eq. 5.2) from ``start_points`` until two successive
@@ -192,7 +192,7 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
         threats = (steps if step_far_field_tol <= far_field_tol else
                    farfield.NearFarField(threats, price, far_field_tol, tree=tree))
         far_field_share = 0.0
-    seed_obj, seed_e, seed_len = _exact(seed, threats, price)
+    seed_obj, seed_e, seed_len = _exact(seed, threats, price) if seed_costs is None else seed_costs
     if penalty_weight is None:
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
     obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=steps)
@@ -256,6 +256,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         seed's objective per unit area). ``far_field_share`` (1e-3): the threats of
         least exposure that together contribute at most this share at the start of a
         stage are linearised during that stage (0 disables; needs >= 50 threats).
+        ``seed_costs`` (None): the seed's ``(objective, exposure, length)`` when the
+        caller has them, exactly as this run would compute them (the result of an
+        earlier run with the same ``far_field_tol``: the race's stages); not used with
+        a length limit, whose runs price the length differently.
         ``far_field_tol`` (0): on fields of :data:`REFINER_SPLIT_SITES` threats or
         more, the far threats' part of every segment is bounded to this share of its
         weight (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the
@@ -281,6 +285,8 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
     ----------
     Hebert (2001), Sec. 5.2, Eqs. (5.1)-(5.2); Lagrangian length price, Eq. (5.11).
     """
+    if scenario.constraints.max_length is not None:
+        options.pop("seed_costs", None)
     res = refine_at_price(seed, scenario, scenario.length_price, obstacles=obstacles, tol=tol,
                           start_points=start_points, max_points=max_points, **options)
     if scenario.constraints.max_length is None:

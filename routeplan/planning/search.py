@@ -37,6 +37,8 @@ class Candidate:
     objective: float
     exposure: float
     length: float
+    rows: list | None = None
+    """The rows of its edges in ``roadmap.edges``, in path order (None: not known)."""
 
 
 class _Arrays:
@@ -170,7 +172,7 @@ def _candidate(roadmap, nodes, sites, ids=None):
     length = sum(arr.length[ids].tolist())
     wp = roadmap.path_points(nodes)
     return Candidate(list(nodes), wp, topology_signature(wp, sites), exposure + roadmap.length_price * length,
-                     exposure, length)
+                     exposure, length, list(ids))
 
 
 def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorithm="astar", extra_price=0.0):

@@ -187,15 +187,21 @@ def crosses_segment(poly, p, q):
     return bool(np.any((o1 * o2 < 0) & (o3 * o4 <= 0) & ((o3 != 0) | (o4 != 0))))
 
 
-def passages(roadmap, node_path):
+def passages(roadmap, node_path, rows=None):
     """Maximal runs of a roadmap path along one pair's Voronoi edge(s).
+
+    ``rows``: the path's edge rows in ``roadmap.edges`` when known (the search returns
+    them), else they are looked up.
 
     Returns
     -------
     list of Passage (criterion not yet evaluated)
     """
     out = []
-    sites = roadmap.edges.sites[roadmap.edges.ids(node_path)].tolist() if len(node_path) > 1 else []
+    if len(node_path) < 2:
+        sites = []
+    else:
+        sites = roadmap.edges.sites[roadmap.edges.ids(node_path) if rows is None else rows].tolist()
     run_pair, run_nodes = None, []
     for u, v, (i, j) in zip(node_path, node_path[1:], sites):
         pair = (i, j) if i >= 0 and j >= 0 else None
