@@ -8,6 +8,7 @@ import pytest
 from routeplan import Constraints, NoRouteError, Scenario, Threat
 from routeplan.planning import search
 from routeplan.planning.roadmap import Roadmap, RoadmapEdges, build_roadmap
+from routeplan.planning.topology import topology_signature
 
 
 def _compiled():
@@ -81,3 +82,42 @@ def test_start_at_the_goal_is_a_route_of_one_node():
     rm = Roadmap(pos, 0, 0, 1.0, RoadmapEdges(np.array([[0, 1]], dtype=np.int64), np.ones(1), np.ones(1),
                                                np.zeros(1), np.full((1, 2), -1, np.int64)))
     assert search.shortest_route(rm) == [0]
+
+
+@pytest.mark.parametrize("n, seed", [(3, 4), (10, 0), (30, 1), (100, 2), (300, 3)])
+def test_the_compiled_searches_give_the_loops_candidates(n, seed, monkeypatch):
+    """distinct_routes in one compiled call (penalised_routes) returns the candidates of
+    its Python loop of single searches: the same routes, edge rows, signatures (and
+    each the topology_signature of its waypoints) and objectives, for several k, a
+    search cap, and tighter searches (extra_price)."""
+    _compiled()
+    scn = _field(n, seed)
+    rm = build_roadmap(scn)
+    sites = scn.threat_arrays()[0]
+    for kw in (dict(k=8), dict(k=1), dict(k=3, max_searches=4), dict(k=8, extra_price=0.7, max_searches=16),
+               dict(k=20, penalty=1.3)):
+        monkeypatch.setattr(search, "COMPILED_SEARCHES", True)
+        got = search.distinct_routes(rm, sites, **kw)
+        monkeypatch.setattr(search, "COMPILED_SEARCHES", False)
+        want = search.distinct_routes(rm, sites, **kw)
+        assert [c.nodes for c in got] == [c.nodes for c in want]
+        assert [c.rows for c in got] == [c.rows for c in want]
+        assert [c.signature for c in got] == [c.signature for c in want]
+        assert [c.objective for c in got] == [c.objective for c in want]
+        assert all(c.signature == topology_signature(c.waypoints, sites) for c in got)
+        assert all(rm.edges.ids(c.nodes) == c.rows for c in got)
+        assert len({c.signature for c in got}) == len(got) <= kw["k"]
+
+
+def test_the_compiled_searches_report_no_route():
+    """A roadmap whose goal cannot be reached: NoRouteError from the compiled searches."""
+    _compiled()
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 0.0], [6.0, 0.0]])
+    uv = np.array([[0, 1], [2, 3]], dtype=np.int64)
+    ones = np.ones(2)
+    rm = Roadmap(pos, 0, 3, 1.0, RoadmapEdges(uv, ones, ones, np.zeros(2), np.full((2, 2), -1, np.int64)))
+    with pytest.raises(NoRouteError):
+        search.distinct_routes(rm, np.zeros((0, 2)), k=3)
+    start_at_goal = Roadmap(pos, 0, 0, 1.0, rm.edges)
+    (only,) = search.distinct_routes(start_at_goal, np.array([[0.5, 0.5]]), k=3)
+    assert only.nodes == [0] and only.signature == () and only.objective == 0.0

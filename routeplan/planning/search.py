@@ -98,6 +98,11 @@ class _Arrays:
 
 _route_fn = None
 
+COMPILED_SEARCHES = True
+"""Run all of :func:`distinct_routes`' searches in one compiled call when the compiled
+search is in use (:func:`~routeplan.planning.search_compiled.penalised_routes`): the
+same candidates as its Python loop of single searches, which False runs."""
+
 
 def _compiled_route():
     """:func:`routeplan.planning.search_compiled.least_weight_route` when the compiled
@@ -175,6 +180,44 @@ def _candidate(roadmap, nodes, sites, ids=None):
                      exposure, length, list(ids))
 
 
+def _keep(found, cand, extra_price):
+    """Keep ``cand`` in ``found`` (signature -> Candidate) unless a route of its topology
+    at least as cheap (with ``extra_price`` · length) is there."""
+    old = found.get(cand.signature)
+    if old is None or (cand.objective + extra_price * cand.length < old.objective + extra_price * old.length):
+        found[cand.signature] = cand
+
+
+def _penalised_compiled(roadmap, arr, search, sites, k, max_searches, penalty, extra_price):
+    """:func:`distinct_routes`' searches in one compiled call
+    (:func:`~routeplan.planning.search_compiled.penalised_routes`: the same searches,
+    penalties and signatures), then its candidates: ``{signature: Candidate}``."""
+    from .search_compiled import penalised_routes
+
+    sites = np.asarray(sites, float).reshape(-1, 2)
+    nodes, node_at, rows, sig_site, sig_wind, sig_at = penalised_routes(
+        arr.indptr, arr.cols, arr.eid, np.ascontiguousarray(search, dtype=np.float64), int(roadmap.start),
+        int(roadmap.goal), np.ascontiguousarray(roadmap.positions, dtype=np.float64),
+        np.ascontiguousarray(sites[:, 0]), np.ascontiguousarray(sites[:, 1]), int(k), int(max_searches),
+        float(penalty))
+    if len(node_at) < 2:
+        raise NoRouteError("no roadmap route from start to goal")
+    found = {}
+    nodes, rows, sig_site, sig_wind = nodes.tolist(), rows.tolist(), sig_site.tolist(), sig_wind.tolist()
+    node_at, sig_at = node_at.tolist(), sig_at.tolist()
+    for s in range(len(node_at) - 1):
+        a, b = node_at[s], node_at[s + 1]
+        ids = rows[a - s:b - s - 1]
+        path = nodes[a:b]
+        exposure = sum(arr.exposure[ids].tolist())
+        length = sum(arr.length[ids].tolist())
+        sig = tuple(zip(sig_site[sig_at[s]:sig_at[s + 1]], sig_wind[sig_at[s]:sig_at[s + 1]]))
+        cand = Candidate(path, roadmap.path_points(path), sig, exposure + roadmap.length_price * length, exposure,
+                         length, ids)
+        _keep(found, cand, extra_price)
+    return found
+
+
 def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorithm="astar", extra_price=0.0):
     """Up to ``k`` roadmap routes with pairwise distinct topology signatures.
 
@@ -204,9 +247,14 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
     """
     if k < 1:
         raise InputError("k must be >= 1")
+    if algorithm not in ("astar", "dijkstra"):
+        raise InputError(f"algorithm must be 'astar' or 'dijkstra', got {algorithm!r}")
     # the search's own weights, raised along every route found; the roadmap is not touched
     arr = _arrays(roadmap)
     search = arr.weight + extra_price * arr.length
+    if COMPILED_SEARCHES and _compiled_route() is not None:
+        found = _penalised_compiled(roadmap, arr, search, sites, k, max_searches or 6 * k, penalty, extra_price)
+        return sorted(found.values(), key=lambda c: c.objective)
 
     found = {}
     nodes, ids = _route(roadmap, algorithm, weight=search)
@@ -217,8 +265,5 @@ def distinct_routes(roadmap, sites, k=8, penalty=1.6, max_searches=None, algorit
             break
         search[ids] *= penalty
         nodes, ids = _route(roadmap, algorithm, weight=search)
-        cand = _candidate(roadmap, nodes, sites, ids)
-        old = found.get(cand.signature)
-        if old is None or (cand.objective + extra_price * cand.length < old.objective + extra_price * old.length):
-            found[cand.signature] = cand
+        _keep(found, _candidate(roadmap, nodes, sites, ids), extra_price)
     return sorted(found.values(), key=lambda c: c.objective)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["least_weight_route"]
+__all__ = ["least_weight_route", "penalised_routes"]
 
 
 @njit(cache=True, inline="always")
@@ -122,3 +122,141 @@ def least_weight_route(indptr, cols, eid, weights, start, goal):
         v = prev[v]
     nodes[0] = start
     return nodes, edges
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _winding(nodes, positions, order, ys, sx, sy, wind, seen, touched):
+    """Winding numbers about the sites of the loop "path ``nodes``, then back to its
+    first node" into ``wind`` (zero on entry); returns how many sites it touched, their
+    indices in ``touched[:count]`` (``seen`` marks them; False on entry).
+
+    The comparisons of :func:`~routeplan.planning.topology.winding_numbers` (its compiled
+    form): only the sites inside the loop's bounding box count, and an edge tests only
+    the sites of its half-open height span ``[min y, max y)`` (``order``: the sites by
+    height, ``ys`` their heights), with the same cross product, so the counts are its own.
+    """
+    m = nodes.shape[0]
+    xlo, xhi = np.inf, -np.inf
+    ylo, yhi = np.inf, -np.inf
+    for s in range(m):
+        x, y = positions[nodes[s], 0], positions[nodes[s], 1]
+        xlo, xhi = min(xlo, x), max(xhi, x)
+        ylo, yhi = min(ylo, y), max(yhi, y)
+    count = 0
+    if m < 2:  # the loop of one node has fewer than 3 points: no winding
+        return count
+    for e in range(m):
+        ax, ay = positions[nodes[e], 0], positions[nodes[e], 1]
+        nb = nodes[e + 1] if e + 1 < m else nodes[0]
+        bx, by = positions[nb, 0], positions[nb, 1]
+        lo, hi = min(ay, by), max(ay, by)
+        first = np.searchsorted(ys, lo, side="left")
+        last = np.searchsorted(ys, hi, side="left")
+        for q in range(first, last):
+            j = order[q]
+            px, py = sx[j], sy[j]
+            if not (px >= xlo and px <= xhi and py >= ylo and py <= yhi):
+                continue  # outside the loop's bounding box: winding 0
+            cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            step = 0
+            if ay <= py and by > py and cross > 0:
+                step = 1
+            elif by <= py and ay > py and cross < 0:
+                step = -1
+            if step != 0:
+                if not seen[j]:
+                    seen[j] = True
+                    touched[count] = j
+                    count += 1
+                wind[j] += step
+    return count
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def penalised_routes(indptr, cols, eid, search, start, goal, positions, sx, sy, k, max_searches, penalty):
+    """The searches of :func:`~routeplan.planning.search.distinct_routes` in one call.
+
+    Searches the least-weight route under ``search`` (E,), which is then raised by the
+    factor ``penalty`` along that route, again and again: at most ``max_searches``
+    times, and no more once ``k`` distinct topology signatures were found (the winding
+    numbers about the sites ``sx``, ``sy`` of each route closed back to its start,
+    :func:`_winding`). ``search`` is modified.
+
+    Returns
+    -------
+    nodes, node_at : ndarray of int64
+        Route ``s``'s nodes are ``nodes[node_at[s]:node_at[s + 1]]`` (no route: none).
+    rows : ndarray of int64
+        Its edge rows, ``rows[node_at[s] - s:node_at[s + 1] - s - 1]``.
+    sig_site, sig_wind, sig_at : ndarray of int64
+        Its signature: the sites of non-zero winding ``sig_site[sig_at[s]:sig_at[s + 1]]``
+        (ascending), and their windings.
+    """
+    n_sites = sx.shape[0]
+    order = np.argsort(sy, kind="mergesort")
+    ys = sy[order]
+    wind = np.zeros(n_sites, np.int64)
+    seen = np.zeros(n_sites, np.bool_)
+    touched = np.empty(n_sites, np.int64)
+    out_nodes, out_rows = [], []
+    sig_sites, sig_winds = [], []
+    distinct = 0
+    for s in range(max_searches):
+        if s > 0:
+            if distinct >= k:
+                break
+            last = out_rows[-1]
+            for r in range(last.shape[0]):
+                search[last[r]] *= penalty
+        nodes, rows = least_weight_route(indptr, cols, eid, search, start, goal)
+        if nodes.shape[0] == 0:
+            break
+        count = _winding(nodes, positions, order, ys, sx, sy, wind, seen, touched)
+        idx = np.sort(touched[:count])
+        keep = 0
+        for q in range(count):
+            if wind[idx[q]] != 0:
+                keep += 1
+        site = np.empty(keep, np.int64)
+        wnd = np.empty(keep, np.int64)
+        keep = 0
+        for q in range(count):
+            j = idx[q]
+            if wind[j] != 0:
+                site[keep], wnd[keep] = j, wind[j]
+                keep += 1
+            wind[j] = 0
+            seen[j] = False
+        new = True
+        for t in range(len(sig_sites)):
+            old_site, old_wind = sig_sites[t], sig_winds[t]
+            if old_site.shape[0] == keep and np.all(old_site == site) and np.all(old_wind == wnd):
+                new = False
+                break
+        if new:
+            distinct += 1
+        out_nodes.append(nodes)
+        out_rows.append(rows)
+        sig_sites.append(site)
+        sig_winds.append(wnd)
+    total = 0
+    n_sig = 0
+    for s in range(len(out_nodes)):
+        total += out_nodes[s].shape[0]
+        n_sig += sig_sites[s].shape[0]
+    nodes_all = np.empty(total, np.int64)
+    rows_all = np.empty(max(total - len(out_nodes), 0), np.int64)
+    node_at = np.zeros(len(out_nodes) + 1, np.int64)
+    sig_site = np.empty(n_sig, np.int64)
+    sig_wind = np.empty(n_sig, np.int64)
+    sig_at = np.zeros(len(out_nodes) + 1, np.int64)
+    for s in range(len(out_nodes)):
+        a, b = node_at[s], node_at[s] + out_nodes[s].shape[0]
+        nodes_all[a:b] = out_nodes[s]
+        rows_all[a - s:b - s - 1] = out_rows[s]
+        node_at[s + 1] = b
+        c = sig_at[s]
+        sig_site[c:c + sig_sites[s].shape[0]] = sig_sites[s]
+        sig_wind[c:c + sig_sites[s].shape[0]] = sig_winds[s]
+        sig_at[s + 1] = c + sig_sites[s].shape[0]
+    return nodes_all, node_at, rows_all, sig_site, sig_wind, sig_at
