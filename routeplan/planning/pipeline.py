@@ -220,10 +220,14 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
     if refiner_splits(scenario.field, far_field_tol) and len(scenario.field) > 1:
         spacing = field_spacing(scenario.threat_arrays()[0])
 
+    exact = not refiner_splits(scenario.field, far_field_tol)  # the refiner's own costs of a route
+
     def coarse(r):
-        n = coarse_resolution(r.candidate.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
-        return refine_route(r.candidate.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
-                            far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol)
+        c = r.candidate
+        n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
+        return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
+                            far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
+                            seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
 
     kept = [r for r in records if not r.pruned]
     runs = iter(map_candidates(coarse, kept, scenario, far_field_tol))
@@ -321,9 +325,9 @@ def seed_candidate(w, scenario):
     its waypoints moved into the bounds (a way past a threat can leave them)."""
     w = into_bounds(w, scenario.bounds)
     e = scenario.field.route_exposure(w)
-    ln = float(np.hypot(*np.diff(w, axis=0).T).sum())
+    ln = polyline_length(w)
     sig = tuple(tuple(s) for s in topology_signature(w, scenario.threat_arrays()[0]))
-    return Candidate([], w, sig, e + scenario.length_price * ln, e, ln)
+    return Candidate([], w, sig, e + scenario.length_price * ln, e, ln, exact=True)
 
 
 def plan_refined(scenario, options=RefinedOptions(), seeds=()):

@@ -188,10 +188,11 @@ def threat_index(old, new):
     changed = []
     if len(old.field) == len(old.threats) and len(new.field) == len(new.threats):
         a, b = old.field, new.field
-        for i, j in enumerate(index.tolist()):
-            if j >= 0 and not (np.array_equal(a.sites[i], b.sites[j]) and a.powers[i] == b.powers[j]
-                               and a.laws[i] == b.laws[j]):
-                changed.append(i)
+        kept = np.flatnonzero(index >= 0)
+        j = index[kept]
+        same = ((a.sites[kept] == b.sites[j]).all(axis=1) & (a.powers[kept] == b.powers[j])
+                & (a.laws[kept] == b.laws[j]))
+        changed = kept[~same].tolist()
     return index, changed
 
 

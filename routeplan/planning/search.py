@@ -39,6 +39,10 @@ class Candidate:
     length: float
     rows: list | None = None
     """The rows of its edges in ``roadmap.edges``, in path order (None: not known)."""
+    exact: bool = False
+    """Are ``objective``, ``exposure`` and ``length`` those the refiner computes for
+    ``waypoints`` on a field it costs exactly (a seed from outside the roadmap), not sums
+    of the roadmap's edges?"""
 
 
 class _Arrays:
