@@ -9,6 +9,12 @@ candidates' time at 10³ threats). Here one compiled loop searches the same CSR 
 with a binary heap in arrays, stops when the goal is settled, and returns the path's nodes and
 edge rows.
 
+:func:`penalised_routes` runs all of ``distinct_routes``' searches in one call: the
+route, the winding numbers of its loop about the sites (its topology signature, as
+:func:`~routeplan.planning.topology.winding_numbers` counts them), the penalty on its
+edges, until ``k`` signatures are found; only the candidates are then built in Python
+(at 100 threats 2.2 against 3.7 ms for the loop of single compiled searches).
+
 The distances are the same sums in the same order (each node's distance is its
 predecessor's plus the edge's weight), so the route is scipy's whenever the least
 weight is reached by one route only; of two routes of exactly equal weight either may
@@ -212,25 +218,10 @@ def penalised_routes(indptr, cols, eid, search, start, goal, positions, sx, sy, 
         if nodes.shape[0] == 0:
             break
         count = _winding(nodes, positions, order, ys, sx, sy, wind, seen, touched)
-        idx = np.sort(touched[:count])
-        keep = 0
-        for q in range(count):
-            if wind[idx[q]] != 0:
-                keep += 1
-        site = np.empty(keep, np.int64)
-        wnd = np.empty(keep, np.int64)
-        keep = 0
-        for q in range(count):
-            j = idx[q]
-            if wind[j] != 0:
-                site[keep], wnd[keep] = j, wind[j]
-                keep += 1
-            wind[j] = 0
-            seen[j] = False
+        site, wnd = _signature(wind, seen, touched, count)
         new = True
         for t in range(len(sig_sites)):
-            old_site, old_wind = sig_sites[t], sig_winds[t]
-            if old_site.shape[0] == keep and np.all(old_site == site) and np.all(old_wind == wnd):
+            if sig_sites[t].shape[0] == site.shape[0] and np.all(sig_sites[t] == site) and np.all(sig_winds[t] == wnd):
                 new = False
                 break
         if new:
@@ -239,6 +230,34 @@ def penalised_routes(indptr, cols, eid, search, start, goal, positions, sx, sy, 
         out_rows.append(rows)
         sig_sites.append(site)
         sig_winds.append(wnd)
+    return _packed(out_nodes, out_rows, sig_sites, sig_winds)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _signature(wind, seen, touched, count):
+    """The sites of non-zero winding among the ``count`` touched ones (ascending) and
+    their windings; ``wind`` and ``seen`` reset for the next route."""
+    idx = np.sort(touched[:count])
+    keep = 0
+    for q in range(count):
+        if wind[idx[q]] != 0:
+            keep += 1
+    site = np.empty(keep, np.int64)
+    wnd = np.empty(keep, np.int64)
+    keep = 0
+    for q in range(count):
+        j = idx[q]
+        if wind[j] != 0:
+            site[keep], wnd[keep] = j, wind[j]
+            keep += 1
+        wind[j] = 0
+        seen[j] = False
+    return site, wnd
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _packed(out_nodes, out_rows, sig_sites, sig_winds):
+    """The routes' lists packed into :func:`penalised_routes`' flat arrays."""
     total = 0
     n_sig = 0
     for s in range(len(out_nodes)):
