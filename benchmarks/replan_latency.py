@@ -18,13 +18,19 @@ report it, e.g. on a pop-up so close to the route that 513 points do not resolve
 and how many threat-edit replans ran on a roadmap derived from the last one
 (``planning/roadmap_edit``; the others built it).
 
-Usage: python benchmarks/replan_latency.py [--sizes 20 100 1000] [--fields 5] [--edits 4]
+``--freeze-gc`` calls ``gc.freeze()`` after the warm-up plan, as an in-flight process
+would: the objects alive then (numba's, scipy's: about 190 000) leave the garbage
+collector's oldest generation, whose full collections otherwise cost about 0.1 s each
+and land in whichever replan crosses the threshold (once in about 20 at 100 threats).
+
+Usage: python benchmarks/replan_latency.py [--sizes 20 100 1000] [--fields 5] [--edits 4] [--freeze-gc]
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import gc
 import os
 import platform
 import time
@@ -59,9 +65,13 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 100, 1000])
     ap.add_argument("--fields", type=int, default=5)
     ap.add_argument("--edits", type=int, default=4)
+    ap.add_argument("--freeze-gc", action="store_true", help="gc.freeze() after the warm-up plan")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; {args.fields} fields x {args.edits} edits per kind")
     Planner(random_field(10, 99)).plan()  # warm-up
+    if args.freeze_gc:
+        gc.freeze()
+    print(f"garbage collector: {'frozen after the warm-up' if args.freeze_gc else 'as Python sets it'}")
     print(f"{'threats':>7} {'edit':>8} {'replan median ms':>16} {'p95 ms':>8} {'fresh median ms':>15} "
           f"{'max rel diff':>12} {'not converged':>13} {'fresh not conv.':>15} {'window':>6} {'derived':>7}")
     for n in args.sizes:
