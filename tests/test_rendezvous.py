@@ -88,6 +88,31 @@ def test_polar_shooting_with_length_matches_single_radar_shooting():
     assert twin.price == pytest.approx(2 * one.price, rel=1e-7)
 
 
+@pytest.mark.parametrize("kink", [0.0, 1e-300, 1e-150, 1e-100, 1e-12])
+def test_fixed_length_from_a_straight_seed(kink):
+    """A straight seed (or one bent by a tiny kink) has no length gradient across it, so
+    the multiplier could not be found: the kink of 1e-100 overflowed (a RuntimeWarning)
+    and every one returned the chord's length, not the one asked for. The seed is now
+    bent first, on the side of the lower exposure: the route of the prescribed length,
+    converged, a minimum, on the side and at the exposure (to the discretisation: the
+    offsets move along the seed's normals) of the better of two seeds bent by hand."""
+    import warnings
+
+    scn = Scenario([Threat("R", (0.5, 0.3))], start=(0, 0), goal=(1, 0))
+    seed = np.array([[0.0, 0.0], [0.5, kink], [1.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = fixed_length_route(scn, seed, 1.2, points=33)
+    assert r.converged and r.minimum
+    assert r.length == pytest.approx(1.2, rel=1e-12)
+    assert r.exposure == pytest.approx(route_exposure(r.waypoints, scn.threats), rel=1e-14)
+    by_hand = [fixed_length_route(scn, np.array([[0.0, 0.0], [0.5, side * 0.3], [1.0, 0.0]]), 1.2, points=33)
+               for side in (1.0, -1.0)]
+    best = min((b for b in by_hand if b.converged), key=lambda b: b.exposure)
+    assert np.sign(r.waypoints[16, 1]) == np.sign(best.waypoints[16, 1]) == -1.0  # away from the radar
+    assert r.exposure == pytest.approx(best.exposure, rel=1e-3)
+
+
 def test_fixed_length_rejects_impossible_lengths(radar45):
     seed = single_radar(1.0, 1.0, TH45).points(33)
     with pytest.raises(ValueError, match="straight distance"):

@@ -125,7 +125,9 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     scenario : Scenario
         Threats and endpoints (``seed`` must run from start to goal).
     seed : array_like, shape (K, 2)
-        A nearby route, e.g. the optimum at a neighbouring length.
+        A nearby route, e.g. the optimum at a neighbouring length. A straight one (no
+        length gradient across it, :data:`STRAIGHT`) is first bent to ``length``, as
+        ``A sin(π τ)`` on the side of the lower exposure.
     length : float
         Prescribed length ℓ, longer than |start − goal| (Remark 5.3.1).
     points : int or None
@@ -172,6 +174,9 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     off = _Offsets(ref, threats)
     s = np.zeros(n - 2)
     e, ln, gj, gl = off.grads(s)
+    if not np.linalg.norm(gl) > STRAIGHT:  # no length gradient to follow: bend the seed first
+        s = _bent(off, length)
+        e, ln, gj, gl = off.grads(s)
     glgl = float(gl @ gl)
     if price is not None:
         price = float(price)
@@ -193,10 +198,11 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
             v = solve_banded((1, 1), ab, gl)
         except (np.linalg.LinAlgError, ValueError):
             break
-        denom = gl @ v
-        if not np.isfinite(denom) or denom == 0:
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            denom = gl @ v
+            dprice = (c - gl @ u) / denom
+        if not (np.isfinite(denom) and denom != 0 and np.isfinite(dprice)):
             break
-        dprice = (c - gl @ u) / denom
         ds = -u - dprice * v
         t = 1.0
         for _ in range(30):  # shorten the step until the optimality residual drops
@@ -217,6 +223,33 @@ def fixed_length_route(scenario, seed, length, points=None, price=None, tol=1e-1
     minimum = converged and _is_minimum(off, s, price, h, w, threats)
     return FixedLengthResult(w, float(route_exposure(w, threats)), polyline_length(w), float(price),
                              Status.CONVERGED if converged else Status.ITERATION_LIMIT, bool(minimum), nit)
+
+
+STRAIGHT = 1e-6
+"""A seed whose length gradient across it is below this (a straight line, or within
+about this angle of one) is bent before Newton's method starts: at a straight route
+the length constraint has no gradient, so the multiplier cannot be found (a kink of
+1e-100 made it 1e100 and the step overflow)."""
+
+
+def _bent(off, length):
+    """Offsets ``A sin(π τ)`` (τ the arc-length fraction along the seed) of the length
+    ``length``, on the side of the lower exposure."""
+    from scipy.optimize import brentq
+
+    w = off.ref
+    tau = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w, axis=0).T))])
+    bump = np.sin(np.pi * tau / tau[-1])[1:-1]
+
+    def excess(a):
+        return polyline_length(off.points(a * bump)) - length
+
+    hi = tau[-1]
+    while excess(hi) < 0:  # the bump's length grows without bound with its height
+        hi *= 2.0
+    a = brentq(excess, 0.0, hi, xtol=1e-15 * tau[-1], rtol=1e-15)
+    sides = [side * a * bump for side in (1.0, -1.0)]
+    return min(sides, key=lambda s: route_exposure(off.points(s), off.threats))
 
 
 def _is_minimum(off, s, price, h, w, threats):
