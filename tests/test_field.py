@@ -241,3 +241,26 @@ def test_route_exposure_and_grad_of_a_field_is_its_segments_summed():
     assert np.allclose(g, want, rtol=1e-14, atol=0)
     assert fld.route_exposure(w) == pytest.approx(e, rel=1e-14)
     assert fld.route_exposure(w, per_threat=True).sum() == pytest.approx(e, rel=1e-13)
+
+
+def test_a_taken_subset_is_the_field_built_from_its_arrays():
+    """``take`` skips the checks its (already validated) arrays passed, and gives the
+    field the constructor would: the same arrays, dtypes and read-only flags, the same
+    heights, ranges, terrain and altitude, and the same exposures."""
+    rng = np.random.default_rng(4)
+    n = 12
+    full = ThreatField(rng.uniform(-3, 3, (n, 2)), rng.uniform(0.5, 2, n), rng.choice([2, 4], n),
+                       offsets=rng.uniform(0, 0.5, n), min_range=np.zeros(n),
+                       max_range=np.where(rng.random(n) < 0.5, np.inf, 4.0), altitude=1.5)
+    idx = np.array([7, 0, 3, 11])
+    got = full.take(idx)
+    want = ThreatField(full.sites[idx], full.powers[idx], full.laws[idx], full.offsets[idx], full.min_range[idx],
+                       full.max_range[idx], full.terrain, full.altitude, full.domain)
+    for name in ("sites", "powers", "laws", "offsets", "min_range", "max_range"):
+        a, b = getattr(got, name), getattr(want, name)
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
+        assert not a.flags.writeable, name
+    assert (got.terrain, got.altitude, got.domain, got.plain) == (want.terrain, want.altitude, want.domain, want.plain)
+    a, b = rng.uniform(-3, 3, (5, 2)), rng.uniform(-3, 3, (5, 2))
+    assert np.array_equal(got.segment_exposure(a, b), want.segment_exposure(a, b))
+    assert len(full.take([])) == 0 and full.take([]).plain == ThreatField(np.zeros((0, 2)), [], []).plain

@@ -411,3 +411,22 @@ def test_length_gradient_is_the_difference_of_unit_vectors_and_skips_empty_segme
     assert np.array_equal(g[4], unit(w[4] - w[3]))  # the empty segment 4-5 adds nothing
     assert np.array_equal(g[5], -unit(w[6] - w[5]))
     assert length_and_grad(w[:1]) == (0.0, pytest.approx(np.zeros((1, 2))))
+
+
+def test_known_seed_costs_change_no_bit_of_a_run():
+    """``seed_costs``, the seed's exact costs from an earlier run (as the race and the
+    finals pass them), give the run it would have been without them, bit for bit, from
+    a refined seed and from a seed outside the roadmap (``seed_candidate``)."""
+    from routeplan.planning.pipeline import seed_candidate
+
+    scn = routeplan.load_scenario("scenarios/random_field_20.yaml")
+    first = refine_route(np.array([scn.start, scn.goal]), scn, start_points=33, max_points=33)
+    seed = seed_candidate(resample(np.array([scn.start, [scn.goal[0], scn.start[1]], scn.goal]), 33), scn)
+    assert seed.exact and (seed.objective, seed.exposure, seed.length) == refine_module._exact(
+        seed.waypoints, scn.field, scn.length_price)  # the refiner's own costs, to the bit
+    for w, costs in ((first.waypoints, (first.objective, first.exposure, first.length)),
+                     (seed.waypoints, (seed.objective, seed.exposure, seed.length))):
+        plain = refine_route(w, scn, start_points=65, max_points=129)
+        known = refine_route(w, scn, start_points=65, max_points=129, seed_costs=costs)
+        assert np.array_equal(plain.waypoints, known.waypoints) and plain.objective == known.objective
+        assert [s.objective for s in plain.stages] == [s.objective for s in known.stages]
