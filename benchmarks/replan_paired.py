@@ -59,6 +59,7 @@ def converted(scn, pkg):
 
 
 def converted_edit(e, pkg):
+    """Edit ``e`` (``replan``'s keyword arguments) with its new threats built with ``pkg``."""
     out = dict(e)
     if "add_threats" in e:
         out["add_threats"] = [pkg.Threat(t.id, t.position, t.power) for t in e["add_threats"]]
@@ -66,6 +67,7 @@ def converted_edit(e, pkg):
 
 
 def best_of(reps, fn):
+    """``(least time of reps calls, the last call's result)``."""
     times, out = [], None
     for _ in range(reps):
         t = time.perf_counter()
@@ -95,25 +97,26 @@ def main():
         print(f"{'threats / job':>16} {'old ms':>9} {'new ms':>9} {'new/old':>9} {'differing':>9}")
         for n in args.sizes:
             fresh, differing = [], 0
-            replans = {"popup": ([], 0), "remove": ([], 0)}
+            pairs = {"popup": [], "remove": []}
+            differ = dict.fromkeys(pairs, 0)
             for f in range(args.fields):
                 scn = random_field(n, f)
                 bases = [pkg.Planner(converted(scn, pkg)) for pkg in (old_pkg, new_pkg)]
                 runs = [best_of(args.reps, base.plan) for base in bases]
                 fresh.append((runs[0][0], runs[1][0]))
                 differing += runs[0][1].objective != runs[1][1].objective
-                for kind, (pairs, _) in replans.items():
+                for kind in pairs:
                     rng = np.random.default_rng(1000 * n + f)
                     for _ in range(4):
                         e = edit(kind, bases[1], rng)
                         edits = (converted_edit(e, old_pkg), e)
                         timed = [best_of(args.reps, lambda b=b, x=x: copy.copy(b).replan(**x))
                                  for b, x in zip(bases, edits)]
-                        pairs.append((timed[0][0], timed[1][0]))
-                        replans[kind] = (pairs, replans[kind][1] + (timed[0][1].objective != timed[1][1].objective))
+                        pairs[kind].append((timed[0][0], timed[1][0]))
+                        differ[kind] += timed[0][1].objective != timed[1][1].objective
             row(f"{n} fresh", fresh, differing)
-            for kind, (pairs, diff) in replans.items():
-                row(f"{n} {kind}", pairs, diff)
+            for kind in pairs:
+                row(f"{n} {kind}", pairs[kind], differ[kind])
 
 
 if __name__ == "__main__":

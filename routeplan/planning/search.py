@@ -170,18 +170,20 @@ def _route(roadmap, algorithm="astar", weight="weight", extra_price=0.0):
     return nodes, (rows if rows is not None else arr.edge_ids(nodes))
 
 
-def _candidate(roadmap, nodes, sites, ids=None):
+def _candidate(roadmap, nodes, sites, ids=None, signature=None):
     """The :class:`Candidate` of a node path: its edges' exposures and lengths summed in
     the path's order, its waypoints and their topology signature (``ids``: the path's
-    edge rows, when known)."""
+    edge rows, ``signature`` its signature, when known)."""
     arr = _arrays(roadmap)
     if ids is None:
         ids = arr.edge_ids(nodes)
     exposure = sum(arr.exposure[ids].tolist())
     length = sum(arr.length[ids].tolist())
     wp = roadmap.path_points(nodes)
-    return Candidate(list(nodes), wp, topology_signature(wp, sites), exposure + roadmap.length_price * length,
-                     exposure, length, list(ids))
+    if signature is None:
+        signature = topology_signature(wp, sites)
+    return Candidate(list(nodes), wp, signature, exposure + roadmap.length_price * length, exposure, length,
+                     list(ids))
 
 
 def _keep(found, cand, extra_price):
@@ -211,14 +213,8 @@ def _penalised_compiled(roadmap, arr, search, sites, k, max_searches, penalty, e
     node_at, sig_at = node_at.tolist(), sig_at.tolist()
     for s in range(len(node_at) - 1):
         a, b = node_at[s], node_at[s + 1]
-        ids = rows[a - s:b - s - 1]
-        path = nodes[a:b]
-        exposure = sum(arr.exposure[ids].tolist())
-        length = sum(arr.length[ids].tolist())
         sig = tuple(zip(sig_site[sig_at[s]:sig_at[s + 1]], sig_wind[sig_at[s]:sig_at[s + 1]]))
-        cand = Candidate(path, roadmap.path_points(path), sig, exposure + roadmap.length_price * length, exposure,
-                         length, ids)
-        _keep(found, cand, extra_price)
+        _keep(found, _candidate(roadmap, nodes[a:b], sites, rows[a - s:b - s - 1], sig), extra_price)
     return found
 
 

@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .topology_compiled import crossing
+
 __all__ = ["least_weight_route", "penalised_routes"]
 
 
@@ -139,7 +141,7 @@ def _winding(nodes, positions, order, ys, sx, sy, wind, seen, touched):
     The comparisons of :func:`~routeplan.planning.topology.winding_numbers` (its compiled
     form): only the sites inside the loop's bounding box count, and an edge tests only
     the sites of its half-open height span ``[min y, max y)`` (``order``: the sites by
-    height, ``ys`` their heights), with the same cross product, so the counts are its own.
+    height, ``ys`` their heights), each step its :func:`~routeplan.planning.topology_compiled.crossing`.
     """
     m = nodes.shape[0]
     xlo, xhi = np.inf, -np.inf
@@ -163,12 +165,7 @@ def _winding(nodes, positions, order, ys, sx, sy, wind, seen, touched):
             px, py = sx[j], sy[j]
             if not (px >= xlo and px <= xhi and py >= ylo and py <= yhi):
                 continue  # outside the loop's bounding box: winding 0
-            cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
-            step = 0
-            if ay <= py and by > py and cross > 0:
-                step = 1
-            elif by <= py and ay > py and cross < 0:
-                step = -1
+            step = crossing(ax, ay, bx, by, px, py)
             if step != 0:
                 if not seen[j]:
                     seen[j] = True

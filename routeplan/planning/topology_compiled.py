@@ -14,14 +14,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["winding_counts"]
+__all__ = ["crossing", "winding_counts"]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def crossing(ax, ay, bx, by, px, py):
+    """+1 if edge a → b goes up across the rightward ray of point p with p on its left,
+    −1 if it goes down across it with p on its right, else 0."""
+    cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    if ay <= py and by > py and cross > 0:
+        return 1
+    if by <= py and ay > py and cross < 0:
+        return -1
+    return 0
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def winding_counts(loop, px, py):
     """Winding number of the closed polyline ``loop`` (K, 2; last = first) about each
-    point ``(px[j], py[j])``: +1 for an edge going up across the point's rightward ray
-    with the point on its left, −1 for one going down with the point on its right."""
+    point ``(px[j], py[j])``: the sum of its edges' :func:`crossing` steps."""
     wind = np.zeros(px.shape[0], np.int64)
     for e in range(loop.shape[0] - 1):
         ax, ay, bx, by = loop[e, 0], loop[e, 1], loop[e + 1, 0], loop[e + 1, 1]
@@ -30,9 +41,5 @@ def winding_counts(loop, px, py):
             y = py[j]
             if y < lo or y >= hi:  # outside the edge's half-open height span: no crossing
                 continue
-            cross = (bx - ax) * (y - ay) - (by - ay) * (px[j] - ax)
-            if ay <= y and by > y and cross > 0:
-                wind[j] += 1
-            elif by <= y and ay > y and cross < 0:
-                wind[j] -= 1
+            wind[j] += crossing(ax, ay, bx, by, px[j], y)
     return wind
