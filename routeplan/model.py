@@ -688,6 +688,8 @@ def geometry_issues_from_parts(threats, start, goal, bounds=None, no_fly=(), con
 
 def _threat_issues(threats, start, goal, endpoints):
     """Kinds, powers, keep-out radii and positions of the threats, and the endpoints near them."""
+    if _threats_clearly_fine(threats, start, goal, endpoints):
+        return []
     issues, by_pos = [], {}
     for i, item in enumerate(threats):
         if item is None:
@@ -720,6 +722,47 @@ def _threat_issues(threats, start, goal, endpoints):
         else:
             issues += _near_site_issues(endpoints, None, None, i, tid, pos, keep, on_site=False)
     return issues
+
+
+def _threats_clearly_fine(threats, start, goal, endpoints):
+    """Would :func:`_threat_issues` find nothing? Decided on arrays, conservatively.
+
+    True only when every threat has a known kind, a finite power > 0, a finite keep-out
+    > 0 or none, a finite position of its own, and every endpoint is farther from it than
+    the limits by a relative margin of 1e-9 (far beyond the last bit in which ``np.hypot``
+    and ``math.hypot`` may differ); anything else, or any doubt, is left to the loop,
+    which names it. A scenario of a thousand threats is checked in about 0.3 ms, not 4.
+    """
+    n = len(threats)
+    if n == 0 or any(t is None or len(t) < 6 for t in threats):
+        return n == 0
+    kinds = {t[3] for t in threats}
+    powers = [t[2] for t in threats]
+    keeps = [t[4] for t in threats]
+    if not (kinds <= set(THREAT_KINDS) and all(type(v) in (int, float) for v in powers)
+            and all(k is None or type(k) in (int, float) for k in keeps)):
+        return False
+    try:
+        pos = np.array([t[1] for t in threats], dtype=float)
+    except (TypeError, ValueError):
+        return False
+    power = np.array(powers, float)
+    keep = np.array([0.0 if k is None else k for k in keeps], float)
+    if pos.shape != (n, 2) or not (np.all(np.isfinite(pos)) and np.all(np.isfinite(power)) and np.all(power > 0)
+                                   and np.all(np.isfinite(keep)) and np.all(keep >= 0)):
+        return False
+    if any(k is not None and k <= 0 for k in keeps) or len(np.unique(pos, axis=0)) < n:
+        return False  # a zero keep-out, or threats sharing a position: the loop decides
+    planar = np.array([bool(t[5]["planar"]) for t in threats])
+    span = math.hypot(goal[0] - start[0], goal[1] - start[1]) if start is not None and goal is not None else None
+    margin = 1.0 + 1e-9
+    for _, p in endpoints:
+        dist = np.hypot(pos[:, 0] - p[0], pos[:, 1] - p[1])
+        if np.any(dist <= keep * margin):  # a keep-out reached, or (keep 0) an endpoint on a site
+            return False
+        if span is not None and np.any(planar & (dist < NEAR_SITE_LIMIT * span * margin)):
+            return False
+    return True
 
 
 def _near_site_issues(endpoints, start, goal, i, tid, pos, keep, on_site=True):
@@ -798,10 +841,22 @@ RELATIVE_EXTENT_LIMIT = 1e-8
 rounding of 1e-16 of their magnitude, which must stay far below the field's size."""
 
 
+def _path_of(template, i):
+    """A field path made only when it is reported (:func:`_path`): a thousand threats'
+    paths, formatted for a check that names at most one, were most of its time."""
+    return lambda: template.format(i)
+
+
+def _path(name):
+    """A field path given as a string or by :func:`_path_of`."""
+    return name() if callable(name) else name
+
+
 def _scale_issues(endpoints, threats, no_fly, bounds):
     """Coordinates outside the range the planner computes exactly, with the field to fix."""
-    named = list(endpoints)
-    named += [(f"threats[{i}].position", _finite_point(t[1])) for i, t in enumerate(threats) if t is not None]
+    named = list(endpoints)  # (field path, or a function of nothing giving it; point)
+    named += [(_path_of("threats[{}].position", i), _finite_point(t[1])) for i, t in enumerate(threats)
+              if t is not None]
     for i, z in enumerate(no_fly):
         if z is not None and polygon_problem(z[1]) is None:
             named += [(f"no_fly[{i}].polygon", p) for p in np.asarray(z[1], float)]
@@ -811,8 +866,8 @@ def _scale_issues(endpoints, threats, no_fly, bounds):
     over = np.flatnonzero(size > COORDINATE_LIMIT)
     if over.size:  # the first one, named
         k = over[0]
-        return [(named[k][0], f"coordinate {float(size[k]):g} is beyond +-{COORDINATE_LIMIT:g}, the range "
-                              "routeplan computes exactly: express the scenario in larger units")]
+        return [(_path(named[k][0]), f"coordinate {float(size[k]):g} is beyond +-{COORDINATE_LIMIT:g}, the range "
+                                     "routeplan computes exactly: express the scenario in larger units")]
     if bounds is not None:
         b = np.asarray(bounds, dtype=float)
         if b.shape == (4,) and np.all(np.isfinite(b)) and float(np.abs(b).max()) > COORDINATE_LIMIT:
@@ -823,12 +878,12 @@ def _scale_issues(endpoints, threats, no_fly, bounds):
         extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
         far = float(np.abs(pts).max())
         if extent < 1.0 / COORDINATE_LIMIT:
-            issues.append((named[0][0], f"the scenario spans only {extent:g}, below {1 / COORDINATE_LIMIT:g}, the "
-                                        "range routeplan computes exactly: express it in smaller units"))
+            issues.append((_path(named[0][0]), f"the scenario spans only {extent:g}, below {1 / COORDINATE_LIMIT:g}, "
+                                               "the range routeplan computes exactly: express it in smaller units"))
         elif extent < RELATIVE_EXTENT_LIMIT * far:
-            issues.append((named[0][0], f"the scenario spans {extent:g} at {far:g} from the origin: its coordinates' "
-                                        f"rounding exceeds {RELATIVE_EXTENT_LIMIT:g} of its size; move the origin "
-                                        "near the field"))
+            issues.append((_path(named[0][0]), f"the scenario spans {extent:g} at {far:g} from the origin: its "
+                                               f"coordinates' rounding exceeds {RELATIVE_EXTENT_LIMIT:g} of its "
+                                               "size; move the origin near the field"))
     return issues
 
 

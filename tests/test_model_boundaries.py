@@ -342,3 +342,62 @@ def test_the_scale_messages_name_the_limits():
     assert "the scenario spans only 1e-51, below 1e-50, the range routeplan computes exactly" in str(err)
     err = pytest.raises(ScenarioError, Scenario, [], (1e6, 0.0), (1e6 + 1e-3, 0.0)).value
     assert "rounding exceeds 1e-08 of its size" in str(err)
+
+
+_EDGE_POSITIONS = [(0.0, 0.0), (4.0, 0.0), (1.0, 0.0), (0.0, 1.0), (2.0, 1.5), (4e-9, 0.0), (3e-9, 0.0),
+                   (math.inf, 0.0), (math.nan, 1.0)]
+
+
+def _edge_parts(draw):
+    """Threat parts near every limit of the threat checks: on an endpoint, at the
+    near-site limit (4e-9 of a start-goal span of 4), a keep-out reaching an endpoint
+    exactly (distance 1, keep-out 1), shared positions, bad kinds, powers, keep-outs."""
+    from hypothesis import strategies as st
+
+    n = draw(st.integers(0, 5))
+    parts = []
+    for i in range(n):
+        pos = draw(st.sampled_from(_EDGE_POSITIONS))
+        power = draw(st.sampled_from([1.0, 2, 0, -1.0, math.nan, math.inf, np.float64(1.5)]))
+        kind = draw(st.sampled_from(["radar", "radar", "passive", "sonar"]))
+        keep = draw(st.sampled_from([None, None, 1.0, 0.5, 0.0, 5e-324, math.nan, -1.0, 1]))
+        extra = {"signature": (kind, draw(st.sampled_from([0.0, 1.0]))), "planar": draw(st.booleans())}
+        parts.append((f"T{i}", pos, power, kind, keep, extra))
+    return parts
+
+
+def test_the_threat_checks_on_arrays_find_what_the_loop_finds():
+    """The array check (``_threats_clearly_fine``) lets a scenario's threats through only
+    where the per-threat loop finds nothing; so ``_threat_issues`` reports, on every
+    input, exactly what the loop alone reports (inputs at each limit, and beyond)."""
+    from unittest import mock
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    import routeplan.model as model
+
+    @settings(max_examples=400, deadline=None, derandomize=True)
+    @given(st.data(), st.sampled_from([((0.0, 0.0), (4.0, 0.0)), ((0.0, 0.0), None), ((1.0, 1e-9), (4.0, 0.0))]))
+    def check(data, ends):
+        parts = _edge_parts(data.draw)
+        start, goal = (None if p is None else np.array(p) for p in ends)
+        endpoints = [(name, p) for name, p in (("start", start), ("goal", goal)) if p is not None]
+        with mock.patch.object(model, "_threats_clearly_fine", return_value=False):
+            loop = model._threat_issues(parts, start, goal, endpoints)
+        if model._threats_clearly_fine(parts, start, goal, endpoints):
+            assert loop == []
+        assert model._threat_issues(parts, start, goal, endpoints) == loop
+
+    check()
+
+
+def test_a_large_clean_field_is_checked_on_arrays():
+    from routeplan.model import _threats_clearly_fine, threat_part
+
+    rng = np.random.default_rng(0)
+    threats = [Threat(f"R{i}", rng.uniform(0, 50, 2), 1.0, keep_out=0.1 if i % 3 else None) for i in range(1000)]
+    start, goal = np.array([-1.0, -1.0]), np.array([51.0, 51.0])
+    parts = [threat_part(t) for t in threats]
+    assert _threats_clearly_fine(parts, start, goal, [("start", start), ("goal", goal)])
+    assert Scenario(threats, start, goal).threats == tuple(threats)

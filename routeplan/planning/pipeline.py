@@ -35,6 +35,14 @@ from .roadmap import build_roadmap, field_spacing
 from .search import Candidate, distinct_routes, shortest_route
 from .topology import evaluate_passages, passages, topology_signature
 
+SEED_STAGE_ITERATIONS = 3
+"""Newton steps a one-stage run (the coarse stage, a round of the race) takes at least
+before it may stop softly (``refine_route``'s ``stage_iterations``; a full run's stages
+take 6): its route only seeds the next round, which starts at twice the resolution.
+Measured (paired, 24-48 random replans and fresh plans each at 20 and 100 threats):
+pop-up replans 4-9 % faster at 100 threats, the objectives within 1.3e-13 (relative)
+of those with 6 (``benchmarks/RESULTS.md``)."""
+
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
            "map_candidates", "refines_side_by_side"]
 
@@ -226,6 +234,7 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
         c = r.candidate
         n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
         return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
+                            stage_iterations=SEED_STAGE_ITERATIONS,
                             far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
                             seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
 
@@ -269,6 +278,7 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
             break
         steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
                                                       start_points=n_next, max_points=n_next,
+                                                      stage_iterations=SEED_STAGE_ITERATIONS,
                                                       far_field_tol=far_field_tol, seed_costs=_costs(current[i])),
                                alive, scenario, far_field_tol)
         for i, step in zip(alive, steps):
