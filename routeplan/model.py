@@ -751,8 +751,10 @@ def _threats_clearly_fine(threats, start, goal, endpoints):
     if pos.shape != (n, 2) or not (np.all(np.isfinite(pos)) and np.all(np.isfinite(power)) and np.all(power > 0)
                                    and np.all(np.isfinite(keep)) and np.all(keep >= 0)):
         return False
-    if any(k is not None and k <= 0 for k in keeps) or len(np.unique(pos, axis=0)) < n:
-        return False  # a zero keep-out, or threats sharing a position: the loop decides
+    order = np.lexsort((pos[:, 1], pos[:, 0]))
+    shared = n > 1 and bool(np.any(np.all(np.diff(pos[order], axis=0) == 0.0, axis=1)))
+    if shared or any(k is not None and k <= 0 for k in keeps):
+        return False  # threats sharing a position, or a zero keep-out: the loop decides
     planar = np.array([bool(t[5]["planar"]) for t in threats])
     span = math.hypot(goal[0] - start[0], goal[1] - start[1]) if start is not None and goal is not None else None
     margin = 1.0 + 1e-9
@@ -841,49 +843,63 @@ RELATIVE_EXTENT_LIMIT = 1e-8
 rounding of 1e-16 of their magnitude, which must stay far below the field's size."""
 
 
-def _path_of(template, i):
-    """A field path made only when it is reported (:func:`_path`): a thousand threats'
-    paths, formatted for a check that names at most one, were most of its time."""
-    return lambda: template.format(i)
-
-
-def _path(name):
-    """A field path given as a string or by :func:`_path_of`."""
-    return name() if callable(name) else name
+def _threat_positions(threats):
+    """``(indices, positions (K, 2))`` of the threat parts whose position is a finite
+    point: in one array conversion when every position converts (the usual case), else
+    point by point."""
+    items = [(i, t[1]) for i, t in enumerate(threats) if t is not None]
+    try:
+        pos = np.array([p for _, p in items], dtype=float)
+        if pos.shape != (len(items), 2):
+            raise ValueError
+    except (TypeError, ValueError):
+        kept = [(i, _finite_point(p)) for i, p in items]
+        kept = [(i, p) for i, p in kept if p is not None]
+        return np.array([i for i, _ in kept], int), np.array([p for _, p in kept], float).reshape(-1, 2)
+    ok = np.isfinite(pos).all(axis=1)
+    return np.array([i for i, _ in items], int)[ok], pos[ok]
 
 
 def _scale_issues(endpoints, threats, no_fly, bounds):
     """Coordinates outside the range the planner computes exactly, with the field to fix."""
-    named = list(endpoints)  # (field path, or a function of nothing giving it; point)
-    named += [(_path_of("threats[{}].position", i), _finite_point(t[1])) for i, t in enumerate(threats)
-              if t is not None]
+    labels = [name for name, _ in endpoints]  # a field path per point, or its threat's index
+    blocks = [np.array([p for _, p in endpoints], float).reshape(-1, 2)]
+    index, pos = _threat_positions(threats)
+    labels += list(index)
+    blocks.append(pos)
     for i, z in enumerate(no_fly):
         if z is not None and polygon_problem(z[1]) is None:
-            named += [(f"no_fly[{i}].polygon", p) for p in np.asarray(z[1], float)]
-    named = [(n, p) for n, p in named if p is not None]
+            vertices = np.asarray(z[1], float)
+            labels += [f"no_fly[{i}].polygon"] * len(vertices)
+            blocks.append(vertices)
+    pts = np.vstack(blocks)
+
+    def name(k):
+        label = labels[k]
+        return label if isinstance(label, str) else f"threats[{label}].position"
+
     issues = []
-    size = np.abs(np.array([p for _, p in named], float).reshape(-1, 2)).max(axis=1, initial=0.0)
+    size = np.abs(pts).max(axis=1, initial=0.0)
     over = np.flatnonzero(size > COORDINATE_LIMIT)
     if over.size:  # the first one, named
         k = over[0]
-        return [(_path(named[k][0]), f"coordinate {float(size[k]):g} is beyond +-{COORDINATE_LIMIT:g}, the range "
-                                     "routeplan computes exactly: express the scenario in larger units")]
+        return [(name(k), f"coordinate {float(size[k]):g} is beyond +-{COORDINATE_LIMIT:g}, the range "
+                          "routeplan computes exactly: express the scenario in larger units")]
     if bounds is not None:
         b = np.asarray(bounds, dtype=float)
         if b.shape == (4,) and np.all(np.isfinite(b)) and float(np.abs(b).max()) > COORDINATE_LIMIT:
             issues.append(("bounds", f"bounds reach {float(np.abs(b).max()):g}, beyond +-{COORDINATE_LIMIT:g}, the "
                                      "range routeplan computes exactly"))
-    if len(named) >= 2:
-        pts = np.array([p for _, p in named])
+    if len(pts) >= 2:
         extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
         far = float(np.abs(pts).max())
         if extent < 1.0 / COORDINATE_LIMIT:
-            issues.append((_path(named[0][0]), f"the scenario spans only {extent:g}, below {1 / COORDINATE_LIMIT:g}, "
-                                               "the range routeplan computes exactly: express it in smaller units"))
+            issues.append((name(0), f"the scenario spans only {extent:g}, below {1 / COORDINATE_LIMIT:g}, "
+                                    "the range routeplan computes exactly: express it in smaller units"))
         elif extent < RELATIVE_EXTENT_LIMIT * far:
-            issues.append((_path(named[0][0]), f"the scenario spans {extent:g} at {far:g} from the origin: its "
-                                               f"coordinates' rounding exceeds {RELATIVE_EXTENT_LIMIT:g} of its "
-                                               "size; move the origin near the field"))
+            issues.append((name(0), f"the scenario spans {extent:g} at {far:g} from the origin: its "
+                                    f"coordinates' rounding exceeds {RELATIVE_EXTENT_LIMIT:g} of its "
+                                    "size; move the origin near the field"))
     return issues
 
 

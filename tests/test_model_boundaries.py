@@ -401,3 +401,18 @@ def test_a_large_clean_field_is_checked_on_arrays():
     parts = [threat_part(t) for t in threats]
     assert _threats_clearly_fine(parts, start, goal, [("start", start), ("goal", goal)])
     assert Scenario(threats, start, goal).threats == tuple(threats)
+
+
+def test_the_scale_check_names_the_first_point_beyond_the_limit():
+    """The coordinate check names the first point beyond ±1e50, in the order endpoints,
+    threats, no-fly vertices; threats without a finite position are not counted."""
+    from routeplan.model import _scale_issues
+
+    ends = [("start", np.array([0.0, 0.0])), ("goal", np.array([4.0, 0.0]))]
+    threats = [("A", (1.0, 1.0)), None, ("B", (math.nan, 0.0)), ("C", (2e50, 0.0)), ("D", (0.0, 3e50))]
+    assert _scale_issues(ends, threats, [], None)[0][0] == "threats[3].position"
+    zone = ("Z", [(0.0, 0.0), (1.0, 0.0), (0.0, -2e50)])
+    assert _scale_issues(ends, threats[:3], [None, zone], None)[0][0] == "no_fly[1].polygon"
+    odd = [("A", "not a point"), ("B", (1.0, 2.0, 3.0)), ("C", (5e50, 1.0))]  # point by point, as the loop did
+    assert _scale_issues(ends, odd, [], None)[0][0] == "threats[2].position"
+    assert _scale_issues([("start", np.array([1e6, 0.0]))], [("A", (1e6 + 1e-3, 0.0))], [], None)[0][0] == "start"
