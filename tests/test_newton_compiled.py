@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("numba", reason="the compiled Newton stage needs numba (extra [fast])")
 
 from routeplan import Constraints, Scenario, Threat, plan  # noqa: E402
-from routeplan.core.polyline import resample  # noqa: E402
+from routeplan.core.polyline import polyline_length, resample  # noqa: E402
 from routeplan.planning import newton  # noqa: E402
 from routeplan.planning.newton import NEWTON_LIMIT, NEWTON_SOFT, Objective, newton_stage  # noqa: E402
 from routeplan.planning.newton_compiled import _pairwise  # noqa: E402
@@ -180,3 +180,43 @@ def test_cached_builds_are_dropped_when_a_file_they_depend_on_changes(tmp_path, 
         assert not index._load_index()
     finally:
         sys.modules.pop("stale_probe", None)
+
+
+@pytest.mark.parametrize("n, points, split, law_mix", [(6, 9, 0.0, False), (20, 33, 1e-3, True), (100, 129, 1e-3, False),
+                                                      (100, 513, 0.0, True), (300, 257, 0.0, False),
+                                                      (80, 25, 0.05, True)])
+def test_the_stage_s_exposure_is_route_exposure_bit_for_bit(n, points, split, law_mix):
+    """The exposure the compiled stage returns is what ``ThreatField.route_exposure``
+    gives for its route, to the bit (threaded calls included: 512 × 100 pairs), so the
+    refiner takes it instead of costing the route again; NaN where the stage linearised
+    threats (its sum is not the route's exposure then)."""
+    scn = _field(n, 11 + n, law_mix)
+    w = resample(_stage_case(scn, 9, 0.5, n), points)
+    obj = Objective(scn, w[0], w[-1], [], 0.0, scn.length_price)
+    obj.split_far_field(w, split)
+    res = newton_stage(obj, w, scn, maxiter=100, ftol=1e-8, soft_iters=6, soft_ftol=1e-5)
+    assert (obj.far is not None) == (split == 0.05 or (n, points) == (100, 129))  # the cases' premises
+    if obj.far is not None:
+        assert np.isnan(res.exposure)
+    else:
+        assert res.exposure == scn.field.route_exposure(res.waypoints)
+        assert res.objective == res.exposure + scn.length_price * polyline_length(res.waypoints)
+
+
+def test_the_refiner_s_stage_costs_are_the_exact_costs(monkeypatch):
+    """Every stage's (objective, exposure, length), taken from the compiled stage where it
+    has them, equals what costing the route again gives, to the bit."""
+    from routeplan.planning import refine
+
+    checked = []
+    real = refine._stage_costs
+
+    def both(res, w, threats, price):
+        out = real(res, w, threats, price)
+        assert out == refine._exact(w, threats, price)
+        checked.append(np.isfinite(res.exposure))
+        return out
+
+    monkeypatch.setattr(refine, "_stage_costs", both)
+    plan(_field(100, 5))
+    assert sum(checked) >= 5

@@ -328,6 +328,10 @@ class NewtonResult:
     """The stage's objective (with the penalty and the linearised far field)."""
     nit: int
     message: str
+    exposure: float = math.nan
+    """The exposure of ``waypoints`` to all threats, bit for bit what
+    ``ThreatField.route_exposure`` gives, when the compiled stage summed it so (no
+    linearised threats, no penalty); else NaN (cost the route again)."""
 
 
 def _free_system(ab, x, g, lo, hi):
@@ -434,12 +438,12 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
     par_hess = not runs_on_one_thread(segs, 4 * segs * len(h_sites))
     if par_obj or par_hess:
         with thread_pool(get_num_threads()) as held:
-            xo, f, nit, end, nfev = compiled.stage(*args, held and par_obj, held and par_hess)
+            xo, f, nit, end, nfev, e = compiled.stage(*args, held and par_obj, held and par_hess)
     else:
-        xo, f, nit, end, nfev = compiled.stage(*args, False, False)
+        xo, f, nit, end, nfev, e = compiled.stage(*args, False, False)
     obj.nfev += nfev
     obj._last = None  # the Python loop's gradient cache is not the compiled loop's
-    return NewtonResult(obj.full(xo.ravel()), f, nit, _ENDS[end])
+    return NewtonResult(obj.full(xo.ravel()), f, nit, _ENDS[end], e)
 
 
 def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.0, hessian_reuse=3, gamma=0.1):

@@ -384,6 +384,18 @@ def _evaluate(x, prob, g, grads):
 
 
 @njit(cache=True, error_model="numpy")
+def _exposure_at(f, ok, far, grads):
+    """The exposure of the route just evaluated, summed as :func:`_objective` summed it
+    (its segments' values, pairwise: the numbers and the order of
+    ``ThreatField.route_exposure``, so the refiner need not cost the stage's route
+    again), or NaN where it is not that: linearised threats, or a route that is not
+    finite."""
+    if far or not ok or not f < 1e300:
+        return math.nan
+    return _pairwise(grads[3], 0, grads[3].shape[0])
+
+
+@njit(cache=True, error_model="numpy")
 def _line_search(x, p, f, slope, lo, hi, prob, xn, gn, grads):
     """``newton._line_search``: backtracking (Armijo) from ``x`` along ``p``, projected
     onto the bounds, into ``xn``, ``gn``. Returns ``(accepted, t, fn, calls, last_ok)``:
@@ -458,8 +470,9 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
     negative for None; ``fns`` :data:`ROUTINES`; ``sub`` with ``hxs`` … ``hlaws`` the
     threats the Hessians take when they are fewer (``Objective.curvature``); ``par_obj``, ``par_hess`` whether the
     objective and the Hessians take the kernels' threaded builds (inside
-    :func:`~routeplan.core.kernel_numba.thread_pool`). Returns ``(x, f, nit, end, nfev)``,
-    ``end`` one of :data:`LIMIT`, :data:`STUCK`, :data:`CONVERGED`, :data:`SOFT`.
+    :func:`~routeplan.core.kernel_numba.thread_pool`). Returns ``(x, f, nit, end, nfev, e)``,
+    ``end`` one of :data:`LIMIT`, :data:`STUCK`, :data:`CONVERGED`, :data:`SOFT`, ``e``
+    the exposure at ``x`` as its objective summed it (:func:`_exposure_at`).
     """
     m, n = x.shape[0], 2 * x.shape[0]
     prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, (hxs, hys, hpowers, hlaws))
@@ -471,6 +484,7 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
     gv, rhs, p, iw = np.empty(n), np.empty(n), np.empty(n), np.zeros(8, np.int32)
     x = x.copy()
     f, ok = _evaluate(x, prob, g, grads)
+    e = _exposure_at(f, ok, far, grads)
     if ok:
         _remember(x, grads, cache)
     nfev, damping, nit, end = 1, 0.0, 0, LIMIT
@@ -511,6 +525,7 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
         x[:] = xn
         g[:] = gn
         f = fn
+        e = _exposure_at(f, ok, far, grads)  # the line search evaluated xn last
         if gain <= ftol and t == 1.0 and damping <= 1e-6 * diag_scale:
             end = CONVERGED
             break
@@ -519,6 +534,6 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
                 and _positive_definite(fns, ab, band, iw)):
             end = SOFT
             break
-    return x, f, nit, end, nfev
+    return x, f, nit, end, nfev, e
 
 refresh_stale_cache(globals(), [kernel_numba.__file__, series.__file__])  # the kernels' code is in the builds

@@ -33,6 +33,7 @@ from ..core.geometry import (
     segments_clear,
     shortest_clear_path,
 )
+from ..core.field import ThreatField
 from ..core.polyline import polyline_length, resample
 from .length_limit import meet_length_limit
 from .newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
@@ -123,6 +124,18 @@ def _exact(w, threats, price):
     return e + price * ln, e, ln
 
 
+def _stage_costs(res, w, threats, price):
+    """(objective, exposure, length) of a stage's route ``w``, exactly as :func:`_exact`
+    gives them: the exposure the compiled stage summed at ``w`` when it has it (the same
+    segment values in the same order as ``route_exposure``: tests/test_newton_compiled.py
+    checks them bit for bit), else costed again (about 0.5 ms at 513 points and 100
+    threats)."""
+    if w is res.waypoints and math.isfinite(res.exposure) and isinstance(threats, ThreatField):
+        ln = polyline_length(w)
+        return res.exposure + price * ln, res.exposure, ln
+    return _exact(w, threats, price)
+
+
 def _feasible_stage(obj, w, scenario, obstacles, newton):
     """Solve one stage; stiffen the penalty or repair corner cuts until the route is clear.
 
@@ -206,7 +219,7 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
         # intermediate stages only warm-start the next one: a few Newton steps each
         w_opt, res, ok, nit = _feasible_stage(obj, w, scenario, obstacles, newton)
         run.nit += nit
-        f, e, ln = _exact(w_opt, threats, price)
+        f, e, ln = _stage_costs(res, w_opt, threats, price)
         run.stages.append(StageRecord(len(w_opt), f, bool(ok), str(res.message)))
         if not ok:
             message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"
