@@ -469,10 +469,9 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
     with ``w0``, ``e0``, ``g0`` the linearised threats (``Objective.far``); ``soft_iters``
     negative for None; ``fns`` :data:`ROUTINES`; ``sub`` with ``hxs`` … ``hlaws`` the
     threats the Hessians take when they are fewer (``Objective.curvature``); ``par_obj``, ``par_hess`` whether the
-    objective and the Hessians take the kernels' threaded builds (inside
-    :func:`~routeplan.core.kernel_numba.thread_pool`). Returns ``(x, f, nit, end, nfev, e)``,
-    ``end`` one of :data:`LIMIT`, :data:`STUCK`, :data:`CONVERGED`, :data:`SOFT`, ``e``
-    the exposure at ``x`` as its objective summed it (:func:`_exposure_at`).
+    objective and the Hessians take the kernels' threaded builds (:func:`~routeplan.core.kernel_numba.thread_pool`).
+    Returns ``(x, f, nit, end, nfev, e)``, ``end`` one of :data:`LIMIT`, :data:`STUCK`,
+    :data:`CONVERGED`, :data:`SOFT`, ``e`` the exposure at ``x`` (:func:`_exposure_at`).
     """
     m, n = x.shape[0], 2 * x.shape[0]
     prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, (hxs, hys, hpowers, hlaws))
