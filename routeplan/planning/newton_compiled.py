@@ -523,8 +523,7 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
         gain = abs(f - fn) / _max(abs(fn), 1e-300)
         x[:] = xn
         g[:] = gn
-        f = fn
-        e = _exposure_at(f, ok, far, grads)  # the line search evaluated xn last
+        f, e = fn, _exposure_at(fn, ok, far, grads)  # the line search evaluated xn last
         if gain <= ftol and t == 1.0 and damping <= 1e-6 * diag_scale:
             end = CONVERGED
             break
