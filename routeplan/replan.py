@@ -15,7 +15,7 @@ roadmap and refines every topology again; most of that is already known:
 * **a threat appeared, moved or went** (``add_threats``, ``move_threats``,
   ``remove_threats``): the warm route, the other topologies of the last plan that were
   within ``prune_margin`` of its best (each cut at the vehicle) and, around each new or
-  moved threat near the route, the way past it on the route's own side join the changed
+  moved threat near the route, the two ways past it (one each side) join the changed
   field's own roadmap topologies (an edit can open a corridor no route of the last plan
   is near); of two seeds of one topology the cheaper is kept, and they are refined at
   the coarse resolution and race to full resolution as the candidates of a fresh plan
@@ -136,17 +136,11 @@ def cut_route(route, position):
     return out
 
 
-def _passing(route, site, radius):
-    """``route`` pushed out of the disc of ``radius`` about ``site``, each point radially
-    out on its own side of the site (a point on the site goes out at right angles to the
-    route's chord, start to goal, on its left).
+def _passing(route, site, radius, side):
+    """``route`` pushed out of the disc of ``radius`` about ``site``, on one side of it.
 
-    The way past a new threat that keeps the route's side of it. The other side is
-    the changed field's roadmap's to offer (its cell for the new threat has edges on
-    both sides): the route reflected across the site, which replans also raced once,
-    started at twice the best objective and crawled (100 coarse Newton steps on 4
-    pop-ups in 20 at 100 threats), and no replan's result depended on it (see
-    ``benchmarks/RESULTS.md``).
+    ``side`` +1 keeps each point on its own side of the site (radially out), −1 moves it
+    to the other side (reflected across the line through the site along the route).
     """
     w = np.array(route, float)
     d = w[1:-1] - site
@@ -157,6 +151,8 @@ def _passing(route, site, radius):
     u = w[-1] - w[0]
     u = u / max(float(np.hypot(*u)), 1e-300)
     di = w[near] - site
+    if side < 0:  # the dot products as float(di[k] @ u) gives them, to the bit
+        di = (2.0 * (di[:, 0] * u[0] + di[:, 1] * u[1]))[:, None] * u - di
     n = np.hypot(di[:, 0], di[:, 1])
     on = n == 0.0
     di[on], n[on] = (-u[1], u[0]), 1.0
@@ -322,7 +318,7 @@ class Planner:
 
     def _field_changed(self, new, warm_seed, add_threats, move_threats):
         """``(best or None, absolute resolution error, records)`` after a threat edit: the
-        warm route, the other topologies and the way past each new threat race the changed
+        warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
 
         The roadmap is derived from the last one where it can be (:meth:`_edited_roadmap`:
@@ -443,7 +439,7 @@ class Planner:
 
     def _alternatives(self, new, start, add_threats, move_threats):
         """Seeds besides the warm route: the last plan's other topologies, cut at the vehicle,
-        and the way past each new or moved threat near the route on its own side."""
+        and both ways past each new or moved threat near the route."""
         # the other topologies that were within the pruning margin of the best
         best = self._routes[0][0]
         old = [cut_route(w, start) for f, w in self._routes[1:] if f <= (1.0 + self.options.prune_margin) * best]
@@ -460,5 +456,5 @@ class Planner:
             if gap > 2.0 * spacing:
                 continue
             radius = gap + 0.5 * spacing
-            passing.append(_passing(warm, site, radius))
+            passing += [_passing(warm, site, radius, +1), _passing(warm, site, radius, -1)]
         return old, passing

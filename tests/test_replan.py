@@ -127,32 +127,21 @@ def test_cut_route_keeps_the_suffix_after_the_nearest_point():
         np.testing.assert_allclose(out[1:], beyond, atol=0)
 
 
-def test_the_way_past_a_threat_clears_its_disc_on_the_route_s_side():
+def test_ways_past_a_threat_clear_its_disc_on_each_side():
     from routeplan.replan import _passing
 
     w = np.linspace([0.0, 0.0], [10.0, 0.0], 41)
     site = np.array([5.0, 0.3])
-    out = _passing(w, site, 1.0)
-    np.testing.assert_array_equal(out[[0, -1]], w[[0, -1]])
-    assert np.all(np.hypot(*(out[1:-1] - site).T) >= 1.0 - 1e-12)
-    moved = np.any(out != w, axis=1)
-    assert moved.sum() == np.sum(np.hypot(*(w[1:-1] - site).T) < 1.0)
-    assert np.all(out[moved, 1] < site[1])  # the route passes below the site: it stays below
-    np.testing.assert_array_equal(_passing(w, np.array([5.0, 30.0]), 1.0), w)  # far: unchanged
-
-
-def test_a_point_on_the_threat_goes_out_on_the_chord_s_left():
-    """Each point inside the disc goes radially out to the radius; one on the site itself,
-    which has no direction, at right angles to the chord (start → goal), on its left."""
-    from routeplan.replan import _passing
-
-    w = np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 2.05], [4.0, 2.0], [6.0, 3.6], [8.0, 4.0]])
-    site = np.array([4.0, 2.0])
-    chord = (w[-1] - w[0]) / np.hypot(*(w[-1] - w[0]))
-    out = _passing(w, site, 0.5)
-    np.testing.assert_allclose(out[2] - site, [0.0, 0.5], atol=1e-12)  # radially out
-    np.testing.assert_allclose(out[3] - site, 0.5 * np.array([-chord[1], chord[0]]), atol=1e-12)
-    np.testing.assert_array_equal(out[[0, 1, 4, 5]], w[[0, 1, 4, 5]])
+    own, other = _passing(w, site, 1.0, +1), _passing(w, site, 1.0, -1)
+    for out in (own, other):
+        np.testing.assert_array_equal(out[[0, -1]], w[[0, -1]])
+        assert np.all(np.hypot(*(out[1:-1] - site).T) >= 1.0 - 1e-12)
+        moved = np.any(out != w, axis=1)
+        assert moved.sum() == np.sum(np.hypot(*(w[1:-1] - site).T) < 1.0)
+    # the route passes below the site: +1 stays below, -1 goes above
+    assert np.all(own[np.any(own != w, axis=1), 1] < site[1])
+    assert np.all(other[np.any(other != w, axis=1), 1] > site[1])
+    np.testing.assert_array_equal(_passing(w, np.array([5.0, 30.0]), 1.0, +1), w)  # far: unchanged
 
 
 @pytest.mark.parametrize("n, seed", [(20, 5), (100, 6)])
@@ -248,6 +237,27 @@ def test_an_advance_whose_window_leaves_the_clear_region_refines_in_stages(monke
     assert res.objective == pytest.approx(plan(planner.scenario).objective, rel=2e-5)
 
 
+def test_the_other_way_past_reflects_across_the_route_s_chord():
+    """−1 mirrors each point inside the disc across the line through the site along the
+    route's chord (start → goal), then pushes it out to the radius; a point on the site
+    goes out at right angles to the chord."""
+    from routeplan.replan import _passing
+
+    w = np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 2.05], [4.0, 2.0], [6.0, 3.6], [8.0, 4.0]])
+    site = np.array([4.0, 2.0])
+    chord = (w[-1] - w[0]) / np.hypot(*(w[-1] - w[0]))
+    normal = np.array([-chord[1], chord[0]])
+    out = _passing(w, site, 0.5, -1)
+    # the point off the chord's line moved to the other side of it, at the radius
+    side_before = float((w[2] - site) @ normal)
+    side_after = float((out[2] - site) @ normal)
+    assert side_before * side_after < 0
+    assert np.hypot(*(out[2] - site)) == pytest.approx(0.5, rel=1e-12)
+    # the point on the site: out along the normal of the chord
+    np.testing.assert_allclose(out[3] - site, 0.5 * normal, atol=1e-12)
+    np.testing.assert_array_equal(out[[0, 1, 4, 5]], w[[0, 1, 4, 5]])
+
+
 def test_near_the_goal_the_carried_error_is_too_large_and_the_rest_is_refined_in_stages():
     """Three waypoints left (the vehicle, one corner, the goal): the last plan's absolute
     resolution error is too large a share of so short a route's objective, so the window
@@ -264,10 +274,10 @@ def test_near_the_goal_the_carried_error_is_too_large_and_the_rest_is_refined_in
     assert res.objective == pytest.approx(plan(planner.scenario).objective, rel=2e-5)
 
 
-def test_a_threat_edit_races_the_warm_route_the_old_topologies_and_the_way_past():
+def test_a_threat_edit_races_the_warm_route_the_old_topologies_and_both_ways_past():
     """The candidates of a pop-up replan include, besides the changed field's roadmap
     topologies, the warm route, every old topology within the pruning margin, and the
-    way past the new threat on the route's side (by their topology signatures)."""
+    two ways past the new threat (by their topology signatures)."""
     from routeplan.planning.pipeline import seed_candidate
     from routeplan.core.polyline import resample
 
@@ -280,7 +290,7 @@ def test_a_threat_edit_races_the_warm_route_the_old_topologies_and_the_way_past(
     old, passing = planner._alternatives(new, new.start, [pop], None)
     best = planner._routes[0][0]
     assert len(old) == sum(f <= (1 + planner.options.prune_margin) * best for f, _ in planner._routes[1:]) == 2
-    assert len(passing) == 1
+    assert len(passing) == 2
     _, _, records = planner._field_changed(new, warm, [pop], None)
     raced = {rec.candidate.signature for rec in records}
     n = planner.options.coarse_points
@@ -329,3 +339,38 @@ def test_beside_runs_both_and_lets_an_error_through_after_the_other_ends():
     with pytest.raises(RuntimeError, match="second"):
         _beside(first, second, scn, 0.0)
     assert done == ["first"]
+
+
+def test_the_other_way_past_finds_what_the_derived_roadmap_misses():
+    """A chain of edits (as ``benchmarks/replan_chains.py``: field 1 of its 20-threat
+    fields) whose fourth replan, a pop-up on a roadmap derived three times over, has
+    its best topology, the new threat passed on the other side, among the candidates of
+    a roadmap built afresh but not among the derived one's: the way past the threat
+    reflected across the route finds it (without it the replan ended 1.1 % above the
+    fresh plan)."""
+    rng = np.random.default_rng(301)
+    side = np.sqrt(20 / 0.3125)
+    threats = [Threat(f"R{i}", rng.uniform(0, side, 2), float(rng.uniform(0.5, 2)), "radar" if i % 3 else "passive")
+               for i in range(20)]
+    m = 0.1 * side
+    planner = Planner(Scenario(threats, start=(-m, -m), goal=(side + m, side + m),
+                               bounds=(-2 * m, -2 * m, side + 2 * m, side + 2 * m),
+                               constraints=Constraints(length_price=1.0)))
+    planner.plan()
+    rng = np.random.default_rng(501)
+    for step, kind in enumerate(["popup", "remove", "move", "popup"]):
+        w, current = planner.result.waypoints, planner.scenario.threats
+        if kind == "popup":
+            q = _along(w, rng.uniform(0.3, 0.7)) + rng.normal(0, 0.3, 2)
+            edit = dict(position=_along(w, 0.05), add_threats=[Threat(f"POP{step}", q, float(rng.uniform(0.5, 2)))])
+        elif kind == "remove":
+            d = [np.min(np.hypot(*(w - t.position).T)) for t in current]
+            edit = dict(remove_threats=[current[int(np.argmin(d))].id])
+        else:
+            t = current[int(rng.integers(len(current)))]
+            edit = dict(move_threats={t.id: t.position + rng.normal(0, 0.5, 2)})
+        warm = planner.replan(**edit)
+    assert planner._roadmap.frame.edits > 0  # the premise: the last replan ran on a derived roadmap
+    fresh = plan(planner.scenario)
+    assert warm.signature == fresh.signature
+    assert warm.objective == pytest.approx(fresh.objective, rel=2e-5)

@@ -28,7 +28,7 @@ half of a replan's critical path when it is built again (about 8, 20 and 100 ms 
 The result is a roadmap of the changed field whose every weight is exact, though not
 the roadmap a fresh build would give (its sentinels are placed about the new start, the
 merged cells of a removed threat are its own). The replan refines its candidates with
-the warm seeds and the way past each new threat, and is checked against fresh plans on
+the warm seeds and the ways past each new threat, and is checked against fresh plans on
 random and chained edits (``tests/test_replan.py``, ``tests/test_roadmap_edit.py``,
 ``benchmarks/replan_latency.py``). After :data:`REUSE_EDITS` edited threats the diagram
 is rebuilt.
