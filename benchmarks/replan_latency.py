@@ -18,12 +18,16 @@ report it, e.g. on a pop-up so close to the route that 513 points do not resolve
 and how many threat-edit replans ran on a roadmap derived from the last one
 (``planning/roadmap_edit``; the others built it).
 
+``--split`` adds, per size and edit, the median of each phase the replans report in
+their ``timings`` (the edited scenario, the roadmap derived or built, the candidates and
+seeds, the screen, the refinements; the rest of the call is the result's exact costs).
+
 ``--freeze-gc`` calls ``gc.freeze()`` after the warm-up plan, as an in-flight process
 would: the objects alive then (numba's, scipy's: about 190 000) leave the garbage
 collector's oldest generation, whose full collections otherwise cost about 0.1 s each
 and land in whichever replan crosses the threshold (once in about 20 at 100 threats).
 
-Usage: python benchmarks/replan_latency.py [--sizes 20 100 1000] [--fields 5] [--edits 4] [--freeze-gc]
+Usage: python benchmarks/replan_latency.py [--sizes 20 100 1000] [--fields 5] [--edits 4] [--freeze-gc] [--split]
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ def main():
     ap.add_argument("--fields", type=int, default=5)
     ap.add_argument("--edits", type=int, default=4)
     ap.add_argument("--freeze-gc", action="store_true", help="gc.freeze() after the warm-up plan")
+    ap.add_argument("--split", action="store_true", help="the median of each phase of the replans' timings")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; {args.fields} fields x {args.edits} edits per kind")
     Planner(random_field(10, 99)).plan()  # warm-up
@@ -76,7 +81,7 @@ def main():
           f"{'max rel diff':>12} {'not converged':>13} {'fresh not conv.':>15} {'window':>6} {'derived':>7}")
     for n in args.sizes:
         for kind in ("advance", "popup", "remove"):
-            times, fresh_t, diffs, bad, fresh_bad, window, derived = [], [], [], 0, 0, 0, 0
+            times, fresh_t, diffs, bad, fresh_bad, window, derived, phases = [], [], [], 0, 0, 0, 0, []
             for f in range(args.fields):
                 rng = np.random.default_rng(1000 * n + f)
                 base = Planner(random_field(n, f))
@@ -87,6 +92,7 @@ def main():
                     t = time.perf_counter()
                     res = p.replan(**e)
                     times.append(time.perf_counter() - t)
+                    phases.append(res.timings)
                     t = time.perf_counter()
                     ref = plan(p.scenario)
                     fresh_t.append(time.perf_counter() - t)
@@ -99,6 +105,10 @@ def main():
             worst = max(diffs, key=abs)
             print(f"{n:>7} {kind:>8} {1e3 * np.median(times):>16.1f} {1e3 * np.percentile(times, 95):>8.1f} "
                   f"{1e3 * np.median(fresh_t):>15.1f} {worst:>+12.1e} {bad:>13} {fresh_bad:>15} {window:>6} {derived:>7}")
+            if args.split:
+                print(" " * 17 + "phases, median ms: " + ", ".join(
+                    f"{k[:-2]} {1e3 * np.median([t.get(k, 0.0) for t in phases]):.1f}"
+                    for k in ("edit_s", "roadmap_s", "search_s", "topology_s", "refine_s", "total_s")))
 
 
 if __name__ == "__main__":

@@ -83,6 +83,15 @@ def _freeing_gain(field, price, w3, obj, scale):
     return 0.5 * float(g @ step)
 
 
+def _timed(spent, key, fn, *args):
+    """``fn(*args)``, its wall time added to ``spent[key]`` (seconds)."""
+    t = time.perf_counter()
+    try:
+        return fn(*args)
+    finally:
+        spent[key] = spent.get(key, 0.0) + time.perf_counter() - t
+
+
 def _beside(first, second, scenario, far_field_tol):
     """``(first(), second())``, ``first`` on another Python thread (its kernel calls on one
     thread, :func:`~routeplan.core.exposure.one_thread`) where the candidates' refinements
@@ -269,27 +278,34 @@ class Planner:
         Returns
         -------
         PlanResult
-            Of the changed scenario, which becomes the planner's scenario.
+            Of the changed scenario, which becomes the planner's scenario. Its
+            ``timings``: ``edit_s`` (the edited scenario, checked), ``roadmap_s`` (the
+            roadmap derived from the last one, or built), ``search_s`` (its candidates),
+            ``topology_s`` (their screen), ``refine_s`` (every refinement: the window,
+            or the seeds' coarse stages, the race and the finals) and ``total_s``; where
+            the roadmap is built while the warm seeds are refined on another core, those
+            phases overlap and their sum exceeds ``total_s``.
         """
+        t_start = time.perf_counter()
         new = self.edited(position, heading, add_threats, remove_threats, move_threats)
         if self.result is None or full or new.vehicle is not None or not new.field.plain:
             self.scenario = new
             return self.plan()
-        t0 = time.perf_counter()
+        spent = {"edit_s": time.perf_counter() - t_start, "roadmap_s": 0.0, "search_s": 0.0, "topology_s": 0.0,
+                 "refine_s": 0.0}
         start = new.start
         warm_seed = cut_route(self.result.waypoints, start)
         edits = bool(add_threats or remove_threats or move_threats)
         if not edits:  # the vehicle moved on: the rest of the route is optimal (Bellman)
-            best, resolution, records = self._moved_on(new, warm_seed)
+            best, resolution, records = _timed(spent, "refine_s", self._moved_on, new, warm_seed)
         else:  # the field changed: the warm route races the other topologies
-            best, resolution, records = self._field_changed(new, warm_seed, add_threats, move_threats)
+            best, resolution, records = self._field_changed(new, warm_seed, add_threats, move_threats, spent)
         if best is None:  # no warm candidate is feasible: plan afresh
             self.scenario = new
             return self.plan()
-        timings = {"roadmap_s": 0.0, "search_s": 0.0, "topology_s": 0.0, "refine_s": time.perf_counter() - t0,
-                   "total_s": time.perf_counter() - t0}
+        spent["total_s"] = time.perf_counter() - t_start
         res = PlanResult.from_waypoints(new, "refined", best[1], Status(best[2]), f"replanned (warm): {best[3]}",
-                                        timings=timings)
+                                        timings=spent)
         self.scenario = new
         self.result = res
         self._resolution = resolution if res.success else math.inf
@@ -316,7 +332,7 @@ class Planner:
         index, changed = threat_index(self.scenario, new)
         return edited_roadmap(self._roadmap, self.scenario, new, index, changed, self.options.far_field_tol)
 
-    def _field_changed(self, new, warm_seed, add_threats, move_threats):
+    def _field_changed(self, new, warm_seed, add_threats, move_threats, spent=None):
         """``(best or None, absolute resolution error, records)`` after a threat edit: the
         warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
@@ -329,25 +345,29 @@ class Planner:
         (:func:`_beside`; measured with the derived roadmap, that order was slower: 22
         against 17 ms at 20 threats, 42-48 against 33-41 ms at 100). Either way a roadmap
         candidate cheaper than the warm seed of its topology takes that seed's place, as
-        if it had been offered first.
+        if it had been offered first. Each phase's wall time is added to ``spent``
+        (:meth:`replan`'s ``timings``).
         """
         o = self.options
-        edited = self._edited_roadmap(new)
-        old, passing = self._alternatives(new, new.start, add_threats, move_threats)
+        spent = {} if spent is None else spent
+        edited = _timed(spent, "roadmap_s", self._edited_roadmap, new)
         best = {}  # signature -> the seed of least objective of that topology
 
         def offer(c):
             if c.signature not in best or c.objective < best[c.signature].objective:
                 best[c.signature] = c
 
-        # at the coarse resolution: a seed that refinement cannot improve comes back as it is
-        for w in [warm_seed] + old + passing:
-            offer(seed_candidate(resample(w, o.coarse_points), new))
+        def seeds():  # at the coarse resolution: a seed that refinement cannot improve comes back as it is
+            old, passing = self._alternatives(new, new.start, add_threats, move_threats)
+            for w in [warm_seed] + old + passing:
+                offer(seed_candidate(resample(w, o.coarse_points), new))
+
+        _timed(spent, "search_s", seeds)
         warm = list(best.values())
 
         def coarse(cands):
-            return refine_coarse([CandidateRecord(c, ()) for c in cands], new, o.tol, o.coarse_points,
-                                 o.far_field_tol, o.coarse_far_field_tol, o.max_points)
+            return _timed(spent, "refine_s", refine_coarse, [CandidateRecord(c, ()) for c in cands], new, o.tol,
+                          o.coarse_points, o.far_field_tol, o.coarse_far_field_tol, o.max_points)
 
         # and the changed field's own roadmap topologies: an edit can open a corridor that
         # no route of the last plan is near (measured: a pop-up on 100-radar fields, 1.1 %
@@ -355,10 +375,12 @@ class Planner:
         # route resampled beside a pop-up starts far above the roadmap's route round it
         # (15-36 coarse Newton steps against 6-16, measured at 20 threats)
         def roadmap_candidates(rm=None):
-            rm = rm if rm is not None else build_roadmap(new, far_field_tol=o.far_field_tol)
+            if rm is None:
+                rm = _timed(spent, "roadmap_s", lambda: build_roadmap(new, far_field_tol=o.far_field_tol))
             self._roadmap = rm
-            return [rec.candidate for rec in screen(rm, new, candidates(rm, new, o.k, o.algorithm), o.prune,
-                                                    o.prune_margin) if not rec.pruned]
+            found = _timed(spent, "search_s", candidates, rm, new, o.k, o.algorithm)
+            screened = _timed(spent, "topology_s", screen, rm, new, found, o.prune, o.prune_margin)
+            return [rec.candidate for rec in screened if not rec.pruned]
 
         def edited_candidates():
             try:
@@ -376,8 +398,8 @@ class Planner:
         cands = list(best.values())
         fresh = iter(coarse([c for c in cands if id(c) not in done]))
         records = [done[id(c)] if id(c) in done else next(fresh) for c in cands]
-        records, i = race_finalists(records, new, o.tol, o.max_points, o.finalists, o.finalist_margin,
-                                    o.far_field_tol)
+        records, i = _timed(spent, "refine_s", race_finalists, records, new, o.tol, o.max_points, o.finalists,
+                            o.finalist_margin, o.far_field_tol)
         if i is None or not math.isfinite(records[i].refined.objective):
             return None, math.inf, records
         r = records[i].refined

@@ -374,3 +374,21 @@ def test_the_other_way_past_finds_what_the_derived_roadmap_misses():
     fresh = plan(planner.scenario)
     assert warm.signature == fresh.signature
     assert warm.objective == pytest.approx(fresh.objective, rel=2e-5)
+
+
+def test_a_replan_s_timings_are_its_phases():
+    """A replan reports the wall time of each phase it ran: the edit, the derived roadmap,
+    its candidates and the seeds, their screen and every refinement; on the derived
+    roadmap they run one after the other, so they add up to no more than the total."""
+    planner = Planner(_field(20, 2))
+    first = planner.plan()
+    pop = Threat("POP", _along(first.waypoints, 0.5) + [0.2, 0.1], 1.0)
+    t = planner.replan(add_threats=[pop]).timings
+    assert planner._roadmap.frame.edits > 0  # the premise: derived, not built
+    phases = ("edit_s", "roadmap_s", "search_s", "topology_s", "refine_s")
+    assert set(t) == set(phases) | {"total_s"}
+    assert all(t[k] > 0 for k in phases)
+    assert sum(t[k] for k in phases) <= t["total_s"]
+    moved = planner.replan(position=_along(planner.result.waypoints, 0.02)).timings
+    assert moved["roadmap_s"] == moved["search_s"] == moved["topology_s"] == 0.0
+    assert 0 < moved["refine_s"] <= moved["total_s"]
