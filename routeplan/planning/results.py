@@ -268,7 +268,8 @@ class PlanResult:
     info : MethodInfo or None
         The method's typed extras (:class:`RefinedInfo`, the roadmap's or a baseline's).
     timings : dict of str to float
-        Seconds per stage (``roadmap_s``, ``search_s``, ``refine_s``, ``total_s``).
+        Seconds per stage (``roadmap_s``, ``search_s``, ``topology_s``, ``refine_s``,
+        ``total_s``; a replan adds ``edit_s``, :meth:`routeplan.replan.Planner.replan`).
     nit, nfev : int
         Iterations and objective evaluations of the refiner (0 if none).
     verification : Verification or None
