@@ -249,9 +249,11 @@ def _evaluated(ps, sites, powers, laws):
     between, ratio, decision = _criterion(float(sites[i, 0]), float(sites[i, 1]), float(sites[j, 0]),
                                           float(sites[j, 1]), float(powers[i]), float(powers[j]), int(laws[i]),
                                           int(laws[j]), pts.tobytes())
+    # a new Passage with every field, not dataclasses.replace: the screen makes one per
+    # passage of every candidate, and replace's generic copy was a quarter of its time
     if ratio is None:
-        return replace(ps, between=between)
-    return replace(ps, between=between, ratio=ratio, decision=decision)
+        return Passage(ps.i, ps.j, ps.entry, ps.exit, between, ps.ratio, ps.decision, ps.points)
+    return Passage(ps.i, ps.j, ps.entry, ps.exit, between, ratio, decision, ps.points)
 
 
 @functools.lru_cache(maxsize=1 << 14)
