@@ -280,11 +280,12 @@ class Planner:
         PlanResult
             Of the changed scenario, which becomes the planner's scenario. Its
             ``timings``: ``edit_s`` (the edited scenario, checked), ``roadmap_s`` (the
-            roadmap derived from the last one, or built), ``search_s`` (its candidates),
-            ``topology_s`` (their screen), ``refine_s`` (every refinement: the window,
-            or the seeds' coarse stages, the race and the finals) and ``total_s``; where
-            the roadmap is built while the warm seeds are refined on another core, those
-            phases overlap and their sum exceeds ``total_s``.
+            roadmap derived from the last one, or built), ``search_s`` (its candidates
+            and the warm seeds), ``topology_s`` (their screen), ``refine_s`` (every
+            refinement: the window, or the seeds' coarse stages, the race and the
+            finals) and ``total_s``; where the roadmap is built while the warm seeds are
+            refined on another core, those phases overlap and their sum exceeds
+            ``total_s``.
         """
         t_start = time.perf_counter()
         new = self.edited(position, heading, add_threats, remove_threats, move_threats)
