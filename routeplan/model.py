@@ -731,7 +731,8 @@ def _threats_clearly_fine(threats, start, goal, endpoints):
     > 0 or none, a finite position of its own, and every endpoint is farther from it than
     the limits by a relative margin of 1e-9 (far beyond the last bit in which ``np.hypot``
     and ``math.hypot`` may differ); anything else, or any doubt, is left to the loop,
-    which names it. A scenario of a thousand threats is checked in about 0.3 ms, not 4.
+    which names it (with the scale check on arrays too, a scenario of a thousand threats
+    is built in 2.9 ms instead of 5.5: ``benchmarks/RESULTS.md``).
     """
     n = len(threats)
     if n == 0 or any(t is None or len(t) < 6 for t in threats):
