@@ -748,14 +748,14 @@ def _threats_clearly_fine(threats, start, goal, endpoints):
     except (TypeError, ValueError):
         return False
     power = np.array(powers, float)
-    keep = np.array([0.0 if k is None else k for k in keeps], float)
-    if pos.shape != (n, 2) or not (np.all(np.isfinite(pos)) and np.all(np.isfinite(power)) and np.all(power > 0)
-                                   and np.all(np.isfinite(keep)) and np.all(keep >= 0)):
+    given = np.array([k is not None for k in keeps])
+    keep = np.array([0.0 if k is None else k for k in keeps], float)  # 0: none
+    if pos.shape != (n, 2) or not (np.all(np.isfinite(pos)) and np.all(np.isfinite(power) & (power > 0))
+                                   and np.all(np.isfinite(keep)) and np.all(keep[given] > 0)):
         return False
     order = np.lexsort((pos[:, 1], pos[:, 0]))
-    shared = n > 1 and bool(np.any(np.all(np.diff(pos[order], axis=0) == 0.0, axis=1)))
-    if shared or any(k is not None and k <= 0 for k in keeps):
-        return False  # threats sharing a position, or a zero keep-out: the loop decides
+    if n > 1 and np.any(np.all(np.diff(pos[order], axis=0) == 0.0, axis=1)):
+        return False  # threats sharing a position: the loop decides
     planar = np.array([bool(t[5]["planar"]) for t in threats])
     span = math.hypot(goal[0] - start[0], goal[1] - start[1]) if start is not None and goal is not None else None
     margin = 1.0 + 1e-9

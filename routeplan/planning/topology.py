@@ -252,7 +252,7 @@ def _evaluated(ps, sites, powers, laws):
     # a new Passage with every field, not dataclasses.replace: the screen makes one per
     # passage of every candidate, and replace's generic copy was a quarter of its time
     if ratio is None:
-        return Passage(ps.i, ps.j, ps.entry, ps.exit, between, ps.ratio, ps.decision, ps.points)
+        ratio, decision = ps.ratio, ps.decision
     return Passage(ps.i, ps.j, ps.entry, ps.exit, between, ratio, decision, ps.points)
 
 
