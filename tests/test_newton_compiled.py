@@ -72,10 +72,11 @@ def _stage_case(scn, points, shake, seed):
 
 
 @pytest.mark.parametrize("case", ["plain", "on_bounds", "linearised", "curvature", "no_soft_stop",
-                                  "iteration_limit", "fresh_hessians", "no_price"])
+                                  "iteration_limit", "fresh_hessians", "no_price", "loose_soft_stop"])
 def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
     """Stages that exercise each branch: waypoints held on the bounds, the faint threats
-    linearised, the Hessians on the near threats only, the soft stop off, the iteration limit, a Hessian every step, λ = 0."""
+    linearised, the Hessians on the near threats only, the soft stop off, the iteration limit, a Hessian every step, λ = 0,
+    a loose soft stop after 3 steps (the coarse stage's: the model's predicted gain decides)."""
     n = {"linearised": 80, "curvature": 200}.get(case, 15)
     scn = _field(n, 7, law_mix=True, price=0.0 if case == "no_price" else 1.0)
     w = _stage_case(scn, 25, 0.8, 11)
@@ -91,6 +92,8 @@ def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
         kwargs.update(maxiter=3)
     if case == "fresh_hessians":
         kwargs.update(hessian_reuse=1)
+    if case == "loose_soft_stop":
+        kwargs.update(soft_iters=3, soft_ftol=1e-3)
 
     def run():
         obj = Objective(scn, w[0], w[-1], [], 0.0)
@@ -110,7 +113,7 @@ def test_one_stage_is_bit_for_bit_the_python_loops(monkeypatch, case):
     assert (fast.objective, fast.nit, fast.message, nf_fast) == (slow.objective, slow.nit, slow.message, nf_slow)
     if case == "iteration_limit":
         assert fast.message == NEWTON_LIMIT and fast.nit == 3
-    if case == "plain":
+    if case in ("plain", "loose_soft_stop"):
         assert fast.message == NEWTON_SOFT
     if case == "on_bounds":
         assert np.sum(fast.waypoints[1:-1, 1] == scn.bounds[1]) >= 3

@@ -375,7 +375,9 @@ def test_a_stage_stops_softly_only_where_its_newton_model_is_positive_definite()
     the roadmap's least-weight route refined in stages from 33 points. Its stages used to
     stop softly after damped steps that gained little each, in a region where the
     stiffened Newton model is indefinite: 5.5394, 5.5386, 5.5376, 5.5364 at 65-513
-    points, ``iteration_limit`` 0.1 % above the optimum 5.53098. Now it converges to it."""
+    points, ``iteration_limit`` 0.1 % above the optimum 5.53098. Now it converges to it
+    (a stage stops softly only where its model is positive definite and predicts little
+    left, ``newton._model_gain``)."""
     from routeplan.planning.pipeline import candidates
     from routeplan.planning.roadmap import build_roadmap
 
@@ -388,6 +390,29 @@ def test_a_stage_stops_softly_only_where_its_newton_model_is_positive_definite()
     assert res.status == Status.CONVERGED
     assert res.exposure == pytest.approx(sol.cost, rel=1e-5)
     assert res.exposure >= sol.cost * (1 - 1e-12)  # no polyline beats the optimum
+
+
+def test_a_loose_stage_stops_only_where_its_model_predicts_little_left():
+    """The same single radar: each roadmap topology's one-stage run at 33 points (as the
+    coarse stage runs it, ``stage_ftol=1e-4``) ends within 1e-3 of the same run taken
+    to 400 steps. Stopping on small gains alone (where the stiffened model was positive
+    definite), the third topology's run stopped at 5.854 after 13 damped steps, 5.8 %
+    above its 5.5318: the model predicted far more left than each step gained."""
+    from routeplan.planning.pipeline import SEED_STAGE_FTOL, candidates
+    from routeplan.planning.roadmap import build_roadmap
+
+    theta = math.radians(55.0)
+    scn = routeplan.Scenario([routeplan.Threat("R", (0.0, 0.0))], (0.4, 0.0), (math.cos(theta), math.sin(theta)),
+                             bounds=(-3.0, -3.0, 3.0, 3.0))
+    cands = candidates(build_roadmap(scn), scn, 6, "dijkstra")
+    assert len(cands) >= 3
+    for c in cands:
+        loose = refine_route(c.waypoints, scn, tol=1e-5, max_points=33, start_points=33, stage_iterations=3,
+                             stage_ftol=SEED_STAGE_FTOL)
+        long = refine_route(c.waypoints, scn, tol=1e-5, max_points=33, start_points=33, stage_iterations=3,
+                            maxiter=400)
+        assert loose.objective >= long.objective * (1 - 1e-9)
+        assert loose.objective <= long.objective * (1 + 1e-3)
 
 
 def test_length_gradient_is_the_difference_of_unit_vectors_and_skips_empty_segments():

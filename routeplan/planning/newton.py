@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cholesky_banded
 from scipy.linalg.blas import ddot as _ddot
 from scipy.linalg.lapack import dpbsv as _pbsv
 
@@ -394,23 +393,29 @@ def _line_search(obj, x, p, f, slope, lo, hi, tries=30):
     return None
 
 
-def _positive_definite(ab):
-    """Is the banded Newton model ``ab`` (stiffened along the route, undamped) positive
-    definite? A banded Cholesky factorisation, which fails otherwise.
+def _model_gain(ab, x, g, lo, hi):
+    """What the undamped Newton model ``ab`` (stiffened along the route) predicts is left
+    to gain from ``x`` with gradient ``g``: ``½ gᵀ H⁻¹ g`` over the free variables (those
+    the bounds do not hold, as :func:`_free_system` frees them), by LAPACK's banded
+    Cholesky solve; ``inf`` where the model is not positive definite.
 
-    A stage stops softly only where it is: steps shortened by damping can each gain less
-    than the stage tolerance while the route is still in a region of negative curvature
-    across it. Measured: a single radar (start at range 0.4, goal at range 1, 55°) whose
-    stages stopped so at 65-513 points ended 0.1 % above the optimum, ``iteration_limit``;
-    with this check it converges at 257 points. The same check on the Hessian without
-    the stiffening made plans 2-4 × slower: ordinary stages end with flat, slightly
-    negative, sliding directions along the route.
+    A stage stops softly only where this is small, not only where its last step gained
+    little: steps damped (Levenberg-Marquardt) far below Newton's each gain little while
+    the route is still far from the stage's optimum. Measured: a single radar (start at
+    range 0.4, goal at range 1, 55°) whose stages stopped on small gains at 65-513 points
+    ended 0.1 % above the optimum, ``iteration_limit``, and a looser gain ended its plan
+    0.15 % above it, ``converged``; a model that is not positive definite (across the
+    route, a region of negative curvature) never lets a stage stop softly.
     """
-    try:
-        cholesky_banded(ab, lower=False, check_finite=False)
-    except (LinAlgError, ValueError):
-        return False
-    return True
+    gv = g.copy()
+    g2 = gv.reshape(x.shape)
+    g2[((x <= lo) & (g2 > 0)) | ((x >= hi) & (g2 < 0))] = 0.0
+    damped = ab.copy()
+    damped[-1] += 0.0  # as _damped_step lays it out, undamped
+    _, p, info = _pbsv(damped, gv, lower=0)
+    if info != 0:
+        return math.inf
+    return 0.5 * float(_ddot(gv, p))
 
 
 def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse, gamma):
@@ -457,7 +462,7 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
 
     Converged when a full, undamped step gains less than ``ftol`` (relative). After
     ``soft_iters`` steps it also stops once a step gains less than ``soft_ftol`` where
-    the stiffened model is positive definite (:func:`_positive_definite`): an
+    the stiffened model predicts less than that left (:func:`_model_gain`): an
     intermediate resolution stage only has to warm-start the next one.
 
     Returns
@@ -515,7 +520,7 @@ def newton_stage(obj, w0, scenario, maxiter, ftol, soft_iters=None, soft_ftol=0.
             break
         small = small + 1 if gain <= soft_ftol else 0
         if (soft_iters is not None and nit >= soft_iters and small and (t == 1.0 or small >= 3)
-                and _positive_definite(ab)):
+                and _model_gain(ab, x, g, lo, hi) <= soft_ftol * abs(f)):
             message = NEWTON_SOFT
             break
     return NewtonResult(obj.full(x.ravel()), f, nit, message)

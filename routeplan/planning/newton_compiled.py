@@ -331,24 +331,26 @@ def _factor_solve(fns, ab, damping, rhs, band, p, iw):
 
 
 @njit(cache=True, error_model="numpy")
-def _positive_definite(fns, ab, band, iw):
-    """``newton._positive_definite``: does ``dpbtrf`` factor the band ``ab``?"""
-    n = ab.shape[1]
-    for j in range(n):
-        for k in range(4):
-            band[j, k] = ab[k, j]
-    iw[0], iw[1], iw[2], iw[3], iw[4] = 85, n, 3, 4, 0  # 'U', n, kd, ldab, info
-    base = iw.ctypes.data
-    _call6(fns[1], base, base + 4, base + 8, band.ctypes.data, base + 12, base + 16)
-    return iw[4] == 0
-
-
-@njit(cache=True, error_model="numpy")
 def _dot(fns, x, y, iw):
     """BLAS ``ddot`` (numpy's ``x @ y`` calls it too)."""
     iw[0], iw[1] = x.shape[0], 1
     base = iw.ctypes.data
     return _call5(fns[2], base, x.ctypes.data, base + 4, y.ctypes.data, base + 4)
+
+
+@njit(cache=True, error_model="numpy")
+def _model_gain(fns, ab, x, g, lo, hi, gv, band, p, iw):
+    """``newton._model_gain``: ``½ gᵀ H⁻¹ g`` of the undamped model ``ab`` over the free
+    variables at ``x`` (``dpbsv``, ``ddot``; ``gv``, ``band``, ``p`` scratch), ``inf``
+    where it is not positive definite."""
+    m = x.shape[0]
+    for i in range(m):
+        for c in range(2):
+            held = (x[i, c] <= lo[c] and g[i, c] > 0) or (x[i, c] >= hi[c] and g[i, c] < 0)
+            gv[2 * i + c] = 0.0 if held else g[i, c]
+    if _factor_solve(fns, ab, 0.0, gv, band, p, iw) != 0:
+        return math.inf
+    return 0.5 * _dot(fns, gv, p, iw)
 
 
 @njit(cache=True, error_model="numpy")
@@ -529,7 +531,7 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
             break
         small = small + 1 if gain <= soft_ftol else 0
         if (soft_iters >= 0 and it >= soft_iters and small > 0 and (t == 1.0 or small >= 3)
-                and _positive_definite(fns, ab, band, iw)):
+                and _model_gain(fns, ab, x, g, lo, hi, gv, band, p, iw) <= soft_ftol * abs(f)):
             end = SOFT
             break
     return x, f, nit, end, nfev, e

@@ -43,6 +43,19 @@ Measured (paired, 24-48 random replans and fresh plans each at 20 and 100 threat
 pop-up replans 4-9 % faster at 100 threats, the objectives within 1.3e-13 (relative)
 of those with 6 (``benchmarks/RESULTS.md``)."""
 
+SEED_STAGE_FTOL = 1e-4
+"""A one-stage run may stop softly once its Newton steps gain less than this (relative)
+and its Newton model predicts less than this left (``refine_route``'s ``stage_ftol``;
+``tol`` when that is larger; a full run's stages take ``tol``). Such a run's objective
+only ranks its candidate against the race's bar (``finalist_margin``, 3 %), and its
+route seeds a run at twice the resolution, whose stages converge to ``tol``. Measured
+(96 random replans and their fresh plans at 20 and 100 threats, against stopping at
+``tol``): coarse Newton steps 12-33 % fewer, fresh plans' steps 11-29 % fewer, every
+objective within 7.4e-12 (relative) of the plans before. 1e-3 saved more (27-43 %) but
+is too rough a seed where the landscape is flat: in the single-radar sweep
+(tests/test_robustness.py) one plan's finals then crawled to the iteration limit at 129
+points and ended with its length 5e-3 off (``benchmarks/RESULTS.md``)."""
+
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
            "map_candidates", "refines_side_by_side"]
 
@@ -234,7 +247,7 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
         c = r.candidate
         n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
         return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
-                            stage_iterations=SEED_STAGE_ITERATIONS,
+                            stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL),
                             far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
                             seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
 
@@ -279,6 +292,7 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
         steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
                                                       start_points=n_next, max_points=n_next,
                                                       stage_iterations=SEED_STAGE_ITERATIONS,
+                                                      stage_ftol=max(tol, SEED_STAGE_FTOL),
                                                       far_field_tol=far_field_tol, seed_costs=_costs(current[i])),
                                alive, scenario, far_field_tol)
         for i, step in zip(alive, steps):

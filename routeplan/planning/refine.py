@@ -189,7 +189,7 @@ def _result(run, obj, status, message, tol):
 
 def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
                     maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=(),
-                    far_field_tol=0.0, step_far_field_tol=0.0, seed_costs=None):
+                    far_field_tol=0.0, step_far_field_tol=0.0, seed_costs=None, stage_ftol=None):
     """:func:`refine_route` for the objective exposure + ``price`` · length, without a hard limit.
 
     The stages double the segments (Eq. 5.2) from ``start_points`` until two successive
@@ -209,7 +209,8 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     if penalty_weight is None:
         penalty_weight = 100.0 * max(seed_obj, 1e-12) / scenario.field_frame[1] ** 2
     obj = Objective(scenario, seed[0], seed[-1], list(obstacles), penalty_weight, price, field=steps)
-    newton = dict(maxiter=maxiter, ftol=1e-3 * tol, soft_iters=stage_iterations, soft_ftol=tol)
+    newton = dict(maxiter=maxiter, ftol=1e-3 * tol, soft_iters=stage_iterations,
+                  soft_ftol=tol if stage_ftol is None else stage_ftol)
     run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior],
                seed_clear=route_is_clear(seed, obstacles))
     w = resample(seed, max(9, start_points or 2 * len(seed) - 1))
@@ -260,8 +261,10 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         ``stage_iterations`` (6) and ``maxiter`` (100): each resolution stage takes at
         least ``stage_iterations`` and at most ``maxiter`` Newton steps; it ends when a
         full step gains less than ``1e-3 · tol`` (relative), or, after
-        ``stage_iterations``, when steps gain less than ``tol``: a stage only has to be
-        accurate to the tolerance that compares it with the next.
+        ``stage_iterations``, when steps gain less than ``stage_ftol`` (default ``tol``):
+        a stage only has to be accurate to the tolerance that compares it with the next.
+        A one-stage run whose route only seeds another run may take a looser
+        ``stage_ftol`` (:data:`routeplan.planning.pipeline.SEED_STAGE_FTOL`).
         ``prior`` (()): objectives of the stages that produced ``seed`` (its
         ``valid_objectives``), when this run continues their doubling; they enter only
         the estimate of the resolution error (:func:`resolution_error`).
