@@ -368,7 +368,7 @@ class Planner:
 
         def coarse(cands):
             return _timed(spent, "refine_s", refine_coarse, [CandidateRecord(c, ()) for c in cands], new, o.tol,
-                          o.coarse_points, o.far_field_tol, o.coarse_far_field_tol, o.max_points)
+                          o.coarse_points, o.far_field_tol, o.coarse_far_field_tol, o.max_points, o.finalist_margin)
 
         # and the changed field's own roadmap topologies: an edit can open a corridor that
         # no route of the last plan is near (measured: a pop-up on 100-radar fields, 1.1 %

@@ -29,6 +29,7 @@ from ..core.geometry import into_bounds
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from .options import RefinedOptions, RoadmapOptions
+from .newton import NEWTON_LIMIT
 from .refine import refine_route, refiner_splits, resolution_error
 from .results import CandidateRecord, PlanDetails, PlanResult, RefinedInfo, Status
 from .roadmap import build_roadmap, field_spacing
@@ -55,6 +56,19 @@ objective within 7.4e-12 (relative) of the plans before. 1e-3 saved more (27-43 
 is too rough a seed where the landscape is flat: in the single-radar sweep
 (tests/test_robustness.py) one plan's finals then crawled to the iteration limit at 129
 points and ended with its length 5e-3 off (``benchmarks/RESULTS.md``)."""
+
+SEED_STEP_LIMIT = 100
+"""Newton steps a coarse stage takes at most (``refine_route``'s ``maxiter``)."""
+
+SEED_STEP_CHECK = 30
+SEED_STEP_SLACK = 0.03
+"""The coarse stages stop at ``SEED_STEP_CHECK`` Newton steps first; a stage stopped there
+goes on only while its objective is within the race's margin plus ``SEED_STEP_SLACK`` of
+the best reached (:func:`refine_coarse`). Measured over 256 random replans at 20 and 100
+threats, a stage stopped at 30 steps gained at most 1.1e-2 (relative) in the 70 steps after
+(median 1e-4): the slack is three times that. The stages that crawl to the limit are
+routes past a new threat near others, whose Hessian is indefinite and whose damped steps
+gain 2e-5 each; four in five of them end 7-14 % above the best (``benchmarks/RESULTS.md``)."""
 
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
            "map_candidates", "refines_side_by_side"]
@@ -228,13 +242,19 @@ def coarse_resolution(w, scenario, coarse_points, max_points, far_field_tol, spa
     return n
 
 
-def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step_far_field_tol=0.0, max_points=513):
+def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step_far_field_tol=0.0, max_points=513,
+                  margin=None):
     """Every kept candidate refined by one stage, so that they compare alike.
 
     The stage has ``coarse_points`` waypoints, more on fields of thousands of threats
     (:func:`coarse_resolution`). Its Newton steps may take a looser far-field bound,
     ``step_far_field_tol``: its route only seeds the race, and its objective, which
     ranks it, keeps ``far_field_tol``.
+
+    With the race's ``margin``, the stages stop at :data:`SEED_STEP_CHECK` Newton steps
+    first, and only the runs stopped there that are still within ``margin`` +
+    :data:`SEED_STEP_SLACK` of the best objective reached go on (from where they
+    stopped, up to the usual 100 steps): the others cannot come within the race's bar.
     """
     obs = scenario.obstacles
     spacing = 0.0
@@ -242,17 +262,35 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
         spacing = field_spacing(scenario.threat_arrays()[0])
 
     exact = not refiner_splits(scenario.field, far_field_tol)  # the refiner's own costs of a route
+    check = SEED_STEP_CHECK if margin is not None else SEED_STEP_LIMIT
 
     def coarse(r):
         c = r.candidate
         n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
         return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
                             stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL),
-                            far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
+                            maxiter=check, far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
                             seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
 
+    def going_on(run):  # the stage where it stopped at the check, to the usual limit
+        more = refine_route(run.waypoints, scenario, obs, tol=tol, max_points=len(run.waypoints),
+                            start_points=len(run.waypoints), resample_seed=False,
+                            stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL),
+                            maxiter=SEED_STEP_LIMIT - check, far_field_tol=far_field_tol,
+                            step_far_field_tol=step_far_field_tol, seed_costs=_costs(run) if exact else None)
+        if more.status == Status.UNREFINED:  # no better: the run as it stopped
+            return replace(run, nit=run.nit + more.nit, nfev=run.nfev + more.nfev)
+        return replace(more, nit=run.nit + more.nit, nfev=run.nfev + more.nfev)
+
     kept = [r for r in records if not r.pruned]
-    runs = iter(map_candidates(coarse, kept, scenario, far_field_tol))
+    runs = map_candidates(coarse, kept, scenario, far_field_tol)
+    if check < SEED_STEP_LIMIT and runs:
+        best = min(run.objective for run in runs)
+        again = [i for i, run in enumerate(runs) if run.stages and run.stages[-1].optimizer == NEWTON_LIMIT
+                 and run.objective <= best * (1.0 + margin + SEED_STEP_SLACK)]
+        for i, run in zip(again, map_candidates(lambda i: going_on(runs[i]), again, scenario, far_field_tol)):
+            runs[i] = run
+    runs = iter(runs)
     return [r if r.pruned else replace(r, coarse=next(runs)) for r in records]
 
 
@@ -375,7 +413,7 @@ def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     records = screen(rm, scenario, cands, o.prune, o.prune_margin)
     marks.append(time.perf_counter())
     records = refine_coarse(records, scenario, o.tol, o.coarse_points, o.far_field_tol, o.coarse_far_field_tol,
-                            o.max_points)
+                            o.max_points, o.finalist_margin)
     records, best = race_finalists(records, scenario, o.tol, o.max_points, o.finalists, o.finalist_margin,
                                    o.far_field_tol)
     marks.append(time.perf_counter())

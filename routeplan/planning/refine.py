@@ -189,7 +189,8 @@ def _result(run, obj, status, message, tol):
 
 def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=None, max_points=513,
                     maxiter=100, stage_iterations=6, penalty_weight=None, far_field_share=1e-3, prior=(),
-                    far_field_tol=0.0, step_far_field_tol=0.0, seed_costs=None, stage_ftol=None):
+                    far_field_tol=0.0, step_far_field_tol=0.0, seed_costs=None, stage_ftol=None,
+                    resample_seed=True):
     """:func:`refine_route` for the objective exposure + ``price`` · length, without a hard limit.
 
     The stages double the segments (Eq. 5.2) from ``start_points`` until two successive
@@ -213,7 +214,8 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
                   soft_ftol=tol if stage_ftol is None else stage_ftol)
     run = _Run(best=(seed_obj, seed, seed_e, seed_len), seed=seed, stages=[], history=[float(v) for v in prior],
                seed_clear=route_is_clear(seed, obstacles))
-    w = resample(seed, max(9, start_points or 2 * len(seed) - 1))
+    n0 = max(9, start_points or 2 * len(seed) - 1)
+    w = seed.copy() if not resample_seed and n0 == len(seed) else resample(seed, n0)
     status, message = Status.ITERATION_LIMIT, ""
     while True:
         obj.split_far_field(w, far_field_share)
@@ -265,6 +267,9 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         a stage only has to be accurate to the tolerance that compares it with the next.
         A one-stage run whose route only seeds another run may take a looser
         ``stage_ftol`` (:data:`routeplan.planning.pipeline.SEED_STAGE_FTOL`).
+        ``resample_seed`` (True): False starts a run at the seed's own resolution from
+        the seed's waypoints as they are (a stage continued where it stopped), not
+        resampled evenly along it.
         ``prior`` (()): objectives of the stages that produced ``seed`` (its
         ``valid_objectives``), when this run continues their doubling; they enter only
         the estimate of the resolution error (:func:`resolution_error`).
