@@ -455,3 +455,27 @@ def test_known_seed_costs_change_no_bit_of_a_run():
         known = refine_route(w, scn, start_points=65, max_points=129, seed_costs=costs)
         assert np.array_equal(plain.waypoints, known.waypoints) and plain.objective == known.objective
         assert [s.objective for s in plain.stages] == [s.objective for s in known.stages]
+
+
+def test_a_run_can_go_on_from_its_seed_s_waypoints_as_they_are(monkeypatch):
+    """``resample_seed=False`` at the seed's own resolution: the first stage starts from the
+    seed's waypoints (a coarse stage continued where it stopped); by default they are
+    spread evenly along it first. Either way the result is never worse than the seed."""
+    scn = routeplan.Scenario([routeplan.Threat("A", (0.0, 0.6)), routeplan.Threat("B", (1.5, -0.5), 2.0)],
+                             (-3.0, 0.0), (3.0, 0.0), bounds=(-5, -5, 5, 5))
+    seed = refine_route(np.array([[-3.0, 0.0], [0.0, -1.5], [3.0, 0.0]]), scn, max_points=33, start_points=33,
+                        maxiter=4).waypoints
+    starts = []
+    real = refine_module.newton_stage
+
+    def stage(obj, w, scenario, **kw):
+        starts.append(np.array(w))
+        return real(obj, w, scenario, **kw)
+
+    monkeypatch.setattr(refine_module, "newton_stage", stage)
+    kept = refine_route(seed, scn, max_points=33, start_points=33, resample_seed=False)
+    spread = refine_route(seed, scn, max_points=33, start_points=33)
+    assert np.array_equal(starts[0], seed)
+    assert not np.allclose(starts[1], seed) and np.allclose(starts[1], resample(seed, 33))
+    seed_obj = route_exposure(seed, scn) + polyline_length(seed)
+    assert kept.objective <= seed_obj and spread.objective <= seed_obj

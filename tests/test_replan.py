@@ -392,3 +392,56 @@ def test_a_replan_s_timings_are_its_phases():
     moved = planner.replan(position=_along(planner.result.waypoints, 0.02)).timings
     assert moved["roadmap_s"] == moved["search_s"] == moved["topology_s"] == 0.0
     assert 0 < moved["refine_s"] <= moved["total_s"]
+
+
+def _square_field(n, seed):
+    """``n`` radars as ``benchmarks/plan_scaling.py`` draws them (all sites, then all powers)."""
+    rng = np.random.default_rng(seed)
+    side = np.sqrt(n / 0.3125)
+    sites, powers = rng.uniform(0.0, side, (n, 2)), rng.uniform(0.5, 2.0, n)
+    m = 0.1 * side
+    return Scenario([Threat(f"R{i}", p, w) for i, (p, w) in enumerate(zip(sites, powers))], start=(-m, -m),
+                    goal=(side + m, side + m), bounds=(-2 * m, -2 * m, side + 2 * m, side + 2 * m),
+                    constraints=Constraints(length_price=1.0))
+
+
+def test_a_coarse_stage_stopped_at_the_check_could_not_have_raced(monkeypatch):
+    """A pop-up beside a 40-radar route: one way past it crawls (damped steps on an
+    indefinite Hessian). Stopped at the check (30 Newton steps) 11.6 % above the best, it
+    does not go on; taken to the limit it ends at 34 steps 11.1 % above, still beyond the
+    race's 3 % bar. The replan is the same either way, and every run that stopped
+    elsewhere is the same run."""
+    import copy
+
+    import routeplan.planning.pipeline as pipeline
+    import routeplan.replan as replan_module
+
+    first = Planner(_square_field(40, 1))
+    first.plan()
+    pop = Threat("POP", (12.73250291348761, 4.91172174106832), 1.5261101397414525)
+    out, at, limit = {}, pipeline.SEED_STEP_CHECK, pipeline.SEED_STEP_LIMIT
+    for check in (at, limit):
+        monkeypatch.setattr(pipeline, "SEED_STEP_CHECK", check)
+        seen = []
+
+        def kept(*args, **kwargs):
+            records = pipeline.refine_coarse(*args, **kwargs)
+            seen.extend(r.coarse for r in records if r.coarse is not None)
+            return records
+
+        monkeypatch.setattr(replan_module, "refine_coarse", kept)
+        out[check] = (copy.deepcopy(first).replan(add_threats=[pop]), seen)
+    (checked, runs), (full, full_runs) = out[at], out[limit]
+    margin = first.options.finalist_margin
+    best = min(r.objective for r in runs)
+    stopped = [i for i, r in enumerate(runs) if r.nit == at and r.stages[-1].optimizer.endswith("limit")]
+    assert len(stopped) == 1
+    i = stopped[0]
+    assert runs[i].objective > best * (1 + margin + pipeline.SEED_STEP_SLACK)
+    assert full_runs[i].nit > at
+    assert full_runs[i].objective > min(r.objective for r in full_runs) * (1 + margin)  # it would not have raced
+    for j, (a, b) in enumerate(zip(runs, full_runs)):
+        if j != i:
+            assert (a.objective, a.nit) == (b.objective, b.nit)
+    assert checked.objective == full.objective and checked.success
+    assert np.array_equal(checked.waypoints, full.waypoints)
