@@ -61,12 +61,14 @@ SEED_STEP_LIMIT = 100
 """Newton steps a coarse stage takes at most (``refine_route``'s ``maxiter``)."""
 
 SEED_STEP_CHECK = 30
+"""Newton steps after which the coarse stages are checked (:data:`SEED_STEP_SLACK`)."""
+
 SEED_STEP_SLACK = 0.03
 """The coarse stages stop at ``SEED_STEP_CHECK`` Newton steps first; a stage stopped there
 goes on only while its objective is within the race's margin plus ``SEED_STEP_SLACK`` of
-the best reached (:func:`refine_coarse`). Measured over 256 random replans at 20 and 100
+the best reached (:func:`refine_coarse`). Measured over 128 random replans at 20 and 100
 threats, a stage stopped at 30 steps gained at most 1.1e-2 (relative) in the 70 steps after
-(median 1e-4): the slack is three times that. The stages that crawl to the limit are
+(median 2e-4): the slack is three times that. The stages that crawl to the limit are
 routes past a new threat near others, whose Hessian is indefinite and whose damped steps
 gain 2e-5 each; four in five of them end 7-14 % above the best (``benchmarks/RESULTS.md``)."""
 
