@@ -285,7 +285,8 @@ class Planner:
             refinement: the window, or the seeds' coarse stages, the race and the
             finals) and ``total_s``; where the roadmap is built while the warm seeds are
             refined on another core, those phases overlap and their sum exceeds
-            ``total_s``.
+            ``total_s``. Its ``nit`` and ``nfev``: the Newton iterations and objective
+            evaluations of every refinement it ran (the window's, every seed's).
         """
         t_start = time.perf_counter()
         new = self.edited(position, heading, add_threats, remove_threats, move_threats)
@@ -306,7 +307,7 @@ class Planner:
             return self.plan()
         spent["total_s"] = time.perf_counter() - t_start
         res = PlanResult.from_waypoints(new, "refined", best[1], Status(best[2]), f"replanned (warm): {best[3]}",
-                                        timings=spent)
+                                        timings=spent, nit=best[4][0], nfev=best[4][1])
         self.scenario = new
         self.result = res
         self._resolution = resolution if res.success else math.inf
@@ -317,15 +318,18 @@ class Planner:
     def _moved_on(self, new, warm_seed):
         """``(best, absolute resolution error, ())`` after the vehicle moved on: the window
         of :meth:`_advance`, or the rest of the route refined in three stages (a quarter,
-        half, then full resolution) so that convergence is checked, not assumed."""
-        best = self._advance(new, warm_seed)
+        half, then full resolution) so that convergence is checked, not assumed. ``best``
+        ends with the Newton iterations and evaluations taken, the window's included."""
+        spent = [0, 0]
+        best = self._advance(new, warm_seed, spent)
         if best is not None:
-            return best, self._resolution, ()
+            return (*best, tuple(spent)), self._resolution, ()
         o = self.options
         n = max(len(warm_seed), 33)
         warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=(n + 3) // 4,
                             max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
-        return (warm.objective, warm.waypoints, warm.status, warm.message), _absolute_error(warm), ()
+        counts = (spent[0] + warm.nit, spent[1] + warm.nfev)
+        return (warm.objective, warm.waypoints, warm.status, warm.message, counts), _absolute_error(warm), ()
 
     def _edited_roadmap(self, new):
         """The roadmap of ``new`` derived from the current one
@@ -334,7 +338,8 @@ class Planner:
         return edited_roadmap(self._roadmap, self.scenario, new, index, changed, self.options.far_field_tol)
 
     def _field_changed(self, new, warm_seed, add_threats, move_threats, spent=None):
-        """``(best or None, absolute resolution error, records)`` after a threat edit: the
+        """``(best or None, absolute resolution error, records)`` after a threat edit (``best``
+        ending with the Newton iterations and evaluations of every record's runs): the
         warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
 
@@ -404,9 +409,11 @@ class Planner:
         if i is None or not math.isfinite(records[i].refined.objective):
             return None, math.inf, records
         r = records[i].refined
-        return (r.objective, r.waypoints, r.status, r.message), _absolute_error(r), records
+        runs = [run for rec in records for run in rec.runs()]
+        counts = (sum(run.nit for run in runs), sum(run.nfev for run in runs))
+        return (r.objective, r.waypoints, r.status, r.message, counts), _absolute_error(r), records
 
-    def _advance(self, new, seed):
+    def _advance(self, new, seed, spent=None):
         """The rest of the route re-optimised where the vehicle's move changed it, or None.
 
         The route after the vehicle is the last plan's: optimal, at the resolution the
@@ -422,7 +429,10 @@ class Planner:
         Newton does not converge in a window (a move too large for the route's
         resolution: measured on drifts of many waypoint spacings), or when the
         window's route is not clear of the obstacles: the caller then refines in stages.
+        The Newton iterations and evaluations its windows took are added to ``spent``
+        (a list ``[nit, nfev]``), whatever it returns.
         """
+        spent = [0, 0] if spent is None else spent
         o = self.options
         if not math.isfinite(self._resolution):
             return None  # the last plan's resolution error is unknown: nothing to carry
@@ -441,6 +451,8 @@ class Planner:
                 break
             obj = Objective(new, w[0], w[k + 1], list(new.obstacles), penalty, price, field=field)
             res = newton_stage(obj, w[:k + 2], new, maxiter=100, ftol=ftol)
+            spent[0] += res.nit
+            spent[1] += obj.nfev
             if res.message in (NEWTON_LIMIT, NEWTON_STUCK):
                 return None  # a move too large for one resolution: the stages take it
             w[1:k + 1] = res.waypoints[1:-1]

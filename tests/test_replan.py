@@ -445,3 +445,35 @@ def test_a_coarse_stage_stopped_at_the_check_could_not_have_raced(monkeypatch):
             assert (a.objective, a.nit) == (b.objective, b.nit)
     assert checked.objective == full.objective and checked.success
     assert np.array_equal(checked.waypoints, full.waypoints)
+
+
+def test_a_replan_reports_the_newton_iterations_it_took(monkeypatch):
+    """``nit`` and ``nfev`` of a replan are those of every refinement it ran, as a fresh
+    plan's are: the window of an advance, or every seed's coarse stage, race and finals
+    after a threat edit (they were 0)."""
+    import routeplan.planning.refine as refine_module
+    import routeplan.replan as replan_module
+
+    taken = {"window": 0, "stages": 0}
+
+    def counting(module, key):
+        real = module.newton_stage
+
+        def stage(*args, **kwargs):
+            res = real(*args, **kwargs)
+            taken[key] += res.nit
+            return res
+
+        monkeypatch.setattr(module, "newton_stage", stage)
+
+    counting(replan_module, "window")
+    counting(refine_module, "stages")
+    p = Planner(_field(20, 2))
+    first = p.plan()
+    assert first.nit == taken["stages"] > 0
+    moved = p.replan(position=_along(first.waypoints, 0.02))
+    assert "re-optimised" in moved.message
+    assert moved.nit == taken["window"] > 0 and moved.nfev >= moved.nit
+    before = taken["stages"]
+    popup = p.replan(add_threats=[Threat("POP", _along(moved.waypoints, 0.5) + 0.2, 1.0)])
+    assert popup.nit == taken["stages"] - before > 0 and popup.nfev > popup.nit
