@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,7 +47,7 @@ from .errors import InputError, NoRouteError
 from .model import Threat
 from .planner import plan
 from .planning.options import RefinedOptions
-from .planning.pipeline import candidates, race_finalists, refine_coarse, screen, seed_candidate
+from .planning.pipeline import candidates, newton_counts, race_finalists, refine_coarse, screen, seed_candidate
 from .planning.newton import NEWTON_LIMIT, NEWTON_STUCK, Objective, newton_stage
 from .planning.refine import refine_route, refiner_splits, resolution_error
 from .planning.results import CandidateRecord, PlanResult, Status
@@ -57,6 +58,17 @@ __all__ = ["Planner", "cut_route"]
 
 WINDOW = 16
 """Waypoints re-optimised first when the vehicle has moved on (the window grows ×4)."""
+
+
+class _Outcome(NamedTuple):
+    """A replan's route before its result is made, and the Newton work that found it."""
+
+    objective: float
+    waypoints: np.ndarray
+    status: Status
+    message: str
+    nit: int = 0
+    nfev: int = 0
 
 
 def _absolute_error(run):
@@ -306,8 +318,9 @@ class Planner:
             self.scenario = new
             return self.plan()
         spent["total_s"] = time.perf_counter() - t_start
-        res = PlanResult.from_waypoints(new, "refined", best[1], Status(best[2]), f"replanned (warm): {best[3]}",
-                                        timings=spent, nit=best[4][0], nfev=best[4][1])
+        res = PlanResult.from_waypoints(new, "refined", best.waypoints, Status(best.status),
+                                        f"replanned (warm): {best.message}", timings=spent, nit=best.nit,
+                                        nfev=best.nfev)
         self.scenario = new
         self.result = res
         self._resolution = resolution if res.success else math.inf
@@ -319,17 +332,19 @@ class Planner:
         """``(best, absolute resolution error, ())`` after the vehicle moved on: the window
         of :meth:`_advance`, or the rest of the route refined in three stages (a quarter,
         half, then full resolution) so that convergence is checked, not assumed. ``best``
-        ends with the Newton iterations and evaluations taken, the window's included."""
+        (:class:`_Outcome`) counts the Newton iterations and evaluations taken, the
+        window's included."""
         spent = [0, 0]
         best = self._advance(new, warm_seed, spent)
         if best is not None:
-            return (*best, tuple(spent)), self._resolution, ()
+            return best._replace(nit=spent[0], nfev=spent[1]), self._resolution, ()
         o = self.options
         n = max(len(warm_seed), 33)
         warm = refine_route(warm_seed, new, new.obstacles, tol=o.tol, start_points=(n + 3) // 4,
                             max_points=max(n, o.max_points), far_field_tol=o.far_field_tol)
-        counts = (spent[0] + warm.nit, spent[1] + warm.nfev)
-        return (warm.objective, warm.waypoints, warm.status, warm.message, counts), _absolute_error(warm), ()
+        best = _Outcome(warm.objective, warm.waypoints, warm.status, warm.message, spent[0] + warm.nit,
+                        spent[1] + warm.nfev)
+        return best, _absolute_error(warm), ()
 
     def _edited_roadmap(self, new):
         """The roadmap of ``new`` derived from the current one
@@ -339,7 +354,7 @@ class Planner:
 
     def _field_changed(self, new, warm_seed, add_threats, move_threats, spent=None):
         """``(best or None, absolute resolution error, records)`` after a threat edit (``best``
-        ending with the Newton iterations and evaluations of every record's runs): the
+        an :class:`_Outcome`, counting the Newton work of every record's runs): the
         warm route, the other topologies and the ways past each new threat race the changed
         field's own roadmap topologies from the coarse resolution, as in a fresh plan.
 
@@ -409,9 +424,8 @@ class Planner:
         if i is None or not math.isfinite(records[i].refined.objective):
             return None, math.inf, records
         r = records[i].refined
-        runs = [run for rec in records for run in rec.runs()]
-        counts = (sum(run.nit for run in runs), sum(run.nfev for run in runs))
-        return (r.objective, r.waypoints, r.status, r.message, counts), _absolute_error(r), records
+        best = _Outcome(r.objective, r.waypoints, r.status, r.message, *newton_counts(records))
+        return best, _absolute_error(r), records
 
     def _advance(self, new, seed, spent=None):
         """The rest of the route re-optimised where the vehicle's move changed it, or None.
@@ -424,13 +438,13 @@ class Planner:
         freeing the first held waypoint would still gain more than ``1e-4 · tol`` of
         the objective (its Newton gain on its own 2 × 2 block: the held waypoints
         further on have the last plan's gradient, unchanged). Returns
-        ``(objective, waypoints, status, message)``, or None when the last plan's
+        an :class:`_Outcome`, or None when the last plan's
         resolution error is unknown or exceeds ``tol`` on the shorter route, when
         Newton does not converge in a window (a move too large for the route's
         resolution: measured on drifts of many waypoint spacings), or when the
         window's route is not clear of the obstacles: the caller then refines in stages.
         The Newton iterations and evaluations its windows took are added to ``spent``
-        (a list ``[nit, nfev]``), whatever it returns.
+        (a list ``[nit, nfev]``) whatever it returns.
         """
         spent = [0, 0] if spent is None else spent
         o = self.options
@@ -470,7 +484,7 @@ class Planner:
             return None
         msg = (f"the first {min(k, len(w) - 2)} waypoints re-optimised, the rest is the last plan's route; "
                f"estimated resolution error {err:.1e} <= {o.tol:g} (relative), from the last plan's stages")
-        return f, w, Status.CONVERGED, msg
+        return _Outcome(f, w, Status.CONVERGED, msg)
 
     def _alternatives(self, new, start, add_threats, move_threats):
         """Seeds besides the warm route: the last plan's other topologies, cut at the vehicle,

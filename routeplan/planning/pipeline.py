@@ -73,7 +73,20 @@ routes past a new threat near others, whose Hessian is indefinite and whose damp
 gain 2e-5 each; four in five of them end 7-14 % above the best (``benchmarks/RESULTS.md``)."""
 
 __all__ = ["plan_refined", "plan_roadmap", "candidates", "screen", "refine_coarse", "race_finalists", "seed_candidate",
-           "map_candidates", "refines_side_by_side"]
+           "map_candidates", "refines_side_by_side", "newton_counts"]
+
+
+def _one_stage(tol):
+    """``refine_route``'s options of a one-stage run, whose route only seeds another
+    (:data:`SEED_STAGE_ITERATIONS`, :data:`SEED_STAGE_FTOL`)."""
+    return dict(stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL))
+
+
+def newton_counts(records):
+    """``(nit, nfev)``: the Newton iterations and objective evaluations of every refiner
+    run of ``records`` (:class:`CandidateRecord`)."""
+    runs = [run for r in records for run in r.runs()]
+    return sum(run.nit for run in runs), sum(run.nfev for run in runs)
 
 
 def _timings(marks):
@@ -269,15 +282,13 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
     def coarse(r):
         c = r.candidate
         n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
-        return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n,
-                            stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL),
+        return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n, **_one_stage(tol),
                             maxiter=check, far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
                             seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
 
     def going_on(run):  # the stage where it stopped at the check, to the usual limit
         more = refine_route(run.waypoints, scenario, obs, tol=tol, max_points=len(run.waypoints),
-                            start_points=len(run.waypoints), resample_seed=False,
-                            stage_iterations=SEED_STAGE_ITERATIONS, stage_ftol=max(tol, SEED_STAGE_FTOL),
+                            start_points=len(run.waypoints), resample_seed=False, **_one_stage(tol),
                             maxiter=SEED_STEP_LIMIT - check, far_field_tol=far_field_tol,
                             step_far_field_tol=step_far_field_tol, seed_costs=_costs(run) if exact else None)
         if more.status == Status.UNREFINED:  # no better: the run as it stopped
@@ -330,9 +341,7 @@ def _race(records, alive, scenario, tol, max_points, far_field_tol=0.0):
         if n_next > max(max_points // 4, 65):
             break
         steps = map_candidates(lambda i: refine_route(current[i].waypoints, scenario, obs, tol=tol,
-                                                      start_points=n_next, max_points=n_next,
-                                                      stage_iterations=SEED_STAGE_ITERATIONS,
-                                                      stage_ftol=max(tol, SEED_STAGE_FTOL),
+                                                      start_points=n_next, max_points=n_next, **_one_stage(tol),
                                                       far_field_tol=far_field_tol, seed_costs=_costs(current[i])),
                                alive, scenario, far_field_tol)
         for i, step in zip(alive, steps):
@@ -424,8 +433,7 @@ def plan_refined(scenario, options=RefinedOptions(), seeds=()):
     won = records[best].refined
     info = RefinedInfo(roadmap=rm.info, candidates=tuple(r.summary() for r in records),
                        pruned=sum(r.pruned for r in records), kept=sum(not r.pruned for r in records))
-    nit = sum(run.nit for r in records for run in r.runs())
-    nfev = sum(run.nfev for r in records for run in r.runs())
+    nit, nfev = newton_counts(records)
     res = PlanResult.from_waypoints(scenario, "refined", won.waypoints, won.status, won.message, info=info,
                                     timings=_timings(marks), nit=nit, nfev=nfev)
     return res.with_details(PlanDetails(rm, tuple(records)))
