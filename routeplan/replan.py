@@ -81,7 +81,7 @@ def _absolute_error(run):
 
 def _freeing_gain(field, price, w3, obj, scale):
     """What freeing the middle of three waypoints ``w3`` would gain: ``½ gᵀ H⁻¹ g`` over
-    its two segments (exact gradient, finite-difference Hessian); ``inf`` when the
+    its two segments (exact gradient and segment Hessians); ``inf`` when the
     block is not positive definite."""
     _, ga, gb = field.segment_exposure_grad(w3[:-1], w3[1:])
     g = gb[0] + ga[1] + price * length_and_grad(w3)[1][1]

@@ -218,12 +218,74 @@ def test_a_segment_too_short_to_square_still_hits_the_site_it_ends_on(monkeypatc
         assert np.isinf(route_exposure_per_site_compiled(a[:1], b[:1], sites, powers, laws)[0])
 
 
+def _central_hessian(a, b, sites, powers, laws, price, step):
+    """The 4 × 4 Hessian over (a, b) of one segment by central differences of its exact
+    gradient (the numpy kernel), with λ · length's exact part."""
+    z0 = np.concatenate([a, b])
+    out = np.zeros((4, 4))
+    for c in range(4):
+        zp, zm = z0.copy(), z0.copy()
+        zp[c] += step
+        zm[c] -= step
+        gp = np.concatenate([g[0] for g in exposure.segment_exposure_grad(zp[None, :2], zp[None, 2:], sites, powers,
+                                                                          laws)[1:]])
+        gm = np.concatenate([g[0] for g in exposure.segment_exposure_grad(zm[None, :2], zm[None, 2:], sites, powers,
+                                                                          laws)[1:]])
+        out[:, c] = (gp - gm) / (2.0 * step)
+    d = z0[2:] - z0[:2]
+    ln = float(np.hypot(*d))
+    proj = (np.eye(2) - np.outer(d, d) / ln ** 2) * price / ln
+    out[:2, :2] += proj
+    out[2:, 2:] += proj
+    out[:2, 2:] -= proj
+    out[2:, :2] -= proj
+    return out
+
+
+@pytest.mark.parametrize("law", [4, 2])
+def test_the_exact_segment_hessian_is_the_differenced_gradient(law):
+    """The closed-form segment Hessian (kernel_numba._pair_hessian) against central
+    differences of the exact gradient, on 600 random configurations per law: a site
+    anywhere, close beside the segment (1 % of its length, where the curvature is
+    largest), nearly on its line ahead of it (the closed forms' small-angle side), and
+    far away; segments 100 × shorter to 5 × longer than the spacing; with and without a
+    length price. Agreement to the differences' own accuracy, and symmetric."""
+    from routeplan.core import kernel_numba as kn
+
+    rng = np.random.default_rng(law)
+    worst = 0.0
+    for trial in range(600):
+        a = rng.normal(size=2)
+        b = a + rng.normal(size=2) * rng.choice([0.01, 0.3, 1.0, 5.0])
+        ln = float(np.hypot(*(b - a)))
+        kind = trial % 4
+        if kind == 0:
+            site = rng.normal(size=2) * 3.0
+        elif kind == 1:
+            site = a + rng.uniform(-0.2, 1.2) * (b - a) + rng.normal(size=2) * 1e-2 * ln
+        elif kind == 2:
+            site = a + rng.uniform(1.5, 5.0) * (b - a) + rng.normal(size=2) * 1e-4 * ln
+        else:
+            site = a + rng.normal(size=2) * 50.0
+        sites, powers, laws = site[None], np.array([rng.uniform(0.5, 2.0)]), np.array([law])
+        price = float(rng.choice([0.0, 1.0]))
+        got = kn.segment_hessians_compiled(a[None], b[None], sites, powers, laws, price, threads=1)[0]
+        near = float(min(np.hypot(*(site - a)), np.hypot(*(site - b)), ln))
+        want = _central_hessian(a, b, sites, powers, laws, price, 1e-6 * near)
+        scale = np.abs(want).max()
+        worst = max(worst, float(np.abs(got - want).max() / scale))
+        assert np.array_equal(got, got.T)
+    assert worst < 1e-4
+
+
 @pytest.mark.parametrize("n_seg,n_sites", [(1, 1), (32, 20), (80, 7), (300, 120)])  # the last is threaded
-def test_compiled_segment_hessians_are_the_differenced_gradients_bit_for_bit(monkeypatch, n_seg, n_sites):
-    """``Objective.segment_hessians`` from one compiled call equals, bit for bit, its own
-    differencing of the compiled gradient kernel (same operations, same order), so the
-    refiner's Newton steps are unchanged by it: on hits, zero-length segments, sites of
-    no power, both laws, with and without a length price."""
+def test_compiled_segment_hessians_are_the_differenced_gradients(monkeypatch, n_seg, n_sites):
+    """``Objective.segment_hessians`` from one compiled call (exact) against its own
+    forward differences of the compiled gradient kernel (the path without the compiled
+    Hessian): the same to the differences' accuracy, on hits (no curvature, as they have
+    no gradient), zero-length segments, sites of no power, both laws, with and without a
+    length price; finite and symmetric; threaded and not, the same bits."""
+    from routeplan.core import kernel_numba as kn
     from routeplan.core.field import ThreatField
     from routeplan.planning.newton import Objective
 
@@ -232,7 +294,7 @@ def test_compiled_segment_hessians_are_the_differenced_gradients_bit_for_bit(mon
     powers = rng.uniform(0.1, 3.0, n_sites)
     powers[rng.random(n_sites) < 0.2] = 0.0
     field = ThreatField(sites, powers, rng.choice([2, 4], n_sites))
-    w = np.cumsum(rng.normal(0, 1.0, (n_seg + 1, 2)) * rng.choice([1e-6, 0.1, 1.0, 20.0], (n_seg + 1, 1)), axis=0)
+    w = np.cumsum(rng.normal(0, 1.0, (n_seg + 1, 2)) * rng.choice([0.1, 1.0, 20.0], (n_seg + 1, 1)), axis=0)
     if n_seg > 3:
         w[2] = sites[0]  # a waypoint on a site: two segments hit it
         w[4] = w[3]  # a segment of no length
@@ -243,8 +305,41 @@ def test_compiled_segment_hessians_are_the_differenced_gradients_bit_for_bit(mon
         want = obj.segment_hessians(w, 1e-7)
         monkeypatch.undo()
         assert got.shape == want.shape == (n_seg, 4, 4)
-        assert np.array_equal(got, want, equal_nan=True)
-        assert np.array_equal(got, got.transpose(0, 2, 1), equal_nan=True)
+        assert np.all(np.isfinite(got)) and np.array_equal(got, got.transpose(0, 2, 1))
+        scale = np.abs(want).max(axis=(1, 2))
+        hit = np.zeros(n_seg, bool)
+        if n_seg > 3:
+            hit[[1, 2, 3]] = True  # the hit segments, and the one of no length
+        err = np.abs(got - want).max(axis=(1, 2))[~hit] / np.maximum(scale[~hit], 1e-300)
+        assert np.all(err < 1e-3), err.max()
+        args = (w[:-1].copy(), w[1:].copy(), sites, powers, field.laws, price)
+        assert np.array_equal(kn.segment_hessians_compiled(*args, threads=1),
+                              kn.segment_hessians_compiled(*args, threads=2))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_numpy_exact_hessians_are_the_compiled_ones(seed):
+    """Without the compiled kernel the exact segment Hessians come from the same
+    formulas in numpy (exposure._segment_hessians_numpy): the same numbers to rounding,
+    on hits, zero-length segments, sites of no power, both laws, with a length price."""
+    from routeplan.core import kernel_numba as kn
+
+    rng = np.random.default_rng(seed)
+    n_seg, n_sites = int(rng.integers(5, 60)), int(rng.integers(1, 40))
+    sites = rng.uniform(-5, 5, (n_sites, 2))
+    powers = rng.uniform(0.0, 2.0, n_sites)
+    powers[0] = 0.0
+    laws = rng.choice([2, 4], n_sites)
+    w = np.cumsum(rng.normal(size=(n_seg + 1, 2)) * rng.choice([0.1, 1.0, 5.0]), axis=0)
+    w[2] = sites[-1]
+    w[4] = w[3]
+    a, b = w[:-1].copy(), w[1:].copy()
+    for price in (0.0, 0.5):
+        got = exposure._segment_hessians_numpy(a, b, sites, powers, laws, price)
+        want = kn.segment_hessians_compiled(a, b, sites, powers, laws, price, threads=1)
+        assert np.all(np.isfinite(got))
+        scale = np.maximum(np.abs(want).max(axis=(1, 2)), 1e-300)
+        assert np.all(np.abs(got - want).max(axis=(1, 2)) <= 1e-12 * scale)
 
 
 def test_value_only_calls_of_any_size_take_the_compiled_kernel():
@@ -311,17 +406,22 @@ def test_validated_value_calls_are_the_checked_ones():
 
 
 def test_a_plan_is_the_same_with_the_one_call_objective_and_hessians(monkeypatch):
-    """End to end: the refiner's one-call objective and Hessians change no bit of a plan
-    (the same Newton steps), against the same plan with both assembled in numpy."""
+    """End to end: the refiner's one-call objective changes no bit of a plan (the same
+    Newton steps), against the same plan with it assembled in numpy; its exact Hessians,
+    against the differenced ones (only the Newton steps' model), the same route to the
+    refiner's tolerance."""
     from routeplan import load_scenario, plan
 
     scn = load_scenario("scenarios/random_field_20.yaml")
     fast = plan(scn)
     monkeypatch.setattr(exposure, "_route_objective", None)
-    monkeypatch.setattr(exposure, "_hessians", None)
     slow = plan(scn)
     assert fast.objective == slow.objective and fast.nit == slow.nit
     assert np.array_equal(fast.waypoints, slow.waypoints)
+    monkeypatch.setattr(exposure, "_hessians", None)
+    differenced = plan(scn)
+    assert fast.success and differenced.success
+    assert abs(fast.objective - differenced.objective) <= 1e-5 * differenced.objective
 
 
 def test_each_kernel_has_one_build_whatever_its_inputs_flags():
@@ -346,7 +446,7 @@ def test_each_kernel_has_one_build_whatever_its_inputs_flags():
                  (a, frozen(b), frozen(sites), powers, frozen(laws))]:
         kn.segment_exposure_grad_compiled(*args, threads=1)
         kn.route_exposure_per_site_compiled(*args, threads=1)
-        kn.segment_hessians_compiled(*args, 1e-6, args[0] * 0, args[1] * 0, 0.1, threads=1)
+        kn.segment_hessians_compiled(*args, 0.1, threads=1)
     kn.warm_up()
     for dispatcher in (kn._dense_serial, kn._per_site_serial, kn._hessians_serial, kn._route_serial,
                        kn._lists_serial, kn._quad_serial):

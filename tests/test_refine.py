@@ -282,6 +282,9 @@ def test_with_the_near_far_split_the_steps_linearise_nothing_more(monkeypatch):
     seed = routeplan.plan(scn, method="roadmap").waypoints
     res = refine_route(seed, scn, max_points=65, start_points=17, far_field_tol=1e-6)
     assert shares and set(shares) == {0.0}  # the split bounds the far part; nothing linearised on top
+    # the split's near part takes the differenced Hessians (only a plain field has the
+    # closed-form ones): compared on the same Newton model, only the bound differs
+    monkeypatch.setattr(newton, "EXACT_HESSIANS", False)
     exact = refine_route(seed, scn, max_points=65, start_points=17, far_field_share=0.0)
     assert res.objective == pytest.approx(exact.objective, rel=1e-12)  # 3e-15 apart (the bound: 1e-6)
 

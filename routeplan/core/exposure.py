@@ -586,7 +586,7 @@ def segment_exposure_grad(a, b, sites, powers=1.0, law=RADAR):
 
 _compiled = None  # the numba kernel (extra [fast]), loaded on first use
 _per_site = None  # its per-site sums over a route, loaded with it
-_hessians = None  # its finite-difference segment Hessians, loaded with it
+_hessians = None  # its exact segment Hessians, loaded with it
 _route_objective = None  # its whole-route objective and gradient, loaded with it
 _parallel_pairs = 0  # calls with at least this many pairs run threaded (the kernel's PARALLEL_PAIRS)
 
@@ -640,15 +640,98 @@ def route_objective_arrays(w, sites, powers, laws, price):
     return _route_objective(w, sites, powers, laws, price, threads=_threads((len(w) - 1) * sites.shape[0]))
 
 
-def segment_hessians_arrays(a, b, sites, powers, laws, step, ga0, gb0, price):
-    """Every segment's finite-difference Hessian (E, 4, 4) of exposure + ``price`` · length
-    in one compiled call (validated planar arrays; ``ga0``, ``gb0`` the end gradients at
-    the segments), or None without the compiled kernel: the caller then differences
-    :func:`segment_exposure_grad_arrays` itself, with the same result."""
-    if not (a.shape[0] and sites.shape[0] and _compiled_kernel() and _hessians is not None):
-        return None
-    return _hessians(a, b, sites, powers, laws, step, ga0, gb0, price,
-                     threads=_threads(4 * a.shape[0] * sites.shape[0]))
+def segment_hessians_arrays(a, b, sites, powers, laws, price):
+    """Every segment's exact Hessian (E, 4, 4) of exposure + ``price`` · length over its
+    ends (validated planar arrays): one compiled call with the ``[fast]`` extra
+    (:func:`routeplan.core.kernel_numba._pair_hessian`), else the same formulas in numpy
+    (:func:`_segment_hessians_numpy`; the same numbers to rounding)."""
+    if a.shape[0] and sites.shape[0] and _compiled_kernel() and _hessians is not None:
+        return _hessians(a, b, sites, powers, laws, price, threads=_threads(2 * a.shape[0] * sites.shape[0]))
+    return _segment_hessians_numpy(a, b, sites, powers, laws, price)
+
+
+def _segment_hessians_numpy(a, b, sites, powers, laws, price):
+    """:func:`segment_hessians_arrays` in numpy: per law, every pair's coefficients of the
+    (u, n) frame (kernel_numba's ``_pair_hessian``: the exposure's first and second
+    derivatives in t1, t2, h through the chain rule; E_hh from the reduction formula of
+    I_{k+4}, so only I_{k+2} is needed), summed over the sites, then each segment's
+    blocks. A pair with no gradient (a hit, a zero-length segment) or a term beyond
+    double precision adds nothing."""
+    n_seg = a.shape[0]
+    coef = np.zeros((9, n_seg))
+    for k in (RADAR, PASSIVE):
+        idx = np.flatnonzero(laws == k)
+        if idx.size == 0 or n_seg == 0:
+            continue
+        pr = _Pairs(a, b, sites[idx], keep=True)
+        ik2 = pr.i6() if k == RADAR else pr.radar2() * 0.5
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            inv1, inv2 = 1.0 / (pr.rho1 * pr.rho1), 1.0 / (pr.rho2 * pr.rho2)
+            f1, f2 = (inv1 * inv1, inv2 * inv2) if k == RADAR else (inv1, inv2)
+            seg_len = np.where(pr.seg_len == 0.0, 1.0, pr.seg_len)
+            lam = 1.0 / seg_len
+            lam2 = lam * lam
+            q = pr.hl / (seg_len * seg_len)
+            h = q * seg_len
+            t1 = pr.t1
+            t2 = t1 + seg_len
+            g1, g2 = f1 * inv1, f2 * inv2
+            kk = float(k)
+            a1, a2, ah = -f1, f2, -kk * h * ik2
+            b11, b22 = kk * t1 * g1, -kk * t2 * g2
+            b1h, b2h = kk * h * g1, -kk * h * g2
+            bhh = kk * (kk * ik2 + t2 * g2 - t1 * g1)
+            a12, b12, bh, qq = a1 + a2, b11 + b22, b1h + b2h, q * q
+            terms = (
+                b11,
+                (ah * t2 - a12 * h) * lam2 - b11 * q + b1h * t2 * lam,
+                ((-a1 * (seg_len + t2) - a2 * t2 - ah * h) * lam2 + b12 * qq + bhh * t2 * t2 * lam2
+                 - 2.0 * bh * q * t2 * lam),
+                b22,
+                (ah * t1 - a12 * h) * lam2 + b22 * q - b2h * t1 * lam,
+                ((-a1 * t1 + a2 * (seg_len - t1) - ah * h) * lam2 + b12 * qq + bhh * t1 * t1 * lam2
+                 - 2.0 * bh * q * t1 * lam),
+                (a12 * h - ah * t2) * lam2 + b11 * q - b1h * t1 * lam,
+                (a12 * h - ah * t1) * lam2 - b22 * q + b2h * t2 * lam,
+                ((a1 * t2 + a2 * t1 + ah * h) * lam2 - b12 * qq - bhh * t1 * t2 * lam2
+                 + bh * q * lam * (t1 + t2)),
+            )
+            bad = ~np.isfinite(sum(terms))
+        if pr.hit is not None:
+            bad |= pr.hit
+        bad[pr.zero, :] = True
+        pw = powers[idx][None, :]
+        with np.errstate(invalid="ignore", over="ignore"):  # the bad pairs' products, dropped
+            for r, t in enumerate(terms):
+                coef[r] += np.where(bad, 0.0, t * pw).sum(axis=1)
+    return _frame_blocks(a, b, coef, price)
+
+
+def _frame_blocks(a, b, coef, price):
+    """Segments' 4 × 4 Hessians from their summed (u, n)-frame coefficients ``coef``
+    (9, E) (:func:`_segment_hessians_numpy`), with λ · length's exact (I − u uᵀ) / L blocks."""
+    n_seg = a.shape[0]
+    d = b - a
+    ln = np.hypot(d[:, 0], d[:, 1])
+    ok = ln > 0
+    u = np.divide(d, ln[:, None], out=np.zeros_like(d), where=ok[:, None])
+    nv = np.column_stack([-u[:, 1], u[:, 0]])
+    uu, un = u[:, :, None] * u[:, None, :], u[:, :, None] * nv[:, None, :]
+    nu, nn = nv[:, :, None] * u[:, None, :], nv[:, :, None] * nv[:, None, :]
+    c = coef[:, :, None, None]
+    hs = np.empty((n_seg, 4, 4))
+    hs[:, :2, :2] = c[0] * uu + c[1] * (un + nu) + c[2] * nn
+    hs[:, 2:, 2:] = c[3] * uu + c[4] * (un + nu) + c[5] * nn
+    hs[:, :2, 2:] = c[6] * un + c[7] * nu + c[8] * nn
+    hs[:, 2:, :2] = hs[:, :2, 2:].transpose(0, 2, 1)
+    if price:
+        proj = np.eye(2)[None] - uu
+        proj *= np.divide(price, ln, out=np.zeros_like(ln), where=ok)[:, None, None]
+        hs[:, :2, :2] += proj
+        hs[:, 2:, 2:] += proj
+        hs[:, :2, 2:] -= proj
+        hs[:, 2:, :2] -= proj
+    return hs
 
 
 def route_exposure_per_site_arrays(a, b, sites, powers, laws):

@@ -104,13 +104,16 @@ def _c5_series(x):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
-    """One segment (a → b, unit direction u, length L > 0) against one site.
+def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
+    """The terms of one segment (a → b, unit direction u, length L > 0) against one site.
 
-    Returns ``(I_k p, f1 p, f2 p, (f1 - f2) h/L p, k h t1 I_{k+2}/L p, k h t2 I_{k+2}/L p)``;
-    a segment that touches the site has value ``inf`` (0 for a site of zero power) and
-    no gradient. Both laws, both sides of the series cut and the touching case are
-    computed and one is selected, with no branch, so that loops over sites vectorise.
+    Returns ``(value, ok, t1, f1, f2, i_next, h/L, 1/ρ1², 1/ρ2²)``: the exposure ``I_k p``
+    (``inf`` for a segment that touches the site, 0 for a site of zero power), whether
+    the pair has a gradient, the along-track coordinate of ``a`` from the foot of the
+    site, ``ρ1^-k``, ``ρ2^-k``, ``I_{k+2}`` and the signed distance over L (zeros but the
+    value without ``want_grad``). Both laws, both sides of the series cut and the
+    touching case are computed and one is selected, with no branch, so that loops over
+    sites vectorise.
     """
     w1x, w1y = ax - sx, ay - sy
     w2x, w2y = bx - sx, by - sy
@@ -141,10 +144,11 @@ def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
     miss = 0.0 if pw == 0.0 else math.inf
     value = ik * pw if ok else miss
     if not want_grad:
-        return value, 0.0, 0.0, 0.0, 0.0, 0.0
+        return value, ok, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     t1 = w1x * ux + w1y * uy
     f1 = 1.0 / (rho1 * rho1)
     f2 = 1.0 / (rho2 * rho2)
+    inv_sq1, inv_sq2 = f1, f2
     zz1 = z * z + 1.0
     nxt4 = ld * ld * ld * inv2 / zz1 + inv2 * inv2 * ld * (2.0 - zz1) * 0.125
     th = 2.0 * atanz
@@ -159,10 +163,80 @@ def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
         f2 *= f2
     nxt = nxt4 if radar else radar2 * 0.5
     h_over_l = hl / (seg_len * seg_len)
-    nxt *= h_over_l * (4.0 if radar else 2.0)
+    return value, ok, t1, f1, f2, nxt, h_over_l, inv_sq1, inv_sq2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
+    """One segment (a → b, unit direction u, length L > 0) against one site (:func:`_pair_terms`).
+
+    Returns ``(I_k p, f1 p, f2 p, (f1 - f2) h/L p, k h t1 I_{k+2}/L p, k h t2 I_{k+2}/L p)``;
+    a segment that touches the site has value ``inf`` (0 for a site of zero power) and
+    no gradient.
+    """
+    value, ok, t1, f1, f2, nxt, h_over_l, _, _ = _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k,
+                                                             want_grad)
+    if not want_grad:
+        return value, 0.0, 0.0, 0.0, 0.0, 0.0
+    nxt *= h_over_l * (4.0 if k == 4 else 2.0)
     if not ok:  # selected, not branched: the terms are inf or NaN there
         return value, 0.0, 0.0, 0.0, 0.0, 0.0
     return value, f1 * pw, f2 * pw, (f1 - f2) * h_over_l * pw, nxt * t1 * pw, nxt * (t1 + seg_len) * pw
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k):
+    """The exact Hessian of one segment's exposure to one site over its ends (a, b), as
+    the coefficients of the (u, n) frame (n = u turned by +90°): ``(aa_uu, aa_un, aa_nn,
+    bb_uu, bb_un, bb_nn, ab_un, ab_nu, ab_nn)``, block ``aa`` = ∂²/∂a², ``ab`` = ∂²/∂a∂b
+    (its ``uu`` coefficient is 0), ``bb`` = ∂²/∂b²; all zero for a pair without a
+    gradient or with a term beyond double precision (as a gradient beyond it counts as zero).
+
+    The exposure is p (F(t2, h) − F(t1, h)), F the antiderivative of (t² + h²)^(−k/2)
+    in t (t1, t2 = t1 + L the ends' coordinates along the line from the site's foot, h
+    the site's signed distance from the line). Its derivatives in (t1, t2, h):
+    E_t1 = −p ρ1^−k, E_t2 = p ρ2^−k, E_h = −k h p I_{k+2}; E_t1t1 = k p t1 ρ1^(−k−2),
+    E_t2t2 = −k p t2 ρ2^(−k−2), E_t1t2 = 0, E_t1h = k p h ρ1^(−k−2),
+    E_t2h = −k p h ρ2^(−k−2), and by the reduction formula of I_{k+4},
+    E_hh = k p (k I_{k+2} + t2 ρ2^(−k−2) − t1 ρ1^(−k−2)) (no new integral). The chain
+    rule through t1, t2, h as functions of (a, b), whose first and second derivatives
+    are combinations of u uᵀ, u nᵀ, n uᵀ and n nᵀ over powers of L, gives the blocks.
+    """
+    value, ok, t1, f1, f2, ik2, h_over_l, inv1, inv2 = _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k,
+                                                                   True)
+    kk = 4.0 if k == 4 else 2.0
+    lam = 1.0 / seg_len
+    lam2 = lam * lam
+    h = h_over_l * seg_len
+    q = h_over_l
+    t2 = t1 + seg_len
+    g1 = f1 * inv1  # ρ1^(−k−2)
+    g2 = f2 * inv2
+    a1, a2, ah = -f1, f2, -kk * h * ik2
+    b11, b22 = kk * t1 * g1, -kk * t2 * g2
+    b1h, b2h = kk * h * g1, -kk * h * g2
+    bhh = kk * (kk * ik2 + t2 * g2 - t1 * g1)
+    a12 = a1 + a2
+    b12 = b11 + b22
+    bh = b1h + b2h
+    qq = q * q
+    aa_uu = b11
+    aa_un = (ah * t2 - a12 * h) * lam2 - b11 * q + b1h * t2 * lam
+    aa_nn = ((-a1 * (seg_len + t2) - a2 * t2 - ah * h) * lam2 + b12 * qq + bhh * t2 * t2 * lam2
+             - 2.0 * bh * q * t2 * lam)
+    bb_uu = b22
+    bb_un = (ah * t1 - a12 * h) * lam2 + b22 * q - b2h * t1 * lam
+    bb_nn = ((-a1 * t1 + a2 * (seg_len - t1) - ah * h) * lam2 + b12 * qq + bhh * t1 * t1 * lam2
+             - 2.0 * bh * q * t1 * lam)
+    ab_un = (a12 * h - ah * t2) * lam2 + b11 * q - b1h * t1 * lam
+    ab_nu = (a12 * h - ah * t1) * lam2 - b22 * q + b2h * t2 * lam
+    ab_nn = ((a1 * t2 + a2 * t1 + ah * h) * lam2 - b12 * qq - bhh * t1 * t2 * lam2
+             + bh * q * lam * (t1 + t2))
+    total = aa_uu + aa_un + aa_nn + bb_uu + bb_un + bb_nn + ab_un + ab_nu + ab_nn
+    keep = ok and math.isfinite(total)  # selected, not branched (inf · 0 would be NaN)
+    return (aa_uu * pw if keep else 0.0, aa_un * pw if keep else 0.0, aa_nn * pw if keep else 0.0,
+            bb_uu * pw if keep else 0.0, bb_un * pw if keep else 0.0, bb_nn * pw if keep else 0.0,
+            ab_un * pw if keep else 0.0, ab_nu * pw if keep else 0.0, ab_nn * pw if keep else 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -517,43 +591,60 @@ def _quad_py(a, b, group, starts, ends, splits, xs, ys, powers, laws, nodes01, w
                 grad_b[i, 1] += wf * uy + seg_len * gy_b
 
 
-def _hessians_py(a, b, xs, ys, powers, laws, step, ga0, gb0, price, hs):
-    """Segment ``i``'s 4 × 4 Hessian over (a, b) into ``hs[i]``: forward differences of its
-    exact end gradients (one end coordinate moved by ``step`` at a time, a gradient
-    beyond double precision counting as zero), symmetrised, plus λ · length's exact
-    (I − u uᵀ) / L blocks: the operations of ``Objective.segment_hessians`` in its order."""
+def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
+    """Segment ``i``'s exact 4 × 4 Hessian over (a, b) of its exposure (:func:`_pair_hessian`,
+    its pairs' coefficients summed in the sites' order) plus λ · length's exact
+    (I − u uᵀ) / L blocks, into ``hs[i]``. A segment of no length has none."""
     n = xs.shape[0]
     m = a.shape[0]
     for c in prange((m + _CHUNK - 1) // _CHUNK):
-        buf = np.empty((6, n))
-        a1, b1 = np.empty((1, 2)), np.empty((1, 2))
-        val, g_a, g_b = np.empty(1), np.empty((1, 2)), np.empty((1, 2))
+        buf = np.empty((9, n))
         for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
-            for col in range(4):
-                a1[0, 0], a1[0, 1], b1[0, 0], b1[0, 1] = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
-                if col < 2:
-                    a1[0, col] += step
-                else:
-                    b1[0, col - 2] += step
-                val[0] = 0.0
-                g_a[0, 0] = g_a[0, 1] = g_b[0, 0] = g_b[0, 1] = 0.0
-                _segment(0, a1, b1, xs, ys, powers, laws, 0, n, True, val, g_a, g_b, buf)
-                for r in range(2):
-                    ga = g_a[0, r] if math.isfinite(g_a[0, r]) else 0.0
-                    gb = g_b[0, r] if math.isfinite(g_b[0, r]) else 0.0
-                    hs[i, r, col] = (ga - ga0[i, r]) / step
-                    hs[i, 2 + r, col] = (gb - gb0[i, r]) / step
-            for r in range(4):
-                for q in range(r + 1, 4):
-                    h = 0.5 * (hs[i, r, q] + hs[i, q, r])
-                    hs[i, r, q] = hs[i, q, r] = h
-                hs[i, r, r] = 0.5 * (hs[i, r, r] + hs[i, r, r])
+            ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+            vx, vy = bx - ax, by - ay
+            seg_len = _length(vx, vy)
+            hs[i, :, :] = 0.0
+            if seg_len == 0.0:
+                continue
+            ux, uy = vx / seg_len, vy / seg_len
+            for j in range(n):
+                c0, c1, c2, c3, c4, c5, c6, c7, c8 = _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, xs[j], ys[j],
+                                                                   powers[j], laws[j])
+                buf[0, j] = c0
+                buf[1, j] = c1
+                buf[2, j] = c2
+                buf[3, j] = c3
+                buf[4, j] = c4
+                buf[5, j] = c5
+                buf[6, j] = c6
+                buf[7, j] = c7
+                buf[8, j] = c8
+            aa_uu = aa_un = aa_nn = bb_uu = bb_un = bb_nn = ab_un = ab_nu = ab_nn = 0.0
+            for j in range(n):  # summed in the sites' order
+                aa_uu += buf[0, j]
+                aa_un += buf[1, j]
+                aa_nn += buf[2, j]
+                bb_uu += buf[3, j]
+                bb_un += buf[4, j]
+                bb_nn += buf[5, j]
+                ab_un += buf[6, j]
+                ab_nu += buf[7, j]
+                ab_nn += buf[8, j]
+            nx, ny = -uy, ux
+            u = (ux, uy)
+            nv = (nx, ny)
+            for r in range(2):
+                for col in range(2):
+                    uu = u[r] * u[col]
+                    un = u[r] * nv[col]
+                    nu = nv[r] * u[col]
+                    nn = nv[r] * nv[col]
+                    hs[i, r, col] = aa_uu * uu + aa_un * (un + nu) + aa_nn * nn
+                    hs[i, 2 + r, 2 + col] = bb_uu * uu + bb_un * (un + nu) + bb_nn * nn
+                    hs[i, r, 2 + col] = ab_un * un + ab_nu * nu + ab_nn * nn
+                    hs[i, 2 + col, r] = hs[i, r, 2 + col]
             if price != 0.0:
-                dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
-                ln = math.hypot(dx, dy)
-                ux = dx / ln if ln > 0.0 else 0.0
-                uy = dy / ln if ln > 0.0 else 0.0
-                scale = price / ln if ln > 0.0 else 0.0
+                scale = price / seg_len
                 p00 = (1.0 - ux * ux) * scale
                 p01 = (0.0 - ux * uy) * scale
                 p11 = (1.0 - uy * uy) * scale
@@ -639,8 +730,8 @@ _hessians_parallel = _compiled(_hessians_py, True)
 
 
 segment_hessians_serial = _hessians_serial
-"""The segment Hessians' single-thread build, for compiled callers: ``(a, b, xs, ys,
-powers, laws, step, ga0, gb0, price, hs)``."""
+"""The exact segment Hessians' single-thread build, for compiled callers: ``(a, b, xs,
+ys, powers, laws, price, hs)``."""
 segment_hessians_parallel = _hessians_parallel
 """Its threaded build (the same numbers), inside :func:`thread_pool`."""
 
@@ -651,15 +742,13 @@ def runs_on_one_thread(segments, pairs):
     return segments <= _CHUNK or pairs < PARALLEL_PAIRS
 
 
-def segment_hessians_compiled(a, b, sites, powers, laws, step, ga0, gb0, price, threads=None):
-    """Every segment's Hessian (E, 4, 4) over (a, b) of its exposure + ``price`` · length,
-    by forward differences of the exact end gradients ``ga0``, ``gb0`` (E, 2) at the
-    segments (validated arrays; as :meth:`routeplan.planning.newton.Objective.segment_hessians`)."""
+def segment_hessians_compiled(a, b, sites, powers, laws, price, threads=None):
+    """Every segment's exact Hessian (E, 4, 4) over (a, b) of its exposure + ``price`` ·
+    length (validated arrays; :func:`_pair_hessian`)."""
     sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
     hs = np.empty((a.shape[0], 4, 4))
-    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            _i64(laws), float(step), _pts(ga0), _pts(gb0), float(price), hs)
-    _launch(_hessians_serial, _hessians_parallel, 4 * a.shape[0] * sites.shape[0], threads, args,
+    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), _i64(laws), float(price), hs)
+    _launch(_hessians_serial, _hessians_parallel, 2 * a.shape[0] * sites.shape[0], threads, args,
             segments=a.shape[0])
     return hs
 
@@ -705,7 +794,7 @@ def warm_up():
     segment_exposure_grad_compiled(a, b, sites, powers, laws, threads=1)
     route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=1)
     route_objective_compiled(np.vstack([a[:1], b]), sites, powers, laws, 0.1, threads=1)
-    segment_hessians_compiled(a, b, sites, powers, laws, 1e-6, np.zeros((2, 2)), np.zeros((2, 2)), 0.1, threads=1)
+    segment_hessians_compiled(a, b, sites, powers, laws, 0.1, threads=1)
     starts, ends = np.zeros(1, np.int64), np.full(1, 2, np.int64)
     segment_exposure_lists_compiled(a, b, one, starts, ends, sites, powers, laws, threads=1)
     segment_quadrature_lists_compiled(a, b, one, starts, ends, np.ones(1, np.int64), sites, powers, laws,

@@ -2,8 +2,10 @@
 
 The objective ``exposure + price · length`` (+ an obstacle penalty) of a polyline's
 interior waypoints is exact (closed-form segment exposure, Eq. 5.1) and so is its
-gradient; its Hessian is block-tridiagonal, assembled from finite differences of the
-exact per-segment gradients (:func:`banded_hessian`). :func:`newton_stage` takes damped,
+gradient; its Hessian is block-tridiagonal, assembled from every segment's exact
+closed-form Hessian on a plain field (finite differences of the exact per-segment
+gradients elsewhere: heights, range limits, terrain, the near/far split;
+:func:`banded_hessian`). :func:`newton_stage` takes damped,
 bound-projected Newton steps on it (seed Sec. 5.2; :mod:`routeplan.planning.refine`
 runs the stages).
 """
@@ -40,6 +42,11 @@ subset against 0.1): 300 threats 0.11-0.20 against 0.07-0.09, 1000 threats 0.41-
 against 0.21-0.31, 10⁴ threats 4.0 against 2.6; the objectives within 1.2e-11 (relative)
 of each other, mostly lower with the subset. 0.3 took 153 Newton steps instead of 72 on
 one 100-threat field, and ended 2e-9 higher at 10⁴."""
+
+
+EXACT_HESSIANS = True
+"""Take each segment's exact Hessian on a plain field (:meth:`Objective.segment_hessians`);
+False differences the exact gradients there too (the model before 2026-12-24)."""
 
 
 class Objective:
@@ -144,18 +151,22 @@ class Objective:
     def segment_hessians(self, w, step):
         """Hessian of every segment's exposure + λ · length, shape (E, 4, 4) over (a, b).
 
-        Exposure part by forward differences of the exact per-segment gradients: moving
-        every other waypoint at once moves exactly one end of each segment, so the
-        4 columns of all segments come from 4 gradient evaluations (plus the one at
-        ``w``, usually cached from the last objective call). Length part exact:
-        ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L. A plain field with the compiled
-        kernel takes all of it in one call, with the same operations
-        (:func:`~routeplan.core.exposure.segment_hessians_arrays`).
+        A plain field takes the exact Hessian
+        (:func:`~routeplan.core.exposure.segment_hessians_arrays`, closed forms of the
+        second derivatives: one pass over the segment-site pairs, compiled with the
+        ``[fast]`` extra). Otherwise the exposure part is by forward differences of the exact per-segment
+        gradients: moving every other waypoint at once moves exactly one end of each
+        segment, so the 4 columns of all segments come from 4 gradient evaluations (plus
+        the one at ``w``, usually cached from the last objective call). Length part
+        exact: ∂²L/∂a² = ∂²L/∂b² = −∂²L/∂a∂b = (I − u uᵀ) / L. ``step`` is the
+        differences' step.
         """
-        field = self.threats
+        field = self.threats if self.curvature is None else self.curvature
+        if EXACT_HESSIANS and isinstance(field, ThreatField) and field.plain and len(field):  # one pass over the pairs
+            self.nfev += 1
+            return segment_hessians_arrays(w[:-1], w[1:], *field.triple, float(self.price or 0.0))
         last = getattr(self, "_last", None)
         if self.curvature is not None:  # the end gradients of the threats the Hessians take
-            field = self.curvature
             out = route_objective_arrays(w, *field.triple, float(self.price or 0.0))
             _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:]) if out is None else out[:3]
             self.nfev += 1
@@ -164,11 +175,6 @@ class Objective:
         else:
             _, ga0, gb0 = field.segment_exposure_grad(w[:-1], w[1:])
             self.nfev += 1
-        if isinstance(field, ThreatField) and field.plain:  # one compiled call, when numba is installed
-            hs = segment_hessians_arrays(w[:-1], w[1:], *field.triple, step, ga0, gb0, float(self.price or 0.0))
-            if hs is not None:
-                self.nfev += 4
-                return hs
         n_seg = len(w) - 1
         rows = np.arange(n_seg)
         hs = np.empty((n_seg, 4, 4))
@@ -238,7 +244,7 @@ class Objective:
 
 
 def banded_hessian(obj, x, step):
-    """Finite-difference Hessian of the objective in symmetric banded (upper) form.
+    """Hessian of the objective in symmetric banded (upper) form.
 
     The objective is a sum over segments, so waypoint i couples only with i - 1 and
     i + 1: the Hessian is block-tridiagonal with half-bandwidth 3 in the variables
@@ -302,10 +308,11 @@ _compiled_module = None
 
 def _compiled_stage(obj, x):
     """:mod:`~routeplan.planning.newton_compiled` when it takes this stage, else None: numba
-    installed (and not ``ROUTEPLAN_KERNEL=numpy``), a plain threat field, no obstacle penalty."""
+    installed (and not ``ROUTEPLAN_KERNEL=numpy``), a plain threat field, no obstacle
+    penalty, the exact Hessians (:data:`EXACT_HESSIANS`)."""
     global _compiled_module
     field = obj.threats
-    if not (COMPILED_STAGE and len(x) and isinstance(field, ThreatField) and field.plain and len(field)
+    if not (COMPILED_STAGE and EXACT_HESSIANS and len(x) and isinstance(field, ThreatField) and field.plain and len(field)
             and not (obj.obstacles and obj.penalty_weight > 0) and compiled_kernel_available()):
         return None
     if _compiled_module is None:
@@ -433,14 +440,14 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
 
     args = (f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
             frozen(laws, np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
-            float(e_far), f64(g_far), f64(lo), f64(hi), float(step), int(maxiter), float(ftol),
+            float(e_far), f64(g_far), f64(lo), f64(hi), int(maxiter), float(ftol),
             -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
             compiled.ROUTINES, obj.curvature is not None, f64(h_sites[:, 0]), f64(h_sites[:, 1]), f64(h_powers),
             frozen(h_laws, np.int64))
     # the kernel calls the Python loop would thread, threaded too (the same numbers either way)
     segs = len(x) + 1
     par_obj = not runs_on_one_thread(segs, segs * len(sites))
-    par_hess = not runs_on_one_thread(segs, 4 * segs * len(h_sites))
+    par_hess = not runs_on_one_thread(segs, 2 * segs * len(h_sites))  # as segment_hessians_arrays
     if par_obj or par_hess:
         with thread_pool(get_num_threads()) as held:
             xo, f, nit, end, nfev, e = compiled.stage(*args, held and par_obj, held and par_hess)

@@ -231,12 +231,12 @@ def _objective(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, w, 
 
 
 @njit(cache=True, error_model="numpy")
-def _banded(w, xs, ys, powers, laws, step, ga0, gb0, price, hs, ab, threaded):
+def _banded(w, xs, ys, powers, laws, price, hs, ab, threaded):
     """:func:`~routeplan.planning.newton.banded_hessian` (no penalty) into ``ab`` (4, 2m)."""
     if threaded:
-        segment_hessians_parallel(w[:-1], w[1:], xs, ys, powers, laws, step, ga0, gb0, price, hs)
+        segment_hessians_parallel(w[:-1], w[1:], xs, ys, powers, laws, price, hs)
     else:
-        segment_hessians_serial(w[:-1], w[1:], xs, ys, powers, laws, step, ga0, gb0, price, hs)
+        segment_hessians_serial(w[:-1], w[1:], xs, ys, powers, laws, price, hs)
     m = w.shape[0] - 2
     ab[:] = 0.0
     for q in range(m):
@@ -417,53 +417,22 @@ def _line_search(x, p, f, slope, lo, hi, prob, xn, gn, grads):
 
 
 @njit(cache=True, error_model="numpy")
-def _hessian(x, prob, step, cache, grads, gscratch, hs, ab0):
-    """``banded_hessian`` at ``x`` into ``ab0``. The end gradients: of the Hessians' own
-    threats when they are fewer (``prob``'s curvature arrays), else from ``cache``
-    (``(last_x, ga_x, gb_x, have)``) when the last evaluation was at ``x``, else evaluated
-    again. Returns the evaluations (4 or 5)."""
+def _hessian(x, prob, hs, ab0, w):
+    """``banded_hessian`` at ``x`` into ``ab0``: the exact segment Hessians of the Hessians'
+    own threats when they are fewer (``prob``'s curvature arrays), else of all. Returns
+    the evaluations (1)."""
     start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, curv = prob
-    last_x, ga_x, gb_x, have = cache
-    w, ga, gb = grads[0], grads[1], grads[2]
-    calls = 4
+    _full(x, start, goal, w)
     if sub:
         hxs, hys, hpowers, hlaws = curv
-        calls += 1
-        _full(x, start, goal, w)
-        grads[3][:] = 0.0
-        ga[:] = 0.0
-        gb[:] = 0.0
-        if par_hess:
-            route_objective_parallel(w, hxs, hys, hpowers, hlaws, price, grads[3], ga, gb, grads[5], grads[4])
-        else:
-            route_objective_serial(w, hxs, hys, hpowers, hlaws, price, grads[3], ga, gb, grads[5], grads[4])
-        _banded(w, hxs, hys, hpowers, hlaws, step, ga, gb, price, hs, ab0, par_hess)
-        return calls
-    at_x = have[0]
-    for i in range(x.shape[0]):
-        if last_x[i, 0] != x[i, 0] or last_x[i, 1] != x[i, 1]:
-            at_x = False
-    if at_x:
-        ga[:], gb[:] = ga_x, gb_x
-    else:  # the gradients at x again (the same numbers: the kernel is deterministic)
-        calls += 1
-        _evaluate(x, prob, gscratch, grads)
-    _full(x, start, goal, w)
-    _banded(w, xs, ys, powers, laws, step, ga, gb, price, hs, ab0, par_hess)
-    return calls
-
-
-@njit(cache=True, error_model="numpy")
-def _remember(x, grads, cache):
-    """The end gradients of the evaluation just made, at ``x``, into ``cache``."""
-    last_x, ga_x, gb_x, have = cache
-    last_x[:] = x
-    ga_x[:], gb_x[:] = grads[1], grads[2]
-    have[0] = True
+        _banded(w, hxs, hys, hpowers, hlaws, price, hs, ab0, par_hess)
+    else:
+        _banded(w, xs, ys, powers, laws, price, hs, ab0, par_hess)
+    return 1
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, step, maxiter, ftol, soft_iters,
+def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, maxiter, ftol, soft_iters,
           soft_ftol, hessian_reuse, gamma, fns, sub, hxs, hys, hpowers, hlaws, par_obj, par_hess):
     """:func:`~routeplan.planning.newton.newton_stage`'s loop, compiled (see the module).
 
@@ -479,21 +448,18 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
     prob = (start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, par_obj, par_hess, sub, (hxs, hys, hpowers, hlaws))
     grads = (np.empty((m + 2, 2)), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(m + 1), np.empty(m + 1),
              np.empty((m + 2, 2)), np.empty(2 * m + 4))  # w, ga, gb, value, seg_len, grad, lin
-    cache = (np.full((m, 2), np.nan), np.zeros((m + 1, 2)), np.zeros((m + 1, 2)), np.zeros(1, np.bool_))
     g, gn, xn, hs = np.empty((m, 2)), np.empty((m, 2)), np.empty((m, 2)), np.empty((m + 1, 4, 4))
     ab0, ab, band = np.zeros((4, n)), np.zeros((4, n)), np.empty((n, 4))
     gv, rhs, p, iw = np.empty(n), np.empty(n), np.empty(n), np.zeros(8, np.int32)
     x = x.copy()
     f, ok = _evaluate(x, prob, g, grads)
     e = _exposure_at(f, ok, far, grads)
-    if ok:
-        _remember(x, grads, cache)
     nfev, damping, nit, end = 1, 0.0, 0, LIMIT
     have_ab0, age, small = False, 0, 0
     for it in range(1, maxiter + 1):
         nit = it
         if not have_ab0 or age >= hessian_reuse:
-            nfev += _hessian(x, prob, step, cache, grads, gn, hs, ab0)
+            nfev += _hessian(x, prob, hs, ab0, grads[0])
             have_ab0, age = True, 0
         age += 1
         ab[:] = ab0
@@ -506,8 +472,6 @@ def stage(x, start, goal, xs, ys, powers, laws, price, far, w0, e0, g0, lo, hi, 
             break
         accepted, t, fn, calls, ok = _line_search(x, p, f, _dot(fns, gv, p, iw), lo, hi, prob, xn, gn, grads)
         nfev += calls
-        if ok:
-            _remember(xn, grads, cache)
         if not accepted:
             if age > 1:  # a stale Hessian: refresh before damping harder
                 have_ab0 = False
