@@ -6,8 +6,9 @@ archive``) as ``routeplan_old`` beside this tree's, both plan the same fields
 (``plan_scaling.random_field``), and every job, a replan after one edit of
 ``replan_latency.edit`` or a fresh plan, is timed with each package in turn, best of
 ``--reps``. The table gives both medians, the median of the per-job ratios (new / old),
-and how many jobs ended with a different objective (0 when the change keeps every
-plan's numbers).
+how many jobs ended with a different objective (0 when the change keeps every plan's
+numbers), and the largest relative difference of the objectives (new − old, over old;
+negative when the new tree found the cheaper route).
 
 Usage: python benchmarks/replan_paired.py --old <commit> [--sizes 20 100] [--fields 5] [--reps 3]
 """
@@ -76,9 +77,13 @@ def best_of(reps, fn):
     return min(times), out
 
 
-def row(label, pairs, differing):
+def row(label, pairs, objectives):
     a, b = np.array(pairs).T
-    print(f"{label:>16} {1e3 * np.median(a):>9.1f} {1e3 * np.median(b):>9.1f} {np.median(b / a):>9.3f} {differing:>9}")
+    old, new = np.array(objectives).T
+    rel = (new - old) / np.abs(old)
+    worst = rel[np.argmax(np.abs(rel))]
+    print(f"{label:>16} {1e3 * np.median(a):>9.1f} {1e3 * np.median(b):>9.1f} {np.median(b / a):>9.3f} "
+          f"{int(np.sum(new != old)):>9} {worst:>+12.1e}")
 
 
 def main():
@@ -94,17 +99,17 @@ def main():
               f"{args.fields} fields x 4 edits per kind, best of {args.reps}")
         for pkg in (old_pkg, new_pkg):
             pkg.Planner(converted(random_field(10, 99), pkg)).plan()  # warm-up
-        print(f"{'threats / job':>16} {'old ms':>9} {'new ms':>9} {'new/old':>9} {'differing':>9}")
+        print(f"{'threats / job':>16} {'old ms':>9} {'new ms':>9} {'new/old':>9} {'differing':>9} {'max rel diff':>12}")
         for n in args.sizes:
-            fresh, differing = [], 0
+            fresh, fresh_obj = [], []
             pairs = {"popup": [], "remove": []}
-            differ = dict.fromkeys(pairs, 0)
+            objs = {kind: [] for kind in pairs}
             for f in range(args.fields):
                 scn = random_field(n, f)
                 bases = [pkg.Planner(converted(scn, pkg)) for pkg in (old_pkg, new_pkg)]
                 runs = [best_of(args.reps, base.plan) for base in bases]
                 fresh.append((runs[0][0], runs[1][0]))
-                differing += runs[0][1].objective != runs[1][1].objective
+                fresh_obj.append((runs[0][1].objective, runs[1][1].objective))
                 for kind in pairs:
                     rng = np.random.default_rng(1000 * n + f)
                     for _ in range(4):
@@ -113,10 +118,10 @@ def main():
                         timed = [best_of(args.reps, lambda b=b, x=x: copy.copy(b).replan(**x))
                                  for b, x in zip(bases, edits)]
                         pairs[kind].append((timed[0][0], timed[1][0]))
-                        differ[kind] += timed[0][1].objective != timed[1][1].objective
-            row(f"{n} fresh", fresh, differing)
+                        objs[kind].append((timed[0][1].objective, timed[1][1].objective))
+            row(f"{n} fresh", fresh, fresh_obj)
             for kind in pairs:
-                row(f"{n} {kind}", pairs[kind], differ[kind])
+                row(f"{n} {kind}", pairs[kind], objs[kind])
 
 
 if __name__ == "__main__":
