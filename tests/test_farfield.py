@@ -464,3 +464,35 @@ def test_below_its_threshold_the_refiner_linearises_instead_of_splitting(monkeyp
     split = plan(scn, k=2, max_points=129)
     assert made
     assert split.objective == pytest.approx(res.objective, rel=1e-6)
+
+
+def test_with_the_split_the_coarse_stage_takes_the_roadmap_s_costs_of_its_seed(monkeypatch):
+    """Where the refiner takes the split, a roadmap candidate's coarse stage starts from
+    the roadmap's certified costs of its route (its edges' bounded weights summed) instead
+    of costing the route again (at 10⁵ threats that built source lists for a route of a
+    thousand segments, once per candidate). Those costs are within the bound of the
+    route's exact ones; the plan is the same, bit for bit, as when each run costs its
+    seed itself."""
+    from routeplan.core.polyline import polyline_length
+    from routeplan.planning import pipeline, refine
+
+    monkeypatch.setattr(refine, "REFINER_SPLIT_SITES", 2000)
+    scn = _big_scenario()
+    costed = []
+    real = refine._exact
+
+    def spy(w, threats, price):
+        costed.append(np.array(w, float))
+        return real(w, threats, price)
+
+    monkeypatch.setattr(refine, "_exact", spy)
+    res = plan(scn, k=3, max_points=129, keep_details=True)
+    seeds = [r.candidate for r in res.details.candidates if r.coarse is not None and r.candidate.nodes]
+    assert seeds
+    for c in seeds:
+        assert not any(len(w) == len(c.waypoints) and np.array_equal(w, c.waypoints) for w in costed)
+        exact = scn.field.route_exposure(c.waypoints) + scn.length_price * polyline_length(c.waypoints)
+        assert c.objective == pytest.approx(exact, rel=1e-6)  # the certified bound
+    monkeypatch.setattr(pipeline, "_seed_costs", lambda c, scenario, exact: None)
+    again = plan(scn, k=3, max_points=129)
+    assert again.objective == res.objective and np.array_equal(again.waypoints, res.waypoints)

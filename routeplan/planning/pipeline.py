@@ -25,7 +25,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.geometry import into_bounds
+from ..core.geometry import inside_bounds, into_bounds
 from ..core.polyline import polyline_length
 from ..errors import NoRouteError
 from .options import RefinedOptions, RoadmapOptions
@@ -284,7 +284,7 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
         n = coarse_resolution(c.waypoints, scenario, coarse_points, max_points, far_field_tol, spacing)
         return refine_route(c.waypoints, scenario, obs, tol=tol, max_points=n, start_points=n, **_one_stage(tol),
                             maxiter=check, far_field_tol=far_field_tol, step_far_field_tol=step_far_field_tol,
-                            seed_costs=(c.objective, c.exposure, c.length) if exact and c.exact else None)
+                            seed_costs=_seed_costs(c, scenario, exact))
 
     def going_on(run):  # the stage where it stopped at the check, to the usual limit
         more = refine_route(run.waypoints, scenario, obs, tol=tol, max_points=len(run.waypoints),
@@ -305,6 +305,28 @@ def refine_coarse(records, scenario, tol, coarse_points, far_field_tol=0.0, step
             runs[i] = run
     runs = iter(runs)
     return [r if r.pruned else replace(r, coarse=next(runs)) for r in records]
+
+
+def _seed_costs(c, scenario, exact):
+    """``refine_route``'s ``seed_costs`` for candidate ``c``'s coarse stage, or None (the
+    run costs its seed itself).
+
+    Where the refiner costs every threat exactly (``exact``): the candidate's costs when
+    they are the refiner's own (:attr:`Candidate.exact`). Where it takes the near/far
+    split: the candidate's costs as they are, whether exact (a seed from outside the
+    roadmap) or the roadmap's sums of its edges' weights, which carry the certified bound
+    the refiner's own costs carry (the same ``far_field_tol``), provided the route lies
+    in the bounds (the run would otherwise start from its projection). The roadmap's
+    route has a thousand and more segments at 10⁵ threats, and costing it again built
+    its source lists for that one call: 0.3-0.8 s a candidate, a third of the refiner's
+    time at 6·10⁴ threats (``benchmarks/RESULTS.md``). The seed's cost only scales the
+    obstacle penalty and is what the run falls back to when no stage improves on it.
+    """
+    if exact:
+        return (c.objective, c.exposure, c.length) if c.exact else None
+    if not (math.isfinite(c.objective) and inside_bounds(c.waypoints, scenario.bounds)):
+        return None
+    return c.objective, c.exposure, c.length
 
 
 def _rivals(records, finalists, margin):

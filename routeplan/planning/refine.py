@@ -279,8 +279,11 @@ def refine_route(seed, scenario, obstacles=(), tol=1e-5, start_points=None, max_
         stage are linearised during that stage (0 disables; needs >= 50 threats).
         ``seed_costs`` (None): the seed's ``(objective, exposure, length)`` when the
         caller has them, exactly as this run would compute them (the result of an
-        earlier run with the same ``far_field_tol``: the race's stages); not used with
-        a length limit, whose runs price the length differently.
+        earlier run with the same ``far_field_tol``: the race's stages), or, on a field
+        this run takes with the near/far split, within the same certified bound (a
+        roadmap route's sums of its edges' bounded weights: the coarse stage,
+        :func:`routeplan.planning.pipeline.refine_coarse`); not used with a length
+        limit, whose runs price the length differently.
         ``far_field_tol`` (0): on fields of :data:`REFINER_SPLIT_SITES` threats or
         more, the far threats' part of every segment is bounded to this share of its
         weight (:class:`routeplan.core.farfield.NearFarField`), in the steps and in the
