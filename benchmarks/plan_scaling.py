@@ -5,11 +5,13 @@ unit area): N radars uniform in a square of side sqrt(N / 0.3125), powers unifor
 [0.5, 2], start and goal at opposite corners, length price lambda = 1.
 
 Usage: python benchmarks/plan_scaling.py [--sizes 10 100 1000] [--seeds 3] [--exact-below 20000]
-                                         [--far-field-tol 1e-6] [--no-roadmap-run]
+                                         [--far-field-tol 1e-6] [--max-points 513] [--no-roadmap-run]
 
 Per size: total time and its split, the roadmap's certified far-field bound (largest
 error of an edge weight relative to the weight) and its closed forms evaluated (exact
-site pairs, far monopoles), the peak resident memory of the process, and, for fields
+site pairs, far monopoles), the peak resident memory of the process, how many of the
+plans converged (``success``: the refiner's estimated resolution error within its
+tolerance at ``--max-points`` waypoints at most), and, for fields
 below ``--exact-below`` threats with the near/far split in use, the objective of a run
 with the bound switched off (``far_field_tol=0``: exact everywhere) and its time.
 
@@ -53,6 +55,7 @@ def main():
     ap.add_argument("--exact-below", type=int, default=20000,
                     help="also plan with far_field_tol=0 (exact everywhere) below this many threats")
     ap.add_argument("--far-field-tol", type=float, default=1e-6)
+    ap.add_argument("--max-points", type=int, default=513, help="the refiner's largest resolution (its default 513)")
     ap.add_argument("--no-roadmap-run", action="store_true", help="skip the separate method='roadmap' plan")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; median over {args.seeds} seeded fields; "
@@ -61,13 +64,13 @@ def main():
     plan(random_field(2500, 99), far_field_tol=args.far_field_tol, k=1, max_points=33)  # compiles the split's kernels
     print(f"{'radars':>7} {'total s':>8} {'roadmap':>8} {'search':>8} {'topology':>9} {'refine':>8} "
           f"{'points':>7} {'roadmap obj':>12} {'refined obj':>16} {'edge bound':>10} {'pairs/edge':>10} "
-          f"{'peak GiB':>8}")
+          f"{'peak GiB':>8} {'converged':>9}")
     for n in args.sizes:
         rows, exact_rows = [], []
         for seed in range(args.seeds):
             scn = random_field(n, seed)
             t = time.perf_counter()
-            res = plan(scn, far_field_tol=args.far_field_tol)
+            res = plan(scn, far_field_tol=args.far_field_tol, max_points=args.max_points)
             total = time.perf_counter() - t
             rm_obj = math.nan if args.no_roadmap_run else plan(scn, method="roadmap",
                                                                far_field_tol=args.far_field_tol).objective
@@ -76,14 +79,16 @@ def main():
             bound = info.far_field_bound if info.far_field_bound is not None else 0.0
             pairs = ((info.closed_pairs or 0) + (info.quadrature_pairs or 0)) / info.edges if info.closed_pairs else n
             rows.append([total, tm["roadmap_s"], tm["search_s"], tm["topology_s"], tm["refine_s"],
-                         len(res.waypoints), rm_obj, res.objective, bound, pairs, peak_gib()])
+                         len(res.waypoints), rm_obj, res.objective, bound, pairs, peak_gib(), res.success])
             if info.far_field_tol is not None and n < args.exact_below:
                 t = time.perf_counter()
-                ex = plan(scn, far_field_tol=0.0)
+                ex = plan(scn, far_field_tol=0.0, max_points=args.max_points)
                 exact_rows.append((res.objective, ex.objective, time.perf_counter() - t))
-        med = np.median(np.array(rows, dtype=float), axis=0)
+        med = np.median(np.array([r[:-1] for r in rows], dtype=float), axis=0)
+        done = f"{sum(r[-1] for r in rows)}/{len(rows)}"
         print(f"{n:>7} {med[0]:>8.3f} {med[1]:>8.3f} {med[2]:>8.3f} {med[3]:>9.3f} {med[4]:>8.3f} "
-              f"{int(med[5]):>7} {med[6]:>12.6g} {med[7]:>16.10g} {med[8]:>10.2e} {med[9]:>10.0f} {med[10]:>8.2f}")
+              f"{int(med[5]):>7} {med[6]:>12.6g} {med[7]:>16.10g} {med[8]:>10.2e} {med[9]:>10.0f} {med[10]:>8.2f} "
+              f"{done:>9}")
         for split, exact, secs in exact_rows:
             print(f"        exact everywhere: objective {exact:.12g} ({secs:.1f} s); with the split {split:.12g}, "
                   f"relative difference {(split - exact) / exact:+.2e}")

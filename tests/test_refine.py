@@ -73,6 +73,7 @@ def test_start_points_and_the_resolution_limit(radar):
     assert [s.points for s in res.stages] == [17, 33, 65]
     assert res.status == Status.ITERATION_LIMIT and not res.success
     assert res.message.startswith("reached 65 points without meeting tolerance 1e-12")
+    assert res.message.endswith("; max_points=129 would allow another stage")  # what the caller can do
     assert math.isfinite(res.error_estimate) and res.error_estimate > 1e-12
     # the objectives of successive stages fall, and the estimate is of the last one
     objs = [s.objective for s in res.stages]

@@ -166,8 +166,10 @@ def _end_message(run, w_opt, stage_ok, tol):
     if run.err <= tol and stage_ok:
         return Status.CONVERGED, (f"estimated resolution error {run.err:.1e} <= {tol:g} (relative) at {len(w_opt)} "
                                   "points, the largest resolution allowed")
+    more = (f"; max_points={2 * len(w_opt) - 1} would allow another stage" if stage_ok and math.isfinite(run.err)
+            else "")
     return Status.ITERATION_LIMIT, (f"reached {len(w_opt)} points without meeting tolerance {tol:g} "
-                                    f"(estimated resolution error {run.err:.1e})")
+                                    f"(estimated resolution error {run.err:.1e}){more}")
 
 
 def _result(run, obj, status, message, tol):
