@@ -272,9 +272,9 @@ def test_with_the_near_far_split_the_steps_linearise_nothing_more(monkeypatch):
     shares = []
     real = newton.Objective.split_far_field
 
-    def spy(self, w, share):
+    def spy(self, w, share, **kw):
         shares.append(share)
-        return real(self, w, share)
+        return real(self, w, share, **kw)
 
     monkeypatch.setattr(newton.Objective, "split_far_field", spy)
     monkeypatch.setattr(farfield, "FAR_FIELD_SITES", 100)
@@ -483,3 +483,74 @@ def test_a_run_can_go_on_from_its_seed_s_waypoints_as_they_are(monkeypatch):
     assert not np.allclose(starts[1], seed) and np.allclose(starts[1], resample(seed, 33))
     seed_obj = route_exposure(seed, scn) + polyline_length(seed)
     assert kept.objective <= seed_obj and spread.objective <= seed_obj
+
+
+def _per_threat_passes(monkeypatch):
+    """The routes whose every threat's exposure the refiner's split computed."""
+    from routeplan.core.field import ThreatField
+
+    seen = []
+    real = ThreatField.route_exposure
+
+    def spy(self, w, per_threat=False):
+        if per_threat:
+            seen.append(np.array(w, float))
+        return real(self, w, per_threat=per_threat)
+
+    monkeypatch.setattr(ThreatField, "route_exposure", spy)
+    return seen
+
+
+def test_a_run_keeps_the_faint_threats_chosen_on_a_converged_route(monkeypatch):
+    """A run's stages after the first keep the threats chosen on a converged route (the
+    second stage's start, the first stage's result at twice the resolution; or the first
+    stage's when it continues an earlier run, ``prior``) instead of ranking every threat
+    again: the same optimum as choosing them at every stage, with fewer passes over the
+    threats' exposures."""
+    from routeplan.planning import newton
+
+    scn = _field_of(200, side=25.0)
+    seed = routeplan.plan(scn, method="roadmap").waypoints
+    seen = _per_threat_passes(monkeypatch)
+    res = refine_route(seed, scn, max_points=129, start_points=17)
+    assert len(res.stages) >= 4 and [len(w) for w in seen] == [17, 33]  # the seed's, then a converged one's
+    real = newton.Objective.split_far_field
+    monkeypatch.setattr(newton.Objective, "split_far_field",
+                        lambda self, w, share, carry=None: real(self, w, share))
+    seen.clear()
+    every = refine_route(seed, scn, max_points=129, start_points=17)
+    assert len(seen) == len(every.stages)
+    # the kept choice differs from a fresh one only at its margin: 2.4e-8 apart here (tol 1e-5)
+    assert res.objective == pytest.approx(every.objective, rel=1e-7)
+    monkeypatch.setattr(newton.Objective, "split_far_field", real)
+    half = resample(res.waypoints, 33)
+    seen.clear()
+    more = refine_route(half, scn, max_points=129, prior=res.valid_objectives[:2])
+    assert len(more.stages) >= 2 and [len(w) for w in seen] == [65]  # continuing: chosen once
+
+
+def test_threats_no_longer_faint_on_the_next_stage_s_route_are_chosen_again(monkeypatch):
+    """The kept choice holds only while the linearised threats contribute at most twice
+    their share along the new route: a route that now passes beside one of them ranks
+    every threat again, and that threat is costed exactly."""
+    rng = np.random.default_rng(3)
+    threats = [routeplan.Threat(f"T{i}", p, 1.0) for i, p in enumerate(rng.uniform(2, 8, (80, 2)))]
+    threats.append(routeplan.Threat("LONE", (5.0, -20.0), 1.0))
+    scn = routeplan.Scenario(threats, (0.0, 0.0), (10.0, 10.0), bounds=(-2, -25, 12, 12))
+    from routeplan.planning.newton import Objective
+
+    seen = _per_threat_passes(monkeypatch)
+    far_away = np.linspace((0.0, 0.0), (10.0, 10.0), 17)
+    obj = Objective(scn, far_away[0], far_away[-1], [], 0.0)
+    obj.split_far_field(far_away, 1e-2)
+    assert obj.far is not None and len(seen) == 1
+    lone = tuple(obj.all_threats.sites[len(threats) - 1])
+    assert lone not in set(map(tuple, obj.threats.sites))  # linearised
+    again = resample(far_away, 33)  # the same route, twice the resolution: the choice kept
+    obj.split_far_field(again, 1e-2, carry=scn.field.route_exposure(far_away))
+    assert len(seen) == 1 and obj.far is not None
+    # a stage that ended on a route passing 0.3 from it
+    beside = resample(np.array([(0.0, 0.0), (0.0, -19.7), (10.0, -19.7), (10.0, 10.0)]), 17)
+    obj.split_far_field(resample(beside, 33), 1e-2, carry=scn.field.route_exposure(beside))
+    assert len(seen) == 2
+    assert lone in set(map(tuple, obj.threats.sites))  # costed exactly

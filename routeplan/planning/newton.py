@@ -66,24 +66,51 @@ class Objective:
     def full(self, x):
         return np.vstack([self.start, x.reshape(-1, 2), self.goal])
 
-    def split_far_field(self, w, share, curvature_share=CURVATURE_SHARE):
+    def split_far_field(self, w, share, curvature_share=CURVATURE_SHARE, carry=None):
         """Linearise the threats that contribute little on route ``w`` (one stage).
 
         The threats of least exposure along ``w`` that together contribute at most
         ``share`` of the total enter the stage's objective through their exact value
         and gradient at ``w`` only; the others are evaluated exactly at every step. Each
-        stage re-linearises, and every reported number is recomputed with all threats.
+        stage re-linearises at its own route, and every reported number is recomputed
+        with all threats.
 
         The stage's Hessians (only the model of its Newton steps: the objective, the
         gradient and the line search keep the threats above) leave out, in the same
         way, the threats that together contribute at most ``curvature_share``: their
         curvature across the route is a smaller share still (it falls off two powers of
         the range faster than the exposure). Needs 50 threats or more for either.
+
+        ``carry``: the exposure of the route the last stage of this run ended on (``w``
+        is that route at twice the resolution). The threats chosen then are kept, which
+        saves the pass over every threat's exposure (0.55 ms at 513 points and 100
+        threats), as long as the linearised ones still contribute at most twice
+        ``share`` of that exposure along ``w``; otherwise they are chosen again.
         """
         field = self.all_threats
         self.threats, self.far, self.curvature = field, None, None
         if share <= 0 or len(field) < 50:
             return
+        kept = getattr(self, "_split", None) if carry is not None else None
+        linear = None
+        if kept is not None and kept[0] == share and kept[1] is not None:
+            linear = kept[1].route_exposure_and_grad(w)
+            if not linear[0] <= 2.0 * share * carry:  # the faint threats are faint no more
+                kept, linear = None, None
+        if kept is None or kept[0] != share:
+            kept = self._split = (share, *self._faint_threats(w, share, curvature_share))
+        _, far_field, near, curvature = kept
+        if far_field is not None:
+            e0, g0 = linear if linear is not None else far_field.route_exposure_and_grad(w)
+            self.far = (w.copy(), e0, g0)
+            self.threats = near
+        self.curvature = curvature
+
+    def _faint_threats(self, w, share, curvature_share):
+        """``(far, near, curvature)`` of :meth:`split_far_field` on route ``w``: the fields of
+        the threats to linearise and of the others (None, None when too few are faint),
+        and of the threats the Hessians take (None: all of the objective's)."""
+        field = self.all_threats
         per = field.route_exposure(w, per_threat=True)
         order = np.argsort(per)
         tail = np.cumsum(per[order])
@@ -92,12 +119,12 @@ class Objective:
         far[order[tail <= share * total]] = True
         faint = np.zeros(len(per), bool)
         faint[order[tail <= max(curvature_share, share) * total]] = True
+        far_field = near = curvature = None
         if share > 0 and far.sum() >= 0.1 * len(field):
-            e0, g0 = field.take(np.flatnonzero(far)).route_exposure_and_grad(w)
-            self.far = (w.copy(), e0, g0)
-            self.threats = field.take(np.flatnonzero(~far))
-        if curvature_share > 0 and 0 < (~faint).sum() <= 0.5 * len(self.threats):
-            self.curvature = field.take(np.flatnonzero(~faint))
+            far_field, near = field.take(np.flatnonzero(far)), field.take(np.flatnonzero(~far))
+        if curvature_share > 0 and 0 < (~faint).sum() <= 0.5 * len(near if near is not None else field):
+            curvature = field.take(np.flatnonzero(~faint))
+        return far_field, near, curvature
 
     def __call__(self, x):
         self.nfev += 1

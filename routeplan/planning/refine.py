@@ -219,13 +219,18 @@ def refine_at_price(seed, scenario, price, obstacles=(), tol=1e-5, start_points=
     n0 = max(9, start_points or 2 * len(seed) - 1)
     w = seed.copy() if not resample_seed and n0 == len(seed) else resample(seed, n0)
     status, message = Status.ITERATION_LIMIT, ""
+    # the last stage's exposure, where its faint threats were chosen on a converged route (a
+    # stage of this run, or of the run that ``prior`` continues): the next stage keeps them
+    # while they stay faint (Objective.split_far_field)
+    carry = None
     while True:
-        obj.split_far_field(w, far_field_share)
+        obj.split_far_field(w, far_field_share, carry=carry)
         # intermediate stages only warm-start the next one: a few Newton steps each
         w_opt, res, ok, nit = _feasible_stage(obj, w, scenario, obstacles, newton)
         run.nit += nit
         f, e, ln = _stage_costs(res, w_opt, threats, price)
         run.stages.append(StageRecord(len(w_opt), f, bool(ok), str(res.message)))
+        carry = e if len(run.stages) > 1 or prior else None
         if not ok:
             message = f"stage with {len(w_opt)} points left the feasible region; kept the previous stage"
             break
