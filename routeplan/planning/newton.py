@@ -92,12 +92,14 @@ class Objective:
         if share <= 0 or len(field) < 50:
             return
         kept = getattr(self, "_split", None) if carry is not None else None
+        if kept is not None and kept[0] != share:
+            kept = None
         linear = None
-        if kept is not None and kept[0] == share and kept[1] is not None:
+        if kept is not None and kept[1] is not None:
             linear = kept[1].route_exposure_and_grad(w)
             if not linear[0] <= 2.0 * share * carry:  # the faint threats are faint no more
                 kept, linear = None, None
-        if kept is None or kept[0] != share:
+        if kept is None:
             kept = self._split = (share, *self._faint_threats(w, share, curvature_share))
         _, far_field, near, curvature = kept
         if far_field is not None:
@@ -444,9 +446,7 @@ def _model_gain(ab, x, g, lo, hi):
     gv = g.copy()
     g2 = gv.reshape(x.shape)
     g2[((x <= lo) & (g2 > 0)) | ((x >= hi) & (g2 < 0))] = 0.0
-    damped = ab.copy()
-    damped[-1] += 0.0  # as _damped_step lays it out, undamped
-    _, p, info = _pbsv(damped, gv, lower=0)
+    _, p, info = _pbsv(ab.copy(), gv, lower=0)  # LAPACK factors its copy in place
     if info != 0:
         return math.inf
     return 0.5 * float(_ddot(gv, p))
