@@ -400,7 +400,7 @@ class Planner:
                 rm = _timed(spent, "roadmap_s", lambda: build_roadmap(new, far_field_tol=o.far_field_tol))
             self._roadmap = rm
             found = _timed(spent, "search_s", candidates, rm, new, o.k, o.algorithm)
-            screened = _timed(spent, "topology_s", screen, rm, new, found, o.prune, o.prune_margin)
+            screened = _timed(spent, "topology_s", screen, rm, new, found, o.prune, o.prune_margin, False)
             return [rec.candidate for rec in screened if not rec.pruned]
 
         def edited_candidates():

@@ -455,3 +455,27 @@ def test_each_kernel_has_one_build_whatever_its_inputs_flags():
         plan(Scenario(threats, start=(0, 0), goal=(3, 3)))
     assert len(newton_compiled.stage.signatures) == 1
     assert len(kn._route_serial.signatures) == 1 and len(kn._hessians_serial.signatures) == 1
+
+
+def test_a_field_s_columns_are_made_once_and_other_arrays_at_every_call():
+    from routeplan.core import kernel_numba as kn
+    from routeplan.core.field import ThreatField
+
+    rng = np.random.default_rng(7)
+    fld = ThreatField(rng.uniform(-3, 3, (12, 2)), rng.uniform(0.5, 2.0, 12), rng.choice([2, 4], 12))
+    first = kn.site_columns(*fld.triple)
+    assert all(a is b for a, b in zip(first, kn.site_columns(*fld.triple)))  # kept, by identity
+    # a writable array is converted at every call, so a change to it counts
+    sites, powers, laws = (np.array(x) for x in fld.triple)
+    a, b = rng.uniform(-3, 3, (40, 2)), rng.uniform(-3, 3, (40, 2))
+    before = segment_exposure_grad_compiled(a, b, sites, powers, laws)[0]
+    sites[:, 0] += 0.5
+    after = segment_exposure_grad_compiled(a, b, sites, powers, laws)[0]
+    moved = ThreatField(sites, powers, laws)
+    assert not np.array_equal(before, after)
+    assert np.array_equal(after, segment_exposure_grad_compiled(a, b, *moved.triple)[0])
+    # so is a read-only view of a writable array
+    view = sites.view()
+    view.flags.writeable = False
+    kn.site_columns(view, powers, laws)
+    assert id(view) not in kn._columns

@@ -278,3 +278,20 @@ def test_no_side_by_side_where_the_compiled_stage_does_not_take_the_stages(monke
     monkeypatch.setattr(rmod, "REFINER_SPLIT_SITES", 50_000)
     monkeypatch.setattr(newton, "COMPILED_STAGE", False)
     assert not pmod.refines_side_by_side(scn, 2)
+
+
+@pytest.mark.parametrize("name", ["random_field_20", "two_radars_offset", "unequal_pair", "mixed_radar_passive",
+                                  "minimax_trap"])
+@pytest.mark.parametrize("margin", [0.0, 0.2, 1.0])
+def test_the_screen_without_the_reported_criterion_prunes_the_same_candidates(name, margin):
+    # a replan's screen (every_criterion=False) evaluates passages only where they can
+    # prune, and only up to the first dominated one: the same decisions, no passages kept
+    from routeplan.planning.pipeline import screen
+
+    cands, full = _screened(name, prune=True, prune_margin=margin)
+    scn = load_scenario(f"scenarios/{name}.yaml")
+    short = screen(build_roadmap(scn), scn, cands, prune=True, prune_margin=margin, every_criterion=False)
+    assert [r.pruned for r in short] == [r.pruned for r in full]
+    assert all(r.passages == () for r in short)
+    off = screen(build_roadmap(scn), scn, cands, prune=False, prune_margin=margin, every_criterion=False)
+    assert not any(r.pruned for r in off)

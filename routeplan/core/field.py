@@ -346,8 +346,10 @@ class ThreatField:
     def route_exposure(self, waypoints, per_threat=False):
         """Exposure of a polyline (M, 2): the total, or (N,) per threat."""
         pts = _exp._route_points(waypoints)
-        if per_threat and self.plain:
-            return _exp.route_exposure_per_site_arrays(pts[:-1], pts[1:], *self.triple)
+        if self.plain:  # the points checked once: the kernels' own path, as segment_exposure takes it
+            if per_threat:
+                return _exp.route_exposure_per_site_arrays(pts[:-1], pts[1:], *self.triple)
+            return float(_exp.segment_exposure_arrays(pts[:-1], pts[1:], *self.triple).sum())
         mat = self.segment_exposure(pts[:-1], pts[1:], per_site=per_threat)
         return mat.sum(axis=0) if per_threat else float(mat.sum())
 

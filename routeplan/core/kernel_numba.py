@@ -478,6 +478,37 @@ def _i64(x):
     return frozen(x, np.int64)
 
 
+_columns = {}  # id(sites) -> (sites, powers, laws, their columns): the fields' arrays, frozen once
+_COLUMNS_KEPT = 64
+_COLUMNS_SITES = 10_000  # larger calls do not feel the conversions; at most 20 MB kept
+
+
+def _unchangeable(x):
+    """Can nothing write into ``x``: read-only, owning its data (not a view of a writable array)?"""
+    return isinstance(x, np.ndarray) and not x.flags.writeable and x.base is None
+
+
+def site_columns(sites, powers, laws):
+    """``(xs, ys, powers, laws)`` as the kernels take them (:func:`_f64`, :func:`_i64`).
+
+    A field's arrays are read-only and its own (``ThreatField``), and every kernel call
+    on it took its columns again (four copies or views, 10 µs a call, tens of calls a
+    replan): for such arrays of at most ``_COLUMNS_SITES`` sites they are made once and
+    kept (up to ``_COLUMNS_KEPT`` fields), by identity; any other array is converted at
+    every call."""
+    key = id(sites)
+    hit = _columns.get(key)
+    if hit is not None and hit[0] is sites and hit[1] is powers and hit[2] is laws:
+        return hit[3]
+    pts = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+    cols = (_f64(pts[:, 0]), _f64(pts[:, 1]), _f64(powers), _i64(laws))
+    if len(cols[0]) <= _COLUMNS_SITES and _unchangeable(sites) and _unchangeable(powers) and _unchangeable(laws):
+        if len(_columns) >= _COLUMNS_KEPT:
+            _columns.clear()
+        _columns[key] = (sites, powers, laws, cols)
+    return cols
+
+
 def frozen(x, dtype):
     """``x`` as a C-contiguous array of ``dtype`` that the callee may not write: a
     read-only view when it is writable.
@@ -501,21 +532,19 @@ def segment_exposure_grad_compiled(a, b, sites, powers, laws, want_grad=True, th
     ``want_grad=False``). ``threads``: at most this many threads for a large call
     (default: numba's).
     """
-    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
-    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            _i64(laws))
-    return _run(_dense_serial, _dense_parallel, a.shape[0] * sites.shape[0], a.shape[0], args, want_grad,
+    cols = site_columns(sites, powers, laws)
+    args = (_pts(a), _pts(b), *cols)
+    return _run(_dense_serial, _dense_parallel, a.shape[0] * cols[0].shape[0], a.shape[0], args, want_grad,
                 threads)
 
 
 def route_exposure_per_site_compiled(a, b, sites, powers, laws, threads=None):
     """Each site's exposure summed over the segments ``a → b`` (validated arrays): (N,),
     ``inf`` for a site a segment touches (zero for a site of zero power)."""
-    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
-    out = np.zeros(sites.shape[0])
-    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers),
-            _i64(laws), out)
-    _launch(_per_site_serial, _per_site_parallel, a.shape[0] * sites.shape[0], threads, args)
+    cols = site_columns(sites, powers, laws)
+    out = np.zeros(cols[0].shape[0])
+    args = (_pts(a), _pts(b), *cols, out)
+    _launch(_per_site_serial, _per_site_parallel, a.shape[0] * cols[0].shape[0], threads, args)
     return out
 
 
@@ -715,13 +744,12 @@ def route_objective_compiled(w, sites, powers, laws, price, threads=None):
     """A polyline's (M, 2) segment exposures (M − 1,), end gradients (M − 1, 2) each,
     segment lengths (M − 1,) and the gradient (M, 2) of exposure + ``price`` · length,
     in one call (validated arrays, M >= 2)."""
-    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+    cols = site_columns(sites, powers, laws)
     m = w.shape[0] - 1
     value, grad_a, grad_b = _outputs(m)
     grad, seg_len = np.empty((m + 1, 2)), np.empty(m)
-    args = (_pts(w), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), _i64(laws),
-            float(price), value, grad_a, grad_b, grad, seg_len)
-    _launch(_route_serial, _route_parallel, m * sites.shape[0], threads, args, segments=m)
+    args = (_pts(w), *cols, float(price), value, grad_a, grad_b, grad, seg_len)
+    _launch(_route_serial, _route_parallel, m * cols[0].shape[0], threads, args, segments=m)
     return value, grad_a, grad_b, grad, seg_len
 
 
@@ -745,10 +773,10 @@ def runs_on_one_thread(segments, pairs):
 def segment_hessians_compiled(a, b, sites, powers, laws, price, threads=None):
     """Every segment's exact Hessian (E, 4, 4) over (a, b) of its exposure + ``price`` ·
     length (validated arrays; :func:`_pair_hessian`)."""
-    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+    cols = site_columns(sites, powers, laws)
     hs = np.empty((a.shape[0], 4, 4))
-    args = (_pts(a), _pts(b), _f64(sites[:, 0]), _f64(sites[:, 1]), _f64(powers), _i64(laws), float(price), hs)
-    _launch(_hessians_serial, _hessians_parallel, 2 * a.shape[0] * sites.shape[0], threads, args,
+    args = (_pts(a), _pts(b), *cols, float(price), hs)
+    _launch(_hessians_serial, _hessians_parallel, 2 * a.shape[0] * cols[0].shape[0], threads, args,
             segments=a.shape[0])
     return hs
 

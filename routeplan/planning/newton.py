@@ -454,7 +454,7 @@ def _model_gain(ab, x, g, lo, hi):
 
 def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, soft_ftol, hessian_reuse, gamma):
     """:func:`newton_stage` by :func:`routeplan.planning.newton_compiled.stage` (its arguments laid out)."""
-    from ..core.kernel_numba import frozen, runs_on_one_thread, thread_pool
+    from ..core.kernel_numba import frozen, site_columns, runs_on_one_thread, thread_pool
 
     field = obj.threats
     sites, powers, laws = field.triple
@@ -465,12 +465,10 @@ def _run_compiled(compiled, obj, x, lo, hi, step, maxiter, ftol, soft_iters, sof
     def f64(a):  # every array read-only: one build of the stage (kernel_numba.frozen)
         return frozen(a, np.float64)
 
-    args = (f64(x), f64(obj.start), f64(obj.goal), f64(sites[:, 0]), f64(sites[:, 1]), f64(powers),
-            frozen(laws, np.int64), float(obj.price or 0.0), obj.far is not None, f64(w_far),
-            float(e_far), f64(g_far), f64(lo), f64(hi), int(maxiter), float(ftol),
+    args = (f64(x), f64(obj.start), f64(obj.goal), *site_columns(sites, powers, laws), float(obj.price or 0.0),
+            obj.far is not None, f64(w_far), float(e_far), f64(g_far), f64(lo), f64(hi), int(maxiter), float(ftol),
             -1 if soft_iters is None else int(soft_iters), float(soft_ftol), int(hessian_reuse), float(gamma),
-            compiled.ROUTINES, obj.curvature is not None, f64(h_sites[:, 0]), f64(h_sites[:, 1]), f64(h_powers),
-            frozen(h_laws, np.int64))
+            compiled.ROUTINES, obj.curvature is not None, *site_columns(h_sites, h_powers, h_laws))
     # the kernel calls the Python loop would thread, threaded too (the same numbers either way)
     segs = len(x) + 1
     par_obj = not runs_on_one_thread(segs, segs * len(sites))

@@ -153,7 +153,7 @@ def _any_far(cands, scenario, share=0.25):
     return out > share * extent
 
 
-def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
+def screen(rm, scenario, cands, prune=True, prune_margin=0.2, every_criterion=True):
     """One :class:`CandidateRecord` per candidate, with its passages and pruning decision.
 
     A candidate is pruned when some go-between passage's criterion says going around
@@ -164,13 +164,23 @@ def screen(rm, scenario, cands, prune=True, prune_margin=0.2):
     (scenarios/studies/pruning.yaml) found the optimum pruned on 3 of 100 20-radar
     fields; each time its roadmap route was within 17 % of the best roadmap route.
     Candidates within ``prune_margin`` of the best are kept whatever the criterion says.
+
+    ``every_criterion`` False: the pruning decisions alone (a replan, whose result does
+    not report the criterion), each candidate's passages evaluated only where the
+    criterion could prune it and only up to its first dominated one.
     """
     best = min((c.objective for c in cands), default=math.inf)
     records = []
     for c in cands:
+        protected = c.objective <= (1.0 + prune_margin) * best
+        if not every_criterion:
+            found = [] if protected or not prune else passages(rm, c.nodes, c.rows)
+            dominated = bool(found) and any(p.ratio is not None and p.ratio > 1.0
+                                            for p in evaluate_passages(found, scenario, lazy=True))
+            records.append(CandidateRecord(c, (), pruned=dominated))
+            continue
         ps = tuple(evaluate_passages(passages(rm, c.nodes, c.rows), scenario))
         dominated = any(p.ratio is not None and p.ratio > 1.0 for p in ps)
-        protected = c.objective <= (1.0 + prune_margin) * best
         records.append(CandidateRecord(c, ps, pruned=prune and dominated and not protected))
     return records
 

@@ -220,20 +220,22 @@ def passages(roadmap, node_path, rows=None):
     return result
 
 
-def evaluate_passages(found, scenario):
+def evaluate_passages(found, scenario, lazy=False):
     """The Sec. 6.3 criterion on each passage: new passages with ``between``, ``ratio``
     and ``decision`` set (the inputs are not changed).
 
     Passages that do not cross the segment between the two sites, whose threats are
     of different kinds, or not both in the route's plane at unlimited range, get
-    ``ratio = None`` (never pruned).
+    ``ratio = None`` (never pruned). ``lazy``: an iterator, each passage evaluated
+    when it is reached (a caller that stops at the first dominated one).
     """
     sites, powers, laws = scenario.threat_arrays()
     fld = scenario.field
     planar = (fld.offsets == 0) & (fld.min_range == 0) & ~np.isfinite(fld.max_range)
     # the criterion is the seed's, for two radars in the route's plane at any range
-    return [_evaluated(ps, sites, powers, laws) if planar[ps.i] and planar[ps.j]
-            else replace(ps, between=crosses_segment(ps.points, sites[ps.i], sites[ps.j])) for ps in found]
+    out = (_evaluated(ps, sites, powers, laws) if planar[ps.i] and planar[ps.j]
+           else replace(ps, between=crosses_segment(ps.points, sites[ps.i], sites[ps.j])) for ps in found)
+    return out if lazy else list(out)
 
 
 def _evaluated(ps, sites, powers, laws):
