@@ -103,31 +103,40 @@ def _c5_series(x):
     return (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
-    """The terms of one segment (a → b, unit direction u, length L > 0) against one site.
+GEOMETRY_ROWS = 7
+"""The terms :func:`_pair_geometry` gives per pair (rows of the kernels' scratch)."""
 
-    Returns ``(value, ok, t1, f1, f2, i_next, h/L, 1/ρ1², 1/ρ2²)``: the exposure ``I_k p``
-    (``inf`` for a segment that touches the site, 0 for a site of zero power), whether
-    the pair has a gradient, the along-track coordinate of ``a`` from the foot of the
-    site, ``ρ1^-k``, ``ρ2^-k``, ``I_{k+2}`` and the signed distance over L (zeros but the
-    value without ``want_grad``). Both laws, both sides of the series cut and the
-    touching case are computed and one is selected, with no branch, so that loops over
-    sites vectorise.
-    """
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy):
+    """The first half of :func:`_pair_terms`: ``(hl, ρ1, ρ2, D, z, atan z, t1)`` of one
+    segment (a → b, unit direction u) against one site, the signed doubled area, the
+    distances of the ends, the denominator D, z = |hl| / D and the along-track
+    coordinate of ``a`` from the site's foot.
+
+    The kernels compute these for all of a segment's sites in one loop and the rest in
+    another (:func:`_pair_rest`): one loop with both is too long a chain of dependent
+    operations (``atan_nonneg``'s and the series' polynomials) for the processor to
+    overlap two of its iterations, and split it is a third faster with the same numbers
+    (``benchmarks/RESULTS.md``)."""
     w1x, w1y = ax - sx, ay - sy
     w2x, w2y = bx - sx, by - sy
     hl = w2x * w1y - w2y * w1x
     dot = w1x * w2x + w1y * w2y
     rho1 = math.sqrt(w1x * w1x + w1y * w1y)
     rho2 = math.sqrt(w2x * w2x + w2y * w2y)
-    r12 = rho1 * rho2
-    den = abs(dot) + r12
+    den = abs(dot) + rho1 * rho2
     d_big = (hl * hl) / den + 2.0 * max(dot, 0.0)  # NaN when the site is an endpoint
+    z = max(abs(hl) / d_big, 1e-300)
+    return hl, rho1, rho2, d_big, z, atan_nonneg(z), w1x * ux + w1y * uy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
+    """The second half of :func:`_pair_terms`, from :func:`_pair_geometry`'s terms."""
+    r12 = rho1 * rho2
     ok = d_big > 0.0
     rsum = rho1 + rho2
-    z = max(abs(hl) / d_big, 1e-300)
-    atanz = atan_nonneg(z)
     ld = seg_len / d_big
     q = rsum / r12
     inv2 = q * q
@@ -145,7 +154,6 @@ def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
     value = ik * pw if ok else miss
     if not want_grad:
         return value, ok, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    t1 = w1x * ux + w1y * uy
     f1 = 1.0 / (rho1 * rho1)
     f2 = 1.0 / (rho2 * rho2)
     inv_sq1, inv_sq2 = f1, f2
@@ -167,6 +175,22 @@ def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
+    """The terms of one segment (a → b, unit direction u, length L > 0) against one site.
+
+    Returns ``(value, ok, t1, f1, f2, i_next, h/L, 1/ρ1², 1/ρ2²)``: the exposure ``I_k p``
+    (``inf`` for a segment that touches the site, 0 for a site of zero power), whether
+    the pair has a gradient, the along-track coordinate of ``a`` from the foot of the
+    site, ``ρ1^-k``, ``ρ2^-k``, ``I_{k+2}`` and the signed distance over L (zeros but the
+    value without ``want_grad``). Both laws, both sides of the series cut and the
+    touching case are computed and one is selected, with no branch, so that loops over
+    sites vectorise. :func:`_pair_geometry`, then :func:`_pair_rest`.
+    """
+    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
+    return _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
     """One segment (a → b, unit direction u, length L > 0) against one site (:func:`_pair_terms`).
 
@@ -174,8 +198,15 @@ def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
     a segment that touches the site has value ``inf`` (0 for a site of zero power) and
     no gradient.
     """
-    value, ok, t1, f1, f2, nxt, h_over_l, _, _ = _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k,
-                                                             want_grad)
+    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
+    return _pair_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
+    """:func:`_pair` from :func:`_pair_geometry`'s terms."""
+    value, ok, t1, f1, f2, nxt, h_over_l, _, _ = _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k,
+                                                            want_grad)
     if not want_grad:
         return value, 0.0, 0.0, 0.0, 0.0, 0.0
     nxt *= h_over_l * (4.0 if k == 4 else 2.0)
@@ -202,8 +233,15 @@ def _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k):
     rule through t1, t2, h as functions of (a, b), whose first and second derivatives
     are combinations of u uᵀ, u nᵀ, n uᵀ and n nᵀ over powers of L, gives the blocks.
     """
-    value, ok, t1, f1, f2, ik2, h_over_l, inv1, inv2 = _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k,
-                                                                   True)
+    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
+    return _pair_hessian_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_hessian_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k):
+    """:func:`_pair_hessian` from :func:`_pair_geometry`'s terms."""
+    value, ok, t1, f1, f2, ik2, h_over_l, inv1, inv2 = _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw,
+                                                                  k, True)
     kk = 4.0 if k == 4 else 2.0
     lam = 1.0 / seg_len
     lam2 = lam * lam
@@ -240,11 +278,31 @@ def _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _geometry_rows(ax, ay, bx, by, ux, uy, xs, ys, lo, n, buf, row):
+    """:func:`_pair_geometry` of segment (a → b) against the sites ``lo:lo + n``, into rows
+    ``row … row + GEOMETRY_ROWS − 1`` of ``buf`` (one loop that vectorises)."""
+    for j in range(n):
+        hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, xs[lo + j], ys[lo + j])
+        buf[row, j] = hl
+        buf[row + 1, j] = rho1
+        buf[row + 2, j] = rho2
+        buf[row + 3, j] = d_big
+        buf[row + 4, j] = z
+        buf[row + 5, j] = atanz
+        buf[row + 6, j] = t1
+
+
+SCRATCH_ROWS = 6 + GEOMETRY_ROWS
+"""Rows of :func:`_segment`'s scratch: the six terms summed, then the geometry."""
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, grad_b, buf):
     """Segment ``i`` against the sources ``lo:hi``; writes row ``i`` of the outputs.
 
-    ``buf`` (6, ≥ hi − lo) is scratch: the pairs' terms are computed in one loop that
-    vectorises, then summed in the sources' order.
+    ``buf`` (:data:`SCRATCH_ROWS`, ≥ hi − lo) is scratch: the pairs' geometry is computed
+    in one loop and their terms in another (:func:`_pair_geometry`), each vectorising,
+    then the terms are summed in the sources' order.
     """
     ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
     vx, vy = bx - ax, by - ay
@@ -258,18 +316,20 @@ def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, gr
         return
     ux, uy = vx / seg_len, vy / seg_len
     n = hi - lo
+    _geometry_rows(ax, ay, bx, by, ux, uy, xs, ys, lo, n, buf, 6)
+    g = buf[6:]
     if not want_grad:
         for j in range(n):
-            buf[0, j] = _pair(ax, ay, bx, by, ux, uy, seg_len, xs[lo + j], ys[lo + j], powers[lo + j], laws[lo + j],
-                              False)[0]
+            buf[0, j] = _pair_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
+                                   powers[lo + j], laws[lo + j], False)[0]
         val = 0.0
         for j in range(n):
             val += buf[0, j]
         value[i] += val
         return
     for j in range(n):
-        v, f1, f2, d, r1, r2 = _pair(ax, ay, bx, by, ux, uy, seg_len, xs[lo + j], ys[lo + j], powers[lo + j],
-                                     laws[lo + j], True)
+        v, f1, f2, d, r1, r2 = _pair_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
+                                          powers[lo + j], laws[lo + j], True)
         buf[0, j] = v
         buf[1, j] = f1
         buf[2, j] = f2
@@ -301,7 +361,7 @@ def _dense_py(a, b, xs, ys, powers, laws, want_grad, value, grad_a, grad_b):
     n = xs.shape[0]
     m = a.shape[0]
     for c in prange((m + _CHUNK - 1) // _CHUNK):
-        buf = np.empty((6, n))
+        buf = np.empty((SCRATCH_ROWS, n))
         for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
             _segment(i, a, b, xs, ys, powers, laws, 0, n, want_grad, value, grad_a, grad_b, buf)
 
@@ -309,7 +369,7 @@ def _dense_py(a, b, xs, ys, powers, laws, want_grad, value, grad_a, grad_b):
 def _lists_py(a, b, group, starts, ends, width, xs, ys, powers, laws, want_grad, value, grad_a, grad_b):
     m = a.shape[0]
     for c in prange((m + _CHUNK - 1) // _CHUNK):
-        buf = np.empty((6, width))
+        buf = np.empty((SCRATCH_ROWS, width))
         for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
             g = group[i]
             _segment(i, a, b, xs, ys, powers, laws, starts[g], ends[g], want_grad, value, grad_a, grad_b, buf)
@@ -327,11 +387,21 @@ def _per_site_py(a, b, xs, ys, powers, laws, out):
     ux, uy = (bx - ax) / seg_len, (by - ay) / seg_len
     for c in prange((xs.shape[0] + _CHUNK - 1) // _CHUNK):
         buf = np.empty(n_seg)
+        geo = np.empty((GEOMETRY_ROWS, n_seg))
         for j in range(c * _CHUNK, min(xs.shape[0], (c + 1) * _CHUNK)):
             sx, sy, pw, k = xs[j], ys[j], powers[j], laws[j]
             hit = math.inf if pw != 0.0 else 0.0
+            for i in range(n_seg):  # the pairs' geometry first, in a loop of its own (_segment)
+                hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax[i], ay[i], bx[i], by[i], ux[i], uy[i], sx, sy)
+                geo[0, i] = hl
+                geo[1, i] = rho1
+                geo[2, i] = rho2
+                geo[3, i] = d_big
+                geo[4, i] = z
+                geo[5, i] = atanz
             for i in range(n_seg):
-                v = _pair(ax[i], ay[i], bx[i], by[i], ux[i], uy[i], seg_len[i], sx, sy, pw, k, False)[0]
+                v = _pair_from(geo[0, i], geo[1, i], geo[2, i], geo[3, i], geo[4, i], geo[5, i], 0.0, seg_len[i], pw, k,
+                               False)[0]
                 # no length, no exposure; a hit still counts
                 stay = hit if (ax[i] == sx) & (ay[i] == sy) else 0.0
                 buf[i] = v if seg_len[i] != 0.0 else stay
@@ -620,6 +690,23 @@ def _quad_py(a, b, group, starts, ends, splits, xs, ys, powers, laws, nodes01, w
                 grad_b[i, 1] += wf * uy + seg_len * gy_b
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _summed_rows(buf, n):
+    """The first nine rows of ``buf`` each summed over its first ``n`` columns, in their order."""
+    aa_uu = aa_un = aa_nn = bb_uu = bb_un = bb_nn = ab_un = ab_nu = ab_nn = 0.0
+    for j in range(n):  # summed in the sites' order
+        aa_uu += buf[0, j]
+        aa_un += buf[1, j]
+        aa_nn += buf[2, j]
+        bb_uu += buf[3, j]
+        bb_un += buf[4, j]
+        bb_nn += buf[5, j]
+        ab_un += buf[6, j]
+        ab_nu += buf[7, j]
+        ab_nn += buf[8, j]
+    return aa_uu, aa_un, aa_nn, bb_uu, bb_un, bb_nn, ab_un, ab_nu, ab_nn
+
+
 def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
     """Segment ``i``'s exact 4 × 4 Hessian over (a, b) of its exposure (:func:`_pair_hessian`,
     its pairs' coefficients summed in the sites' order) plus λ · length's exact
@@ -627,7 +714,8 @@ def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
     n = xs.shape[0]
     m = a.shape[0]
     for c in prange((m + _CHUNK - 1) // _CHUNK):
-        buf = np.empty((9, n))
+        buf = np.empty((9 + GEOMETRY_ROWS, n))
+        g = buf[9:]
         for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
             ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
             vx, vy = bx - ax, by - ay
@@ -636,9 +724,10 @@ def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
             if seg_len == 0.0:
                 continue
             ux, uy = vx / seg_len, vy / seg_len
+            _geometry_rows(ax, ay, bx, by, ux, uy, xs, ys, 0, n, buf, 9)  # the pairs' geometry first (_segment)
             for j in range(n):
-                c0, c1, c2, c3, c4, c5, c6, c7, c8 = _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, xs[j], ys[j],
-                                                                   powers[j], laws[j])
+                c0, c1, c2, c3, c4, c5, c6, c7, c8 = _pair_hessian_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j],
+                                                                        g[5, j], g[6, j], seg_len, powers[j], laws[j])
                 buf[0, j] = c0
                 buf[1, j] = c1
                 buf[2, j] = c2
@@ -648,17 +737,7 @@ def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
                 buf[6, j] = c6
                 buf[7, j] = c7
                 buf[8, j] = c8
-            aa_uu = aa_un = aa_nn = bb_uu = bb_un = bb_nn = ab_un = ab_nu = ab_nn = 0.0
-            for j in range(n):  # summed in the sites' order
-                aa_uu += buf[0, j]
-                aa_un += buf[1, j]
-                aa_nn += buf[2, j]
-                bb_uu += buf[3, j]
-                bb_un += buf[4, j]
-                bb_nn += buf[5, j]
-                ab_un += buf[6, j]
-                ab_nu += buf[7, j]
-                ab_nn += buf[8, j]
+            aa_uu, aa_un, aa_nn, bb_uu, bb_un, bb_nn, ab_un, ab_nu, ab_nn = _summed_rows(buf, n)
             nx, ny = -uy, ux
             u = (ux, uy)
             nv = (nx, ny)
@@ -695,7 +774,7 @@ def _route_py(w, xs, ys, powers, laws, price, value, grad_a, grad_b, grad, seg_l
     m = w.shape[0] - 1
     a, b = w[:-1], w[1:]
     for c in prange((m + _CHUNK - 1) // _CHUNK):
-        buf = np.empty((6, n))
+        buf = np.empty((SCRATCH_ROWS, n))
         for i in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
             _segment(i, a, b, xs, ys, powers, laws, 0, n, True, value, grad_a, grad_b, buf)
     for i in range(m):
