@@ -109,10 +109,10 @@ GEOMETRY_ROWS = 7
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy):
-    """The first half of :func:`_pair_terms`: ``(hl, ρ1, ρ2, D, z, atan z, t1)`` of one
-    segment (a → b, unit direction u) against one site, the signed doubled area, the
-    distances of the ends, the denominator D, z = |hl| / D and the along-track
-    coordinate of ``a`` from the site's foot.
+    """The geometry of one segment (a → b, unit direction u) against one site:
+    ``(hl, ρ1, ρ2, D, z, atan z, t1)``, the signed doubled area, the distances of the
+    ends, the denominator D, z = |hl| / D and the along-track coordinate of ``a`` from
+    the site's foot. :func:`_pair_rest` takes it from there.
 
     The kernels compute these for all of a segment's sites in one loop and the rest in
     another (:func:`_pair_rest`): one loop with both is too long a chain of dependent
@@ -133,7 +133,17 @@ def _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
-    """The second half of :func:`_pair_terms`, from :func:`_pair_geometry`'s terms."""
+    """The terms of one segment (length L > 0) against one site, from its geometry
+    (:func:`_pair_geometry`).
+
+    Returns ``(value, ok, t1, f1, f2, i_next, h/L, 1/ρ1², 1/ρ2²)``: the exposure ``I_k p``
+    (``inf`` for a segment that touches the site, 0 for a site of zero power), whether
+    the pair has a gradient, the along-track coordinate of ``a`` from the foot of the
+    site, ``ρ1^-k``, ``ρ2^-k``, ``I_{k+2}`` and the signed distance over L (zeros but the
+    value without ``want_grad``). Both laws, both sides of the series cut and the
+    touching case are computed and one is selected, with no branch, so that loops over
+    sites vectorise.
+    """
     r12 = rho1 * rho2
     ok = d_big > 0.0
     rsum = rho1 + rho2
@@ -175,36 +185,13 @@ def _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pair_terms(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
-    """The terms of one segment (a → b, unit direction u, length L > 0) against one site.
-
-    Returns ``(value, ok, t1, f1, f2, i_next, h/L, 1/ρ1², 1/ρ2²)``: the exposure ``I_k p``
-    (``inf`` for a segment that touches the site, 0 for a site of zero power), whether
-    the pair has a gradient, the along-track coordinate of ``a`` from the foot of the
-    site, ``ρ1^-k``, ``ρ2^-k``, ``I_{k+2}`` and the signed distance over L (zeros but the
-    value without ``want_grad``). Both laws, both sides of the series cut and the
-    touching case are computed and one is selected, with no branch, so that loops over
-    sites vectorise. :func:`_pair_geometry`, then :func:`_pair_rest`.
-    """
-    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
-    return _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _pair(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k, want_grad):
-    """One segment (a → b, unit direction u, length L > 0) against one site (:func:`_pair_terms`).
+def _pair(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
+    """One segment (length L > 0) against one site, from its geometry (:func:`_pair_geometry`).
 
     Returns ``(I_k p, f1 p, f2 p, (f1 - f2) h/L p, k h t1 I_{k+2}/L p, k h t2 I_{k+2}/L p)``;
     a segment that touches the site has value ``inf`` (0 for a site of zero power) and
-    no gradient.
+    no gradient (:func:`_pair_rest`).
     """
-    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
-    return _pair_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _pair_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
-    """:func:`_pair` from :func:`_pair_geometry`'s terms."""
     value, ok, t1, f1, f2, nxt, h_over_l, _, _ = _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k,
                                                             want_grad)
     if not want_grad:
@@ -216,9 +203,9 @@ def _pair_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k, want_grad):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k):
-    """The exact Hessian of one segment's exposure to one site over its ends (a, b), as
-    the coefficients of the (u, n) frame (n = u turned by +90°): ``(aa_uu, aa_un, aa_nn,
+def _pair_hessian(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k):
+    """The exact Hessian of one segment's exposure to one site over its ends (a, b), from
+    the pair's geometry (:func:`_pair_geometry`), as the coefficients of the (u, n) frame (n = u turned by +90°): ``(aa_uu, aa_un, aa_nn,
     bb_uu, bb_un, bb_nn, ab_un, ab_nu, ab_nn)``, block ``aa`` = ∂²/∂a², ``ab`` = ∂²/∂a∂b
     (its ``uu`` coefficient is 0), ``bb`` = ∂²/∂b²; all zero for a pair without a
     gradient or with a term beyond double precision (as a gradient beyond it counts as zero).
@@ -233,13 +220,6 @@ def _pair_hessian(ax, ay, bx, by, ux, uy, seg_len, sx, sy, pw, k):
     rule through t1, t2, h as functions of (a, b), whose first and second derivatives
     are combinations of u uᵀ, u nᵀ, n uᵀ and n nᵀ over powers of L, gives the blocks.
     """
-    hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, sx, sy)
-    return _pair_hessian_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _pair_hessian_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k):
-    """:func:`_pair_hessian` from :func:`_pair_geometry`'s terms."""
     value, ok, t1, f1, f2, ik2, h_over_l, inv1, inv2 = _pair_rest(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw,
                                                                   k, True)
     kk = 4.0 if k == 4 else 2.0
@@ -278,18 +258,24 @@ def _pair_hessian_from(hl, rho1, rho2, d_big, z, atanz, t1, seg_len, pw, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _put_geometry(buf, row, col, hl, rho1, rho2, d_big, z, atanz, t1):
+    """One pair's :func:`_pair_geometry` into column ``col`` of rows ``row …`` of ``buf``."""
+    buf[row, col] = hl
+    buf[row + 1, col] = rho1
+    buf[row + 2, col] = rho2
+    buf[row + 3, col] = d_big
+    buf[row + 4, col] = z
+    buf[row + 5, col] = atanz
+    buf[row + 6, col] = t1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _geometry_rows(ax, ay, bx, by, ux, uy, xs, ys, lo, n, buf, row):
     """:func:`_pair_geometry` of segment (a → b) against the sites ``lo:lo + n``, into rows
     ``row … row + GEOMETRY_ROWS − 1`` of ``buf`` (one loop that vectorises)."""
     for j in range(n):
         hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax, ay, bx, by, ux, uy, xs[lo + j], ys[lo + j])
-        buf[row, j] = hl
-        buf[row + 1, j] = rho1
-        buf[row + 2, j] = rho2
-        buf[row + 3, j] = d_big
-        buf[row + 4, j] = z
-        buf[row + 5, j] = atanz
-        buf[row + 6, j] = t1
+        _put_geometry(buf, row, j, hl, rho1, rho2, d_big, z, atanz, t1)
 
 
 SCRATCH_ROWS = 6 + GEOMETRY_ROWS
@@ -320,7 +306,7 @@ def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, gr
     g = buf[6:]
     if not want_grad:
         for j in range(n):
-            buf[0, j] = _pair_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
+            buf[0, j] = _pair(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
                                    powers[lo + j], laws[lo + j], False)[0]
         val = 0.0
         for j in range(n):
@@ -328,7 +314,7 @@ def _segment(i, a, b, xs, ys, powers, laws, lo, hi, want_grad, value, grad_a, gr
         value[i] += val
         return
     for j in range(n):
-        v, f1, f2, d, r1, r2 = _pair_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
+        v, f1, f2, d, r1, r2 = _pair(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j], g[6, j], seg_len,
                                           powers[lo + j], laws[lo + j], True)
         buf[0, j] = v
         buf[1, j] = f1
@@ -393,15 +379,10 @@ def _per_site_py(a, b, xs, ys, powers, laws, out):
             hit = math.inf if pw != 0.0 else 0.0
             for i in range(n_seg):  # the pairs' geometry first, in a loop of its own (_segment)
                 hl, rho1, rho2, d_big, z, atanz, t1 = _pair_geometry(ax[i], ay[i], bx[i], by[i], ux[i], uy[i], sx, sy)
-                geo[0, i] = hl
-                geo[1, i] = rho1
-                geo[2, i] = rho2
-                geo[3, i] = d_big
-                geo[4, i] = z
-                geo[5, i] = atanz
+                _put_geometry(geo, 0, i, hl, rho1, rho2, d_big, z, atanz, t1)
             for i in range(n_seg):
-                v = _pair_from(geo[0, i], geo[1, i], geo[2, i], geo[3, i], geo[4, i], geo[5, i], 0.0, seg_len[i], pw, k,
-                               False)[0]
+                v = _pair(geo[0, i], geo[1, i], geo[2, i], geo[3, i], geo[4, i], geo[5, i], geo[6, i], seg_len[i], pw,
+                          k, False)[0]
                 # no length, no exposure; a hit still counts
                 stay = hit if (ax[i] == sx) & (ay[i] == sy) else 0.0
                 buf[i] = v if seg_len[i] != 0.0 else stay
@@ -726,7 +707,7 @@ def _hessians_py(a, b, xs, ys, powers, laws, price, hs):
             ux, uy = vx / seg_len, vy / seg_len
             _geometry_rows(ax, ay, bx, by, ux, uy, xs, ys, 0, n, buf, 9)  # the pairs' geometry first (_segment)
             for j in range(n):
-                c0, c1, c2, c3, c4, c5, c6, c7, c8 = _pair_hessian_from(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j],
+                c0, c1, c2, c3, c4, c5, c6, c7, c8 = _pair_hessian(g[0, j], g[1, j], g[2, j], g[3, j], g[4, j],
                                                                         g[5, j], g[6, j], seg_len, powers[j], laws[j])
                 buf[0, j] = c0
                 buf[1, j] = c1
