@@ -256,6 +256,36 @@ def test_map_candidates_keeps_the_order_and_passes_errors_on():
         pmod.map_candidates(boom, range(5), scn)
 
 
+def test_map_candidates_shares_the_items_between_the_caller_and_a_worker():
+    """Side by side, the calling thread takes items too (it is running while a worker
+    wakes), and a worker takes the others: every item once, in its place."""
+    import threading
+    import time
+
+    import routeplan.planning.pipeline as pmod
+    from routeplan.core import exposure as ex
+
+    scn = load_scenario("scenarios/random_field_20.yaml")
+    if not pmod.refines_side_by_side(scn, 2):
+        pytest.skip("no side-by-side refinement here (needs the [fast] extra and two threads)")
+    seen = []
+
+    def work(x):
+        seen.append((x, threading.get_ident()))
+        time.sleep(0.01)  # lets the other thread take the next item
+        return -x
+
+    try:
+        ex.set_num_threads(2)
+        out = pmod.map_candidates(work, range(6), scn)
+    finally:
+        ex.set_num_threads(None)
+    assert out == [-x for x in range(6)]
+    assert sorted(x for x, _ in seen) == list(range(6))
+    threads = {t for _, t in seen}
+    assert threading.get_ident() in threads and len(threads) == 2
+
+
 def test_no_side_by_side_where_the_compiled_stage_does_not_take_the_stages(monkeypatch):
     """The refiner's near/far split (10⁵ threats), obstacles, one thread, or the Python
     stage loop: the candidates are refined in turn."""

@@ -209,39 +209,60 @@ def map_candidates(fn, items, scenario, far_field_tol=0.0):
     without obstacles (where the compiled stage takes every stage, :func:`refines_side_by_side`) up to
     :func:`~routeplan.core.exposure.get_num_threads` Python threads refine one
     candidate each, every kernel call inside on one thread
-    (:func:`~routeplan.core.exposure.one_thread`). Each refinement does what it does
-    alone, so the results are those of the loop, bit for bit; with one thread (a study's
-    workers), or elsewhere, it is the loop.
+    (:func:`~routeplan.core.exposure.one_thread`): the calling thread and
+    ``get_num_threads() - 1`` workers (:func:`workers`), each taking the next item
+    until none is left. The caller starts at once, on a core that is running, while a
+    worker wakes: measured on the 2-core VM, two 1 ms compiled calls after 5 ms of
+    serial work took 2.3-2.7 ms handed both to a pool and 1.4-1.8 ms with the caller
+    taking one (a core idle for milliseconds is slow to take work up there), and
+    100-threat fresh plans took 0.92-0.95 × the time (``benchmarks/RESULTS.md``). Each
+    refinement does what it does alone, so the results are those of the loop, bit for
+    bit; with one thread (a study's workers), or elsewhere, it is the loop. An error
+    goes on once every thread's item has ended.
     """
+    from concurrent.futures import wait
+
     from ..core.exposure import get_num_threads, one_thread
 
     items = list(items)
     n = min(get_num_threads(), len(items))
     if not refines_side_by_side(scenario, n, far_field_tol):
         return [fn(item) for item in items]
+    out = [None] * len(items)
+    order = iter(range(len(items)))  # shared: each ``next`` hands one index to one thread (under the GIL)
 
-    def alone(item):
+    def drain():
         with one_thread():
-            return fn(item)
+            for i in order:
+                out[i] = fn(items[i])
 
-    return list(workers(n).map(alone, items))
+    jobs = [workers(n - 1, "map").submit(drain) for _ in range(n - 1)]
+    try:
+        drain()
+    finally:
+        wait(jobs)
+    for job in jobs:
+        job.result()
+    return out
 
 
 _workers = {}
 _workers_lock = threading.Lock()
 
 
-def workers(n):
+def workers(n, name="side"):
     """A pool of ``n`` Python threads for refinements side by side, kept for the process
-    (starting threads cost about as much as a small coarse stage). Its tasks never
-    submit to a pool themselves (inside one, every call runs on one thread,
+    (starting threads cost about as much as a small coarse stage), one per ``name``:
+    :func:`map_candidates` takes its own, so that a refinement run beside other work
+    (``routeplan.replan``) never waits for it. Its tasks never submit to a pool
+    themselves (inside one, every call runs on one thread,
     :func:`~routeplan.core.exposure.one_thread`), so callers may share it."""
     from concurrent.futures import ThreadPoolExecutor
 
     with _workers_lock:
-        pool = _workers.get(n)
+        pool = _workers.get((n, name))
         if pool is None:
-            pool = _workers[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix=f"routeplan-{n}")
+            pool = _workers[n, name] = ThreadPoolExecutor(max_workers=n, thread_name_prefix=f"routeplan-{name}-{n}")
         return pool
 
 
