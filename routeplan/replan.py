@@ -379,7 +379,7 @@ class Planner:
                 best[c.signature] = c
 
         def seeds():  # at the coarse resolution: a seed that refinement cannot improve comes back as it is
-            old, passing = self._alternatives(new, new.start, add_threats, move_threats)
+            old, passing = self._alternatives(new, warm_seed, add_threats, move_threats)
             for w in [warm_seed] + old + passing:
                 offer(seed_candidate(resample(w, o.coarse_points), new))
 
@@ -486,20 +486,19 @@ class Planner:
                f"estimated resolution error {err:.1e} <= {o.tol:g} (relative), from the last plan's stages")
         return _Outcome(f, w, Status.CONVERGED, msg)
 
-    def _alternatives(self, new, start, add_threats, move_threats):
-        """Seeds besides the warm route: the last plan's other topologies, cut at the vehicle,
-        and both ways past each new or moved threat near the route."""
+    def _alternatives(self, new, warm, add_threats, move_threats):
+        """Seeds besides the warm route ``warm`` (the last plan's route cut at the vehicle,
+        :func:`cut_route`): the last plan's other topologies, cut there too, and both ways
+        past each new or moved threat near it."""
         # the other topologies that were within the pruning margin of the best
-        best = self._routes[0][0]
+        best, start = self._routes[0][0], warm[0]
         old = [cut_route(w, start) for f, w in self._routes[1:] if f <= (1.0 + self.options.prune_margin) * best]
-        route = self.result.waypoints
         passing = []
 
         sites = new.threat_arrays()[0] if new.field.plain else new.field.sites
         spacing = field_spacing(np.vstack([sites, [new.start], [new.goal]])) if len(sites) > 1 else 1.0
         changed = [np.asarray(t.position, float) for t in add_threats or ()]
         changed += [np.asarray(p, float) for p in (move_threats or {}).values()]
-        warm = cut_route(route, start)
         for site in changed:
             gap = float(np.min(np.hypot(*(warm - site).T)))
             if gap > 2.0 * spacing:

@@ -287,7 +287,7 @@ def test_a_threat_edit_races_the_warm_route_the_old_topologies_and_both_ways_pas
     pop = Threat("POP", q, 1.0)
     new = planner.edited(add_threats=[pop])
     warm = cut_route(first.waypoints, new.start)
-    old, passing = planner._alternatives(new, new.start, [pop], None)
+    old, passing = planner._alternatives(new, warm, [pop], None)
     best = planner._routes[0][0]
     assert len(old) == sum(f <= (1 + planner.options.prune_margin) * best for f, _ in planner._routes[1:]) == 2
     assert len(passing) == 2
