@@ -191,7 +191,8 @@ def passages(roadmap, node_path, rows=None):
     """Maximal runs of a roadmap path along one pair's Voronoi edge(s).
 
     ``rows``: the path's edge rows in ``roadmap.edges`` when known (the search returns
-    them), else they are looked up.
+    them), else they are looked up. The path's waypoints are taken once, each passage's
+    points a slice of them (read-only use: a roadmap path has a dozen and more passages).
 
     Returns
     -------
@@ -202,20 +203,23 @@ def passages(roadmap, node_path, rows=None):
         sites = []
     else:
         sites = roadmap.edges.sites[roadmap.edges.ids(node_path) if rows is None else rows].tolist()
-    run_pair, run_nodes = None, []
-    for u, v, (i, j) in zip(node_path, node_path[1:], sites):
+        sites = sites[:len(node_path) - 1]
+    run_pair, first = None, 0  # the run of edges first.. along one pair
+    for k, (i, j) in enumerate(sites):
         pair = (i, j) if i >= 0 and j >= 0 else None
         if pair == run_pair and pair is not None:
-            run_nodes.append(v)
             continue
         if run_pair is not None:
-            out.append((run_pair, run_nodes))
-        run_pair, run_nodes = pair, [u, v]
+            out.append((run_pair, first, k))
+        run_pair, first = pair, k
     if run_pair is not None:
-        out.append((run_pair, run_nodes))
+        out.append((run_pair, first, len(sites)))
+    if not out:
+        return []
+    path = roadmap.path_points(node_path)  # each run's waypoints: nodes first .. last, one slice of these
     result = []
-    for (i, j), nodes in out:
-        pts = roadmap.path_points(nodes)
+    for (i, j), a, b in out:
+        pts = path[a:b + 1]
         result.append(Passage(i, j, pts[0].copy(), pts[-1].copy(), False, points=pts))
     return result
 
